@@ -1,0 +1,250 @@
+"""Capture stage: rendered radiance -> the camera's 8-bit images, plus the ground truth.
+
+A *render folder* (what ``harness measure --scene`` takes) holds::
+
+    images/view_000.png ...     8-bit sRGB images as the camera recorded them
+    labels/view_000.png ...     per-pixel part label (values in harness.scene.PARTS)
+    positions/view_000.npz ...  per-pixel object-frame position in mm (float32, 0 = no hit)
+    ground_truth.json           scene and capture options, seed, intrinsics, every pose, lengths
+    gt_model/                   the ground-truth reconstruction as a COLMAP model
+
+Mitsuba renders one pinhole view per turntable angle, cached by everything that affects it, so
+angle steps that are multiples of a rendered step, and cells differing only in sensor noise,
+seed or later stages, reuse the same renders. The sensor model applied here, per view and seed:
+radial distortion (SIMPLE_RADIAL k1, by resampling), exposure, shot noise (Poisson, approximated
+as Gaussian with variance = electrons) and read noise (Gaussian, ``noise`` x full scale),
+clipping at full scale, sRGB encoding and 8-bit quantisation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from . import logger
+from .config import CaptureOptions, SceneOptions, stable_hash
+from .geometry import Camera, camera_centre, project, undistort
+from .layout import Layout, atomic_write_text
+from .scene import PART_IDS, PARTS, FACE_NAMES, Renderer, camera_pose, cuboid_faces, intrinsics, label_parts, turntable_radius
+
+#: Options that only the sensor model uses; they do not change the Mitsuba render.
+SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1")
+RADIANCE_SCALE = 16384.0  # 16-bit PNG code per unit radiance: headroom for 4x over white
+
+
+def render_key(scene: SceneOptions, capture: CaptureOptions) -> str:
+    import mitsuba
+
+    optics = {k: v for k, v in dataclasses.asdict(capture).items() if k not in SENSOR_ONLY}
+    return stable_hash({"scene": scene, "optics": optics, "mitsuba": mitsuba.__version__,
+                        "renderer": 1})
+
+
+def capture_key(scene: SceneOptions, capture: CaptureOptions, seed: int) -> str:
+    return stable_hash({"render": render_key(scene, capture), "capture": capture, "seed": seed,
+                        "sensor_model": 1})
+
+
+def view_angles(capture: CaptureOptions) -> list[float]:
+    return [round(i * capture.angle_step, 6) for i in range(capture.n_views)]
+
+
+def view_name(i: int) -> str:
+    return f"view_{i:03d}.png"
+
+
+@dataclass(frozen=True)
+class CaptureResult:
+    path: Path
+    n_views: int
+    rendered: int  # views Mitsuba had to render (0 when all came from the cache)
+    seconds_render: float
+
+
+def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions) -> tuple[Path, int, float]:
+    """Render every missing angle of ``capture``; return the render folder, count and seconds."""
+    import time
+
+    folder = layout.render_dir(render_key(scene, capture))
+    folder.mkdir(parents=True, exist_ok=True)
+    missing = [a for a in view_angles(capture) if not (folder / f"a{a:010.5f}.npz").exists()]
+    if not missing:
+        return folder, 0, 0.0
+    t0 = time.perf_counter()
+    renderer = Renderer(scene, capture)
+    try:
+        for angle in missing:
+            rgb, pos = renderer.render(angle)
+            code = np.clip(np.rint(rgb * RADIANCE_SCALE), 0, 65535).astype(np.uint16)
+            png = folder / f"a{angle:010.5f}.png"
+            cv2.imwrite(str(png.with_suffix(".tmp.png")), code[..., ::-1])
+            png.with_suffix(".tmp.png").replace(png)
+            # The npz is written last: its presence marks the angle complete.
+            tmp = folder / f"a{angle:010.5f}.tmp.npz"
+            np.savez_compressed(tmp, position=pos)
+            tmp.replace(folder / f"a{angle:010.5f}.npz")
+    finally:
+        renderer.close()
+    return folder, len(missing), time.perf_counter() - t0
+
+
+def _distortion_maps(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """For each pixel of the distorted image, where to sample the pinhole render."""
+    u, v = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
+    xy_d = np.stack([(u - cam.cx) / cam.f, (v - cam.cy) / cam.f], axis=-1).reshape(-1, 2)
+    xy = undistort(xy_d, cam.k1).reshape(cam.height, cam.width, 2)
+    map_x = (cam.f * xy[..., 0] + cam.cx - 0.5).astype(np.float32)
+    map_y = (cam.f * xy[..., 1] + cam.cy - 0.5).astype(np.float32)
+    return map_x, map_y
+
+
+def srgb_encode(x: np.ndarray) -> np.ndarray:
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(np.maximum(x, 0), 1 / 2.4) - 0.055)
+
+
+def sensor(radiance: np.ndarray, capture: CaptureOptions, rng: np.random.Generator) -> np.ndarray:
+    """The sensor model: exposure, shot and read noise, clipping, sRGB, 8 bits. Pure given rng."""
+    x = np.maximum(radiance.astype(np.float64) * capture.exposure, 0.0)
+    if capture.full_well > 0:
+        electrons = x * capture.full_well
+        electrons = electrons + rng.standard_normal(x.shape) * np.sqrt(electrons)
+        x = electrons / capture.full_well
+    if capture.noise > 0:
+        x = x + rng.standard_normal(x.shape) * capture.noise
+    return np.rint(srgb_encode(np.clip(x, 0.0, 1.0)) * 255.0).astype(np.uint8)
+
+
+def make_capture(layout: Layout, scene: SceneOptions, capture: CaptureOptions, seed: int) -> CaptureResult:
+    """Ensure the render folder for (scene, capture, seed) exists; return where it is."""
+    folder = layout.capture_dir(capture_key(scene, capture, seed))
+    n = capture.n_views
+    if (folder / "ground_truth.json").exists():
+        return CaptureResult(folder, n, 0, 0.0)
+    renders, rendered, seconds = render_views(layout, scene, capture)
+    for sub in ("images", "labels", "positions"):
+        (folder / sub).mkdir(parents=True, exist_ok=True)
+    cam = intrinsics(capture)
+    maps = _distortion_maps(cam) if capture.k1 != 0 else None
+    views = []
+    for i, angle in enumerate(view_angles(capture)):
+        code = cv2.imread(str(renders / f"a{angle:010.5f}.png"), cv2.IMREAD_UNCHANGED)[..., ::-1]
+        radiance = code.astype(np.float32) / RADIANCE_SCALE
+        position = np.load(renders / f"a{angle:010.5f}.npz")["position"]
+        if maps is not None:
+            radiance = cv2.remap(radiance, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            position = cv2.remap(position, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                                 borderValue=0)
+        labels = label_parts(position, scene)
+        image = sensor(radiance, capture, np.random.default_rng([seed, i]))
+        name = view_name(i)
+        cv2.imwrite(str(folder / "images" / name), image[..., ::-1])
+        cv2.imwrite(str(folder / "labels" / name), labels)
+        np.savez_compressed(folder / "positions" / name.replace(".png", ".npz"), position=position)
+        R, t = camera_pose(scene, capture, angle)
+        views.append({"name": name, "angle_deg": angle, "R": R.tolist(), "t": t.tolist()})
+    write_gt_model(folder / "gt_model", scene, cam, views, folder / "labels")
+    import mitsuba
+
+    from .variant import choose_variant
+
+    sx, sy, sz = scene.size_mm
+    truth = {
+        "scene": dataclasses.asdict(scene),
+        "capture": dataclasses.asdict(capture),
+        "seed": seed,
+        "camera": dataclasses.asdict(cam),
+        "views": views,
+        "parts": {str(k): v for k, v in PARTS.items()},
+        "lengths_mm": {"x1": sx, "x2": sx, "y1": sy, "y2": sy, "z1": sz, "z2": sz},
+        "mitsuba": {"version": mitsuba.__version__, "variant": choose_variant()},
+    }
+    # Written last: its presence marks the folder complete.
+    atomic_write_text(folder / "ground_truth.json", json.dumps(truth, indent=1, sort_keys=True))
+    logger.debug("capture %s: %d views (%d rendered)", folder.name, n, rendered)
+    return CaptureResult(folder, n, rendered, seconds)
+
+
+# --------------------------------------------------------------------------------------------
+# Ground-truth reconstruction
+
+
+def sample_surface_points(scene: SceneOptions, per_face: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """Object-frame points on a grid over each visible face and the turntable, with part ids."""
+    pts, parts = [], []
+    g = (np.arange(per_face) + 0.5) / per_face * 1.9 - 0.95  # inside the face, off its edges
+    a, b = np.meshgrid(g, g)
+    for face in cuboid_faces(scene):
+        p = face.centre + a.reshape(-1, 1) * face.u + b.reshape(-1, 1) * face.v
+        pts.append(p)
+        parts += [PART_IDS[face.name]] * len(p)
+    sx, sy, _ = scene.size_mm
+    r0, r1 = 0.5 * math.hypot(sx, sy) * 1.05, turntable_radius(scene) * 0.95
+    rings = max(2, per_face // 6)
+    for k in range(rings):
+        r = r0 + (r1 - r0) * (k + 0.5) / rings
+        m = 6 * per_face
+        phi = 2 * math.pi * (np.arange(m) + 0.5 * k) / m
+        pts.append(np.stack([r * np.cos(phi), r * np.sin(phi), np.zeros(m)], axis=1))
+        parts += [PART_IDS["turntable"]] * m
+    return np.concatenate(pts), np.array(parts)
+
+
+def _normals(parts: np.ndarray) -> np.ndarray:
+    lookup = {PART_IDS["+x"]: (1, 0, 0), PART_IDS["-x"]: (-1, 0, 0), PART_IDS["+y"]: (0, 1, 0),
+              PART_IDS["-y"]: (0, -1, 0), PART_IDS["top"]: (0, 0, 1), PART_IDS["turntable"]: (0, 0, 1)}
+    return np.array([lookup[int(p)] for p in parts], float)
+
+
+def write_gt_model(path: Path, scene: SceneOptions, cam: Camera, views: list[dict],
+                   labels_dir: Path) -> None:
+    """Write the exact reconstruction: true cameras, poses and surface points with the
+    observations the camera would make of them (visible, in frame, label map agreeing)."""
+    import pycolmap
+
+    X, parts = sample_surface_points(scene)
+    normals = _normals(parts)
+    rec = pycolmap.Reconstruction()
+    camera = pycolmap.Camera(model="SIMPLE_RADIAL", width=cam.width, height=cam.height,
+                             params=[cam.f, cam.cx, cam.cy, cam.k1], camera_id=1)
+    rec.add_camera_with_trivial_rig(camera)
+    tracks: dict[int, list[tuple[int, int]]] = {}
+    observations = []
+    for image_id, view in enumerate(views, start=1):
+        R, t = np.array(view["R"]), np.array(view["t"])
+        uv, depth = project(cam, R, t, X)
+        C = camera_centre(R, t)
+        facing = np.einsum("ij,ij->i", normals, C - X) > 0
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height)
+        ok = facing & inside & (depth > 0)
+        labels = cv2.imread(str(labels_dir / view["name"]), cv2.IMREAD_UNCHANGED)
+        idx = np.nonzero(ok)[0]
+        px = np.clip(uv[idx].astype(int), 0, [cam.width - 1, cam.height - 1])
+        idx = idx[labels[px[:, 1], px[:, 0]] == parts[idx]]  # drops occluded points
+        points2D = [pycolmap.Point2D(uv[k]) for k in idx]
+        image = pycolmap.Image(name=view["name"], points2D=pycolmap.Point2DList(points2D),
+                               camera_id=1, image_id=image_id)
+        pose = pycolmap.Rigid3d(pycolmap.Rotation3d(R), t)
+        rec.add_image_with_trivial_frame(image, pose)
+        for p2d, k in enumerate(idx):
+            tracks.setdefault(int(k), []).append((image_id, p2d))
+        observations.append(len(idx))
+    for k, elements in tracks.items():
+        if len(elements) < 2:
+            continue
+        track = pycolmap.Track([pycolmap.TrackElement(i, j) for i, j in elements])
+        rec.add_point3D(X[k], track)
+    path.mkdir(parents=True, exist_ok=True)
+    rec.write(str(path))
+
+
+def load_truth(folder: Path) -> dict:
+    path = Path(folder) / "ground_truth.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{folder} is not a render folder: no ground_truth.json")
+    return json.loads(path.read_text())

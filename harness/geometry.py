@@ -1,0 +1,145 @@
+"""Camera and rigid-body geometry shared by the renderer and the measurement (pure numpy).
+
+Conventions are COLMAP's: ``cam_from_world`` maps object-frame points into an OpenCV camera
+(x right, y down, z forward); pixel (0, 0) is the corner of the top-left pixel, whose centre is
+(0.5, 0.5); SIMPLE_RADIAL distortion is ``x_d = x_u (1 + k1 |x_u|^2)`` in normalised coordinates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A SIMPLE_RADIAL camera: focal length f, principal point (cx, cy), distortion k1."""
+
+    width: int
+    height: int
+    f: float
+    cx: float
+    cy: float
+    k1: float = 0.0
+
+    @staticmethod
+    def from_fov(width: int, height: int, fov_x_deg: float, k1: float = 0.0) -> "Camera":
+        f = 0.5 * width / math.tan(math.radians(fov_x_deg) / 2.0)
+        return Camera(width, height, f, width / 2.0, height / 2.0, k1)
+
+    def scaled(self, sx: float, sy: float | None = None) -> "Camera":
+        """The same lens on an image resized by ``sx`` (and ``sy``) in each direction."""
+        sy = sx if sy is None else sy
+        return Camera(round(self.width * sx), round(self.height * sy), self.f * sx,
+                      self.cx * sx, self.cy * sy, self.k1)
+
+
+def rotation_z(deg: float) -> np.ndarray:
+    a = math.radians(deg)
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+    """``(R, t)`` of an OpenCV camera at ``eye`` looking at ``target``: ``x_cam = R x + t``."""
+    eye = np.asarray(eye, float)
+    z = np.asarray(target, float) - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, np.asarray(up, float))
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    return R, -R @ eye
+
+
+def distort(xy: np.ndarray, k1: float) -> np.ndarray:
+    """Apply SIMPLE_RADIAL distortion to normalised coordinates ``(N, 2)``."""
+    r2 = np.sum(xy * xy, axis=-1, keepdims=True)
+    return xy * (1.0 + k1 * r2)
+
+
+def undistort(xy_d: np.ndarray, k1: float, iterations: int = 20) -> np.ndarray:
+    """Invert :func:`distort` by fixed-point iteration (converges for |k1| r^2 < 1/3)."""
+    xy = np.array(xy_d, float, copy=True)
+    for _ in range(iterations):
+        r2 = np.sum(xy * xy, axis=-1, keepdims=True)
+        xy = xy_d / (1.0 + k1 * r2)
+    return xy
+
+
+def project(cam: Camera, R: np.ndarray, t: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel coordinates ``(N, 2)`` and depths ``(N,)`` of object-frame points ``X (N, 3)``."""
+    Xc = X @ R.T + t
+    z = Xc[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xy = Xc[:, :2] / z[:, None]
+    xy = distort(xy, cam.k1)
+    return np.stack([cam.f * xy[:, 0] + cam.cx, cam.f * xy[:, 1] + cam.cy], axis=1), z
+
+
+def camera_centre(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return -R.T @ t
+
+
+def rotation_angle_deg(R: np.ndarray) -> float:
+    """Angle of the rotation ``R`` in degrees (0 for the identity)."""
+    c = (np.trace(R) - 1.0) / 2.0
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+# --------------------------------------------------------------------------------------------
+# Similarity transforms
+
+
+@dataclass(frozen=True)
+class Similarity:
+    """``y = s R x + t``."""
+
+    s: float
+    R: np.ndarray
+    t: np.ndarray
+
+    def apply(self, X: np.ndarray) -> np.ndarray:
+        return self.s * (np.asarray(X) @ self.R.T) + self.t
+
+
+def umeyama(src: np.ndarray, dst: np.ndarray) -> Similarity:
+    """Least-squares similarity ``dst ~ s R src + t`` (Umeyama 1991). Needs >= 3 points."""
+    src = np.asarray(src, float)
+    dst = np.asarray(dst, float)
+    if len(src) < 3 or src.shape != dst.shape:
+        raise ValueError("umeyama needs two (N, 3) arrays of equal shape with N >= 3")
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    var_s = np.sum(a * a) / len(src)
+    cov = b.T @ a / len(src)
+    U, D, Vt = np.linalg.svd(cov)
+    S = np.eye(3)
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
+        S[2, 2] = -1.0
+    R = U @ S @ Vt
+    s = float(np.trace(np.diag(D) @ S) / var_s) if var_s > 0 else 1.0
+    return Similarity(s, R, mu_d - s * R @ mu_s)
+
+
+def robust_similarity(src: np.ndarray, dst: np.ndarray, iterations: int = 10,
+                      k: float = 3.0) -> tuple[Similarity, np.ndarray]:
+    """Similarity fit with iterative outlier rejection; returns the fit and the inlier mask.
+
+    Each round refits on the points whose residual is within ``k`` robust standard deviations
+    (1.4826 x the median absolute residual) of the previous fit, so a minority of gross
+    outliers (mis-triangulated points) cannot pull the alignment.
+    """
+    mask = np.ones(len(src), bool)
+    sim = umeyama(src, dst)
+    for _ in range(iterations):
+        r = np.linalg.norm(sim.apply(src) - dst, axis=1)
+        sigma = 1.4826 * np.median(r[mask])
+        new = r <= max(k * sigma, 1e-12 * (1.0 + np.abs(dst).max()))
+        if new.sum() < 3 or np.array_equal(new, mask):
+            break
+        mask = new
+        sim = umeyama(src[mask], dst[mask])
+    return sim, mask

@@ -1,0 +1,155 @@
+"""Reconstruction stage: SIFT extraction, ring or exhaustive matching, incremental mapping.
+
+:func:`main` takes a folder of images and a cell folder, writes ``database.db``, every model the
+mapper made under ``sparse/<k>/`` (COLMAP's binary format, for any COLMAP tool), and
+``colmap.log`` with everything COLMAP printed, and returns a :class:`ReconstructionResult`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import shutil
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .config import ReconstructionOptions
+
+
+class StageError(RuntimeError):
+    """A reconstruction that could not proceed, with the stage it stopped in."""
+
+    def __init__(self, stage: str, reason: str):
+        self.stage, self.reason = stage, reason
+        super().__init__(f"{stage}: {reason}")
+
+
+@dataclass
+class ReconstructionResult:
+    """What the mapper produced for one cell."""
+
+    #: Folder of the largest model (most registered images); None when there is none.
+    model_dir: Path | None
+    #: How many separate models the mapper made; more than one is a split reconstruction.
+    n_models: int
+    #: Names of the images the mapper used to initialise, when its log said.
+    initial_pair: tuple[str, str] | None
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+@contextlib.contextmanager
+def redirect_native_stderr(path: Path):
+    """Send everything written to file descriptor 2 (glog included) to ``path``."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with open(path, "ab") as log:
+        os.dup2(log.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+def ring_pairs(names: list[str], overlap: int) -> list[tuple[str, str]]:
+    """Each view with its ``overlap`` successors around the turntable ring (wrapping)."""
+    n = len(names)
+    pairs = set()
+    for i in range(n):
+        for k in range(1, min(overlap, n - 1) + 1):
+            j = (i + k) % n
+            pairs.add((min(i, j), max(i, j)))
+    return [(names[i], names[j]) for i, j in sorted(pairs)]
+
+
+def _apply(obj, values) -> None:
+    for key, value in values:
+        setattr(obj, key, value)
+
+
+def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: int) -> ReconstructionResult:
+    """Reconstruct the images in ``image_dir`` into ``cell_dir``; raise StageError on failure."""
+    import pycolmap
+
+    cell_dir.mkdir(parents=True, exist_ok=True)
+    database = cell_dir / "database.db"
+    sparse = cell_dir / "sparse"
+    log = cell_dir / "colmap.log"
+    for stale in (database, log):
+        stale.unlink(missing_ok=True)
+    shutil.rmtree(sparse, ignore_errors=True)
+    sparse.mkdir()
+    names = sorted(p.name for p in image_dir.glob("*.png"))
+    if len(names) < 2:
+        raise StageError("extraction", f"{len(names)} image(s); a reconstruction needs at least 2")
+    pycolmap.set_random_seed(seed)
+    seconds: dict[str, float] = {}
+
+    reader = pycolmap.ImageReaderOptions()
+    reader.camera_model = options.camera_model
+    extraction = pycolmap.FeatureExtractionOptions()
+    extraction.num_threads = options.num_threads
+    extraction.sift.max_num_features = options.max_num_features
+    _apply(extraction.sift, options.sift)
+    matching = pycolmap.FeatureMatchingOptions()
+    matching.num_threads = options.num_threads
+    _apply(matching.sift, options.matching)
+    verification = pycolmap.TwoViewGeometryOptions()
+    verification.ransac.random_seed = seed
+    _apply(verification, options.verification)
+    mapping = pycolmap.IncrementalPipelineOptions()
+    mapping.num_threads = options.num_threads
+    mapping.random_seed = seed
+    _apply(mapping, options.mapper)
+
+    with redirect_native_stderr(log):
+        t0 = time.perf_counter()
+        pycolmap.extract_features(database, image_dir, image_names=names,
+                                  camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
+                                  extraction_options=extraction, device=pycolmap.Device.cpu)
+        seconds["extract"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        if options.matcher == "sequential":
+            pairs_file = cell_dir / "pairs.txt"
+            pairs_file.write_text("".join(f"{a} {b}\n" for a, b in ring_pairs(names, options.overlap)))
+            pairing = pycolmap.ImportedPairingOptions()
+            pairing.match_list_path = str(pairs_file)
+            pycolmap.match_image_pairs(database, matching_options=matching, pairing_options=pairing,
+                                       verification_options=verification, device=pycolmap.Device.cpu)
+        else:
+            pycolmap.match_exhaustive(database, matching_options=matching,
+                                      verification_options=verification, device=pycolmap.Device.cpu)
+        seconds["match"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        models = pycolmap.incremental_mapping(database, image_dir, sparse, options=mapping)
+        seconds["map"] = time.perf_counter() - t0
+
+    initial = parse_initial_pair(log.read_text(errors="replace"), database)
+    if not models:
+        raise StageError("mapping", "the mapper made no model (no initial pair with enough "
+                         "inliers and triangulation angle)")
+    best = max(models, key=lambda k: (models[k].num_reg_images(), -k))
+    return ReconstructionResult(model_dir=sparse / str(best), n_models=len(models),
+                                initial_pair=initial, seconds=seconds)
+
+
+def parse_initial_pair(log_text: str, database: Path) -> tuple[str, str] | None:
+    """The first initial image pair the mapper reported in its log, as image names."""
+    m = re.search(r"[Ii]nitial image pair #(\d+) and #(\d+)", log_text)
+    if m is None:
+        return None
+    import pycolmap
+
+    db = pycolmap.Database.open(str(database))
+    try:
+        ids = {im.image_id: im.name for im in db.read_all_images()}
+    finally:
+        db.close()
+    a, b = int(m.group(1)), int(m.group(2))
+    if a in ids and b in ids:
+        return ids[a], ids[b]
+    return None

@@ -1,0 +1,99 @@
+"""Choosing Mitsuba's variant without risking the process.
+
+``llvm_ad_rgb`` is several times faster than ``scalar_rgb`` on a CPU, but Dr.Jit's LLVM backend
+needs libLLVM >= 16; with an older library it aborts the whole process inside LLVM rather than
+raising. So the choice is probed in a child process first, and only a variant that rendered a
+tiny scene there is used here. ``HARNESS_MITSUBA_VARIANT`` forces a variant.
+"""
+
+from __future__ import annotations
+
+import functools
+import glob
+import os
+import re
+import subprocess
+import sys
+
+from . import logger
+
+MIN_LLVM = 16
+
+_PROBE = """
+import mitsuba as mi
+mi.set_variant({variant!r})
+scene = mi.load_dict({{"type": "scene", "i": {{"type": "path"}}, "s": {{"type": "sphere"}},
+    "e": {{"type": "constant"}},
+    "c": {{"type": "perspective", "film": {{"type": "hdrfilm", "width": 8, "height": 8}}}}}})
+img = mi.render(scene, spp=4)
+import numpy as np
+assert np.isfinite(np.array(img)).all()
+print("ok")
+"""
+
+
+def find_libllvm(min_version: int = MIN_LLVM) -> str | None:
+    """Path of the newest libLLVM shared library with major version >= ``min_version``."""
+    candidates = []
+    patterns = [
+        "/usr/lib/*/libLLVM*.so*",
+        "/usr/lib/llvm-*/lib/libLLVM*.so*",
+        "/usr/lib/libLLVM*.so*",
+        "/usr/local/lib/libLLVM*.so*",
+    ]
+    for pattern in patterns:
+        for path in glob.glob(pattern):
+            m = re.search(r"libLLVM[-.]?(?:so\.)?(\d+)", os.path.basename(path))
+            if m is None:
+                m = re.search(r"llvm-(\d+)", path)
+            if m and int(m.group(1)) >= min_version:
+                candidates.append((int(m.group(1)), path))
+    if not candidates:
+        return None
+    return max(candidates)[1]
+
+
+def _probe(variant: str, env: dict) -> bool:
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", _PROBE.format(variant=variant)],
+            env=env, capture_output=True, text=True, timeout=180,
+        )
+    except (subprocess.TimeoutExpired, OSError):
+        return False
+    return proc.returncode == 0 and "ok" in proc.stdout
+
+
+@functools.lru_cache(maxsize=1)
+def choose_variant() -> str:
+    """Return the Mitsuba variant to use, setting ``DRJIT_LIBLLVM_PATH`` when llvm is chosen.
+
+    Must run before Mitsuba is first imported in this process.
+    """
+    forced = os.environ.get("HARNESS_MITSUBA_VARIANT")
+    if forced:
+        return forced
+    env = dict(os.environ)
+    if "DRJIT_LIBLLVM_PATH" not in env:
+        lib = find_libllvm()
+        if lib is None:
+            logger.info("no libLLVM >= %d found; Mitsuba runs scalar_rgb", MIN_LLVM)
+            return "scalar_rgb"
+        env["DRJIT_LIBLLVM_PATH"] = lib
+    if _probe("llvm_ad_rgb", env):
+        os.environ["DRJIT_LIBLLVM_PATH"] = env["DRJIT_LIBLLVM_PATH"]
+        logger.info("Mitsuba runs llvm_ad_rgb with %s", env["DRJIT_LIBLLVM_PATH"])
+        return "llvm_ad_rgb"
+    logger.warning("llvm_ad_rgb failed its probe with %s; Mitsuba runs scalar_rgb",
+                   env["DRJIT_LIBLLVM_PATH"])
+    return "scalar_rgb"
+
+
+def mitsuba():
+    """Import Mitsuba with the chosen variant set, and return the module."""
+    variant = choose_variant()
+    import mitsuba as mi
+
+    if mi.variant() != variant:
+        mi.set_variant(variant)
+    return mi
