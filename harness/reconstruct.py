@@ -138,9 +138,20 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
 
 
 def parse_initial_pair(log_text: str, database: Path) -> tuple[str, str] | None:
-    """The first initial image pair the mapper reported in its log, as image names."""
-    m = re.search(r"[Ii]nitial image pair #(\d+) and #(\d+)", log_text)
-    if m is None:
+    """Names of the initial pair of the first model the mapper kept, read from its log.
+
+    The mapper may try (and discard) several initial pairs; the one that counts is the last
+    one registered before "Keeping successful reconstruction".
+    """
+    current = kept = None
+    for line in log_text.splitlines():
+        m = re.search(r"[Ii]nitial image pair #(\d+) and #(\d+)", line)
+        if m:
+            current = int(m.group(1)), int(m.group(2))
+        elif "Keeping successful reconstruction" in line and current is not None:
+            kept = current
+            break
+    if kept is None:
         return None
     import pycolmap
 
@@ -149,7 +160,6 @@ def parse_initial_pair(log_text: str, database: Path) -> tuple[str, str] | None:
         ids = {im.image_id: im.name for im in db.read_all_images()}
     finally:
         db.close()
-    a, b = int(m.group(1)), int(m.group(2))
-    if a in ids and b in ids:
-        return ids[a], ids[b]
+    if kept[0] in ids and kept[1] in ids:
+        return ids[kept[0]], ids[kept[1]]
     return None

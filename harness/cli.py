@@ -1,0 +1,124 @@
+"""Command line: parses arguments and calls the stage entry points; no logic of its own."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+from pathlib import Path
+
+from .config import ConfigError, load_sweep
+from .layout import DEFAULT_RESULTS, Layout, default_cache
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="harness", description=__doc__)
+    p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("sweep", help="run every cell of a sweep file into a results table")
+    s.add_argument("file", type=Path)
+    s.add_argument("--out", type=Path, help="results folder (default results/<name>)")
+    s.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
+    s.add_argument("--dry-run", action="store_true", help="print the cells and the work they imply; run nothing")
+    s.add_argument("--overwrite", action="store_true", help="rerun every cell, replacing results of another configuration")
+    s.add_argument("--no-progress", action="store_true")
+
+    r = sub.add_parser("render", help="render a sweep's scenes (captures) alone")
+    r.add_argument("file", type=Path)
+    r.add_argument("--out", type=Path, help="stage cache to render into (default as for sweep)")
+
+    m = sub.add_parser("measure", help="measure a COLMAP model against a render folder's ground truth")
+    m.add_argument("model", type=Path, help="COLMAP model folder (cameras, images, points3D)")
+    m.add_argument("--scene", type=Path, required=True, help="render folder with ground_truth.json")
+    m.add_argument("--reference", default="y1", help="length the model is scaled to (default y1)")
+    m.add_argument("--json", action="store_true", help="print one JSON object keyed by table column")
+    return p.parse_args(argv)
+
+
+def _load(path: Path):
+    try:
+        return load_sweep(path)
+    except ConfigError as exc:
+        for problem in exc.problems:
+            print(problem, file=sys.stderr)
+        raise SystemExit(2)
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import plan, run_sweep
+
+    sweep = _load(args.file)
+    out = args.out or DEFAULT_RESULTS / sweep.name
+    layout = Layout(out, args.cache or default_cache())
+    if args.dry_run:
+        print(f"sweep {sweep.name}: {len(sweep.cells)} cells")
+        for axis in sweep.axes:
+            print(f"  axis {axis.path}: {list(axis.values)}")
+        print(f"  seeds: {list(sweep.seeds)}")
+        for cell in sweep.cells:
+            vals = ", ".join(f"{k}={v}" for k, v in cell.axis_values)
+            print(f"  {cell.cell_id}  seed={cell.config.seed}  views={cell.config.capture.n_views}  {vals}")
+        w = plan(sweep)
+        print(f"work: {w.renders} view renders, {w.captures} captures, {w.preprocessed} preprocessed "
+              f"image sets, {w.reconstructions} reconstructions (extraction, matching, mapping)")
+        print(f"results would go to {layout.results}")
+        return 0
+    try:
+        df = run_sweep(sweep, layout, overwrite=args.overwrite, progress=not args.no_progress)
+    except ConfigError as exc:
+        for problem in exc.problems:
+            print(problem, file=sys.stderr)
+        return 2
+    ok = int((df["status"] == "ok").sum())
+    print(f"{sweep.name}: {ok}/{len(df)} cells ok; table: {layout.table}")
+    cols = [c for c in ("cell_id", "status", "failure_stage", "registered", "n_views",
+                        "first3_pct_inliers", "mean_abs_pct_error") if c in df.columns]
+    axes = [c for c in df.columns if any(c == a.path.replace("[", "_").replace("]", "").replace(".", "_")
+                                         for a in sweep.axes)]
+    print(df[["seed"] + axes + cols[1:]].to_string(index=False))
+    return 0
+
+
+def cmd_render(args) -> int:
+    from .capture import make_capture
+
+    sweep = _load(args.file)
+    layout = Layout(DEFAULT_RESULTS / sweep.name, args.out or default_cache())
+    done = set()
+    for cell in sweep.cells:
+        c = cell.config
+        key = (c.scene, c.capture, c.seed)
+        if key in done:
+            continue
+        done.add(key)
+        result = make_capture(layout, c.scene, c.capture, c.seed)
+        print(f"{result.path}  ({result.n_views} views, {result.rendered} rendered, "
+              f"{result.seconds_render:.1f} s)")
+    return 0
+
+
+def cmd_measure(args) -> int:
+    from .measure import main as measure
+
+    row = measure(args.model, args.scene, args.reference)
+    if args.json:
+        print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                          for k, v in row.items()}, sort_keys=True))
+    else:
+        for k, v in row.items():
+            print(f"{k:32s} {v}")
+    return 0
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    return {"sweep": cmd_sweep, "render": cmd_render, "measure": cmd_measure}[args.command](args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,204 @@
+"""Running a sweep: every cell through capture, preprocessing, reconstruction, statistics and
+measurement, one row per cell and seed in ``results.csv``.
+
+Failure is data: a cell that fails records its stage and reason and the sweep goes on. A cell
+whose ``record.json`` exists for the same configuration hash is not run again, so an
+interrupted sweep resumes where it stopped; the table is rewritten atomically after each cell.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import __version__, logger
+from .capture import capture_key, make_capture, render_key, view_angles
+from .config import Cell, ConfigError, Sweep, config_hash, stable_hash, to_jsonable
+from .layout import Layout, atomic_write_text
+from .measure import Truth, measure_reconstruction
+from .preprocess import preprocess_folder
+from .reconstruct import StageError
+from .reconstruct import main as reconstruct
+from .stats import database_statistics, model_statistics
+
+
+def _versions() -> dict:
+    import mitsuba
+    import pycolmap
+
+    from .variant import choose_variant
+
+    return {"harness_version": __version__, "pycolmap_version": pycolmap.__version__,
+            "mitsuba_version": mitsuba.__version__, "mitsuba_variant": choose_variant(),
+            "python_version": platform.python_version()}
+
+
+def axis_column(path: str) -> str:
+    """Column name of a swept key path: ``preprocess[1].clip_limit`` -> ``preprocess_1_clip_limit``."""
+    return path.replace("[", "_").replace("]", "").replace(".", "_")
+
+
+def preprocess_key(cell: Cell) -> str:
+    c = cell.config
+    return stable_hash({"capture": capture_key(c.scene, c.capture, c.seed), "steps": c.preprocess})
+
+
+def describe_chain(cell: Cell) -> str:
+    parts = []
+    for s in cell.config.preprocess:
+        parts.append(s.op + "(" + ", ".join(f"{k}={v}" for k, v in s.params) + ")")
+    return " > ".join(parts) or "none"
+
+
+def run_cell(cell: Cell, layout: Layout) -> dict:
+    """Run one cell end to end and return its row (never raises for a scientific failure)."""
+    c = cell.config
+    cell_dir = layout.cell_dir(cell.cell_id)
+    cell_dir.mkdir(parents=True, exist_ok=True)
+    row: dict = {"cell_id": cell.cell_id, "config_hash": config_hash(c), "seed": c.seed}
+    for path, value in cell.axis_values:
+        row[axis_column(path)] = list(value) if isinstance(value, tuple) else value
+    row.update({"angle_step": c.capture.angle_step, "n_views": c.capture.n_views,
+                "preprocess": describe_chain(cell), "matcher": c.reconstruction.matcher,
+                "status": "ok", "failure_stage": "", "failure_reason": ""})
+    stage = "capture"
+    t_cell = time.perf_counter()
+    try:
+        t0 = time.perf_counter()
+        cap = make_capture(layout, c.scene, c.capture, c.seed)
+        row["seconds_render"] = cap.seconds_render
+        row["seconds_capture"] = time.perf_counter() - t0
+        row["render_dir"] = str(cap.path)
+
+        stage = "preprocess"
+        t0 = time.perf_counter()
+        pre = layout.preprocessed_dir(preprocess_key(cell))
+        if not (pre / "done").exists():
+            preprocess_folder(cap.path / "images", pre / "images", c.preprocess)
+            (pre / "done").write_text("")
+        row["seconds_preprocess"] = time.perf_counter() - t0
+        import cv2
+
+        first = cv2.imread(str(next((pre / "images").glob("*.png"))), cv2.IMREAD_UNCHANGED)
+        row["image_width"], row["image_height"] = first.shape[1], first.shape[0]
+
+        stage = "reconstruction"
+        try:
+            result = reconstruct(pre / "images", cell_dir, c.reconstruction, c.seed)
+        finally:
+            if (cell_dir / "database.db").exists():
+                row.update(database_statistics(cell_dir / "database.db"))
+        for k, v in result.seconds.items():
+            row[f"seconds_{k}"] = v
+        row["n_models"] = result.n_models
+        row["initial_pair"] = " ".join(result.initial_pair) if result.initial_pair else ""
+        row["model_dir"] = str(result.model_dir)
+        row.update(model_statistics(result.model_dir))
+
+        stage = "measurement"
+        t0 = time.perf_counter()
+        import pycolmap
+
+        rec = pycolmap.Reconstruction(str(result.model_dir))
+        row.update(measure_reconstruction(rec, Truth(cap.path), c.measurement.reference))
+        row["seconds_measure"] = time.perf_counter() - t0
+        if result.n_models > 1:
+            row["measure_notes"] = (row.get("measure_notes", "") + "; " if row.get("measure_notes") else "") + \
+                f"split reconstruction: {result.n_models} models, the largest measured"
+    except StageError as exc:
+        row.update(status="failed", failure_stage=exc.stage, failure_reason=exc.reason)
+    except Exception as exc:  # failure is data: record it, keep the traceback, go on
+        row.update(status="failed", failure_stage=stage, failure_reason=f"{type(exc).__name__}: {exc}")
+        (cell_dir / "traceback.txt").write_text(traceback.format_exc())
+        logger.warning("cell %s failed in %s: %s", cell.cell_id, stage, exc)
+    if row["status"] == "failed" and "registered" not in row:
+        row.update(model_statistics(None))
+    row["seconds_cell"] = time.perf_counter() - t_cell
+    row.update(_versions())
+    atomic_write_text(cell_dir / "record.json", json.dumps(_clean(row), indent=1, sort_keys=True))
+    return row
+
+
+def _clean(row: dict) -> dict:
+    """JSON-safe copy: NaN becomes null, numpy scalars plain numbers."""
+    out = {}
+    for k, v in row.items():
+        if isinstance(v, (np.floating, float)):
+            v = None if not math.isfinite(float(v)) else float(v)
+        elif isinstance(v, np.integer):
+            v = int(v)
+        out[k] = v
+    return out
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The work a sweep implies, before any is done."""
+
+    cells: int
+    renders: int  # distinct (scene, optics, angle) Mitsuba renders
+    captures: int
+    preprocessed: int
+    reconstructions: int
+
+
+def plan(sweep: Sweep) -> Plan:
+    renders = {(render_key(c.config.scene, c.config.capture), a)
+               for c in sweep.cells for a in view_angles(c.config.capture)}
+    captures = {capture_key(c.config.scene, c.config.capture, c.config.seed) for c in sweep.cells}
+    pre = {preprocess_key(c) for c in sweep.cells}
+    return Plan(len(sweep.cells), len(renders), len(captures), len(pre), len(sweep.cells))
+
+
+def _guard(sweep: Sweep, layout: Layout, overwrite: bool) -> None:
+    resolved = {"name": sweep.name, "cells": [
+        {"cell_id": c.cell_id, "config": to_jsonable(c.config)} for c in sweep.cells]}
+    text = json.dumps(resolved, indent=1, sort_keys=True)
+    if layout.resolved.exists() and layout.resolved.read_text() != text and not overwrite:
+        raise ConfigError([f"{layout.results}: holds results of a different configuration of "
+                           f"this sweep; use --overwrite to replace them, or --out elsewhere"])
+    layout.results.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(layout.resolved, text)
+    import yaml
+
+    atomic_write_text(layout.sweep_file, yaml.safe_dump(sweep.document, sort_keys=False))
+
+
+def run_sweep(sweep: Sweep, layout: Layout, overwrite: bool = False, progress: bool = True) -> pd.DataFrame:
+    """Run (or resume) every cell of ``sweep``; return and save the results table."""
+    from tqdm import tqdm
+
+    _guard(sweep, layout, overwrite)
+    rows = []
+    bar = tqdm(sweep.cells, desc=sweep.name, unit="cell", disable=not progress)
+    for cell in bar:
+        record = layout.cell_dir(cell.cell_id) / "record.json"
+        row = None
+        if record.exists() and not overwrite:
+            saved = json.loads(record.read_text())
+            if saved.get("config_hash") == config_hash(cell.config):
+                row = saved
+        if row is None:
+            row = run_cell(cell, layout)
+        rows.append(row)
+        bar.set_postfix_str(f"{row['status']} {row.get('mean_abs_pct_error', float('nan')) or float('nan'):.2f}%")
+        write_table(rows, layout)
+    return pd.DataFrame(rows)
+
+
+FIRST_COLUMNS = ["cell_id", "seed", "status", "failure_stage", "failure_reason", "angle_step",
+                 "n_views", "registered", "mean_abs_pct_error"]
+
+
+def write_table(rows: list[dict], layout: Layout) -> None:
+    df = pd.DataFrame([_clean(r) for r in rows])
+    cols = [c for c in FIRST_COLUMNS if c in df.columns] + [c for c in df.columns if c not in FIRST_COLUMNS]
+    atomic_write_text(layout.table, df[cols].to_csv(index=False))

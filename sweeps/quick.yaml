@@ -1,0 +1,16 @@
+# quick: a small sweep through every stage (render, sensor model, preprocessing, pycolmap,
+# statistics, measurement). 4 cells at 480 x 360; about 1-2 minutes on 2 cores (first run,
+# renders included; a rerun reuses everything). The 90-degree cells are meant to fail
+# (4 views with no overlap) and show up as failed rows, not crashes.
+name: quick
+scene: {type: cuboid, size_mm: [60, 40, 30], texture: speckle, texture_seed: 0}
+capture:
+  angle_step: [15, 90]
+  resolution: [480, 360]
+  spp: 8
+  noise: 0.01
+preprocess:
+  - {op: resize, factor: 0.9}
+  - {op: clahe, clip_limit: [1.0, 2.0]}
+reconstruction: {matcher: sequential, overlap: 3}
+seeds: [0]
