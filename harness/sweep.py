@@ -123,7 +123,8 @@ def run_cell(cell: Cell, layout: Layout) -> dict:
         row.update(model_statistics(None))
     row["seconds_cell"] = time.perf_counter() - t_cell
     row.update(_versions())
-    atomic_write_text(cell_dir / "record.json", json.dumps(_clean(row), indent=1, sort_keys=True))
+    # Key order is kept (not sorted) so a resumed sweep writes the table with the same columns.
+    atomic_write_text(cell_dir / "record.json", json.dumps(_clean(row), indent=1))
     return row
 
 
