@@ -126,3 +126,19 @@ def test_radial_distortion_ground_truth_stays_exact(cache_layout, tiny_scene, ti
     assert rec.cameras[1].params[3] == pytest.approx(-0.1)
     row = measure_reconstruction(rec, Truth(cap.path))
     assert row["mean_abs_pct_error"] < 0.05
+
+
+def test_defocus_blurs_and_exposure_brightens(cache_layout, tiny_scene, tiny_capture):
+    from dataclasses import replace
+
+    def sharpness_and_mean(capture):
+        cap = make_capture(cache_layout, tiny_scene, capture, seed=0)
+        img = cv2.imread(str(cap.path / "images" / "view_000.png"), cv2.IMREAD_GRAYSCALE)
+        return cv2.Laplacian(img.astype(np.float64), cv2.CV_64F).var(), img.mean()
+
+    base = replace(tiny_capture, angle_step=180.0, spp=32)
+    sharp, mean = sharpness_and_mean(base)
+    blurred, _ = sharpness_and_mean(replace(base, aperture_mm=6.0, focus_mm=120.0))
+    _, bright = sharpness_and_mean(replace(base, exposure=2.0))
+    assert blurred < 0.5 * sharp
+    assert bright > mean + 10
