@@ -1,9 +1,9 @@
 # angle: the paper's Sec. III.A - angle between consecutive views, 3 to 24 degrees, on the
 # cuboid at the paper's 2048 x 1536, no filter, 3 seeds (24 cells). Views are rendered once
 # at the finest step that divides each angle, so 6, 9, 12, 15, 18, 21 and 24 reuse the 3-degree
-# renders. Expected run time on 2 cores: about 3-4 hours (estimated from measured stage costs:
-# ~3 s render per view, ~1.5 s SIFT per image, mapping 2-4x extraction; the 3-degree cells hold
-# 120 views each).
+# renders. Expected run time on 2 cores: about 2 hours, estimated from one measured 9-degree
+# cell at this resolution (render ~7 s per view, sensor model ~4 s per view and seed, SIFT
+# ~2.9 s per image, ring matching + mapping ~0.6 s per view); the 3-degree cells hold 120 views.
 name: angle
 scene: {type: cuboid, size_mm: [60, 40, 30], texture: speckle, texture_seed: 0}
 capture:

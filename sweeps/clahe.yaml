@@ -2,8 +2,8 @@
 # dragonfly; until that scene exists this runs on the cuboid with a low-contrast texture,
 # where local contrast is what CLAHE changes. (No-CLAHE baseline: the same capture with no
 # preprocessing; add it as a separate one-cell sweep until a none-op axis exists.)
-# 3 seeds (24 cells). Expected run time on 2 cores: about 1.5 hours (estimated from measured
-# stage costs).
+# 3 seeds (24 cells). Expected run time on 2 cores: about 1.5 hours, estimated from one measured
+# 9-degree cell at this resolution (~150 s per cell once the capture exists).
 name: clahe
 scene: {type: cuboid, size_mm: [60, 40, 30], texture: noise, texture_contrast: 0.3, texture_seed: 0}
 capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}

@@ -1,7 +1,8 @@
 # convolution: the paper's Sec. III.C - one axis from low pass to high pass on the 9-degree
 # set: signed kernel -k is a k x k Gaussian blur, +k sharpening (image plus its residual
 # against that blur), +-1 the identity; kernels 1, 3, 5, 7, 9. 3 seeds (27 cells).
-# Expected run time on 2 cores: about 1.5-2 hours (estimated from measured stage costs).
+# Expected run time on 2 cores: about 1.5 hours, estimated from one measured 9-degree cell
+# at this resolution (~150 s per cell once the capture exists, ~10 min per seed's capture).
 name: convolution
 scene: {type: cuboid, size_mm: [60, 40, 30], texture: speckle, texture_seed: 0}
 capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}

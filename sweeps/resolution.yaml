@@ -1,7 +1,7 @@
 # resolution: the paper's Sec. III.B - downsampling the 9-degree, 2048 x 1536 image set by
 # factors 0.1 to 1.0 (area interpolation), 3 seeds (30 cells). One render set serves every
-# cell. Expected run time on 2 cores: about 1.5-2 hours (estimated from measured stage costs;
-# the full-resolution cells dominate).
+# cell. Expected run time on 2 cores: about 1 hour, estimated from one measured full-resolution
+# 9-degree cell (595 s, of which 436 s capture); extraction scales with factor^2.
 name: resolution
 scene: {type: cuboid, size_mm: [60, 40, 30], texture: speckle, texture_seed: 0}
 capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}
