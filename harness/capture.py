@@ -31,7 +31,7 @@ from . import logger
 from .config import CaptureOptions, SceneOptions, stable_hash
 from .geometry import Camera, camera_centre, project, undistort
 from .layout import Layout, atomic_write_text
-from .scene import PART_IDS, PARTS, FACE_NAMES, Renderer, camera_pose, cuboid_faces, intrinsics, label_parts, turntable_radius
+from .scene import PART_IDS, PARTS, Renderer, camera_pose, cuboid_faces, intrinsics, label_parts, turntable_radius
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
 SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1")
@@ -214,7 +214,6 @@ def write_gt_model(path: Path, scene: SceneOptions, cam: Camera, views: list[dic
                              params=[cam.f, cam.cx, cam.cy, cam.k1], camera_id=1)
     rec.add_camera_with_trivial_rig(camera)
     tracks: dict[int, list[tuple[int, int]]] = {}
-    observations = []
     for image_id, view in enumerate(views, start=1):
         R, t = np.array(view["R"]), np.array(view["t"])
         uv, depth = project(cam, R, t, X)
@@ -233,7 +232,6 @@ def write_gt_model(path: Path, scene: SceneOptions, cam: Camera, views: list[dic
         rec.add_image_with_trivial_frame(image, pose)
         for p2d, k in enumerate(idx):
             tracks.setdefault(int(k), []).append((image_id, p2d))
-        observations.append(len(idx))
     for k, elements in tracks.items():
         if len(elements) < 2:
             continue

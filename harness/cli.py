@@ -48,7 +48,7 @@ def _load(path: Path):
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import plan, run_sweep
+    from .sweep import axis_column, plan, run_sweep
 
     sweep = _load(args.file)
     out = args.out or DEFAULT_RESULTS / sweep.name
@@ -76,8 +76,7 @@ def cmd_sweep(args) -> int:
     print(f"{sweep.name}: {ok}/{len(df)} cells ok; table: {layout.table}")
     cols = [c for c in ("cell_id", "status", "failure_stage", "registered", "n_views",
                         "first3_pct_inliers", "mean_abs_pct_error") if c in df.columns]
-    axes = [c for c in df.columns if any(c == a.path.replace("[", "_").replace("]", "").replace(".", "_")
-                                         for a in sweep.axes)]
+    axes = [axis_column(a.path) for a in sweep.axes if axis_column(a.path) in df.columns]
     print(df[["seed"] + axes + cols[1:]].to_string(index=False))
     return 0
 

@@ -75,7 +75,7 @@ def pattern(kind: str, shape: tuple[int, int], px_per_mm: float, scale_mm: float
         field = cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), sigma)
         field /= field.std() + 1e-12
         edge = 0.15  # soft edge width, in units of the field's standard deviation
-        return np.clip(0.5 + field / (2 * edge), 0.0, 1.0) ** 1.0
+        return np.clip(0.5 + field / (2 * edge), 0.0, 1.0)
     if kind == "noise":
         out = np.zeros(shape, np.float32)
         for octave in range(4):

@@ -80,16 +80,13 @@ def database_statistics(database: Path, n_first: int = 3) -> dict:
     return out
 
 
-def model_statistics(model_dir: Path | None) -> dict:
-    """Diagnostics of a COLMAP model (NaN / 0 when there is none)."""
+def model_statistics(rec) -> dict:
+    """Diagnostics of a pycolmap Reconstruction (NaN / 0 when ``rec`` is None)."""
     empty = {"registered": 0, "points3D": 0, "mean_reproj_error_px": math.nan,
              "mean_track_length": math.nan}
     empty.update(track_length_histogram([]))
-    if model_dir is None:
+    if rec is None:
         return empty
-    import pycolmap
-
-    rec = pycolmap.Reconstruction(str(model_dir))
     lengths = [p.track.length() for p in rec.points3D.values()]
     out = {
         "registered": rec.num_reg_images(),

@@ -14,7 +14,6 @@ import platform
 import time
 import traceback
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -101,13 +100,13 @@ def run_cell(cell: Cell, layout: Layout) -> dict:
         row["n_models"] = result.n_models
         row["initial_pair"] = " ".join(result.initial_pair) if result.initial_pair else ""
         row["model_dir"] = str(result.model_dir)
-        row.update(model_statistics(result.model_dir))
-
-        stage = "measurement"
-        t0 = time.perf_counter()
         import pycolmap
 
         rec = pycolmap.Reconstruction(str(result.model_dir))
+        row.update(model_statistics(rec))
+
+        stage = "measurement"
+        t0 = time.perf_counter()
         row.update(measure_reconstruction(rec, Truth(cap.path), c.measurement.reference))
         row["seconds_measure"] = time.perf_counter() - t0
         if result.n_models > 1:
