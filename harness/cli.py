@@ -35,6 +35,28 @@ def parse_args(argv=None) -> argparse.Namespace:
     m.add_argument("--scene", type=Path, required=True, help="render folder with ground_truth.json")
     m.add_argument("--reference", default="y1", help="length the model is scaled to (default y1)")
     m.add_argument("--json", action="store_true", help="print one JSON object keyed by table column")
+
+    pl = sub.add_parser("plot", help="the paper's figures (PNG and PDF) from a results folder")
+    pl.add_argument("results", type=Path, help="results folder written by `harness sweep`")
+    pl.add_argument("--out", type=Path, help="figures folder (default RESULTS/figures)")
+
+    an = sub.add_parser("analyze", help="lowest-error setting, inlier peaks, compromise rule, "
+                        "Spearman correlations: report.md and summary.json")
+    an.add_argument("results", type=Path, help="results folder written by `harness sweep`")
+    an.add_argument("--out", type=Path, help="analysis folder (default RESULTS/analysis)")
+
+    ad = sub.add_parser("advise", help="recommend a preprocessing from the first few images, no mapping")
+    ad.add_argument("settings", type=Path, help="sweep file whose preprocess grid lists the candidates "
+                    "(its scene is rendered unless --images is given)")
+    ad.add_argument("--images", type=Path, help="folder of your own photographs in turntable order")
+    ad.add_argument("--first", type=int, default=3, help="images the candidates are compared on (default 3)")
+    ad.add_argument("--overlap-views", type=int, default=6,
+                    help="views matched against view 0 for the overlap check (default 6; 0 skips it)")
+    ad.add_argument("--angle-step", type=float, help="degrees between your photos (sweep mode: the sweep's)")
+    ad.add_argument("--seed", type=int, help="capture seed (default the sweep's first) and RANSAC seed")
+    ad.add_argument("--threads", type=int, help="pycolmap threads (default every core)")
+    ad.add_argument("--out", type=Path, help="output folder (default results/<name>/advice)")
+    ad.add_argument("--cache", type=Path, help="stage cache for renders (sweep mode)")
     return p.parse_args(argv)
 
 
@@ -112,11 +134,68 @@ def cmd_measure(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    from .analysis import load_results
+    from .plot import plot_results
+
+    results = load_results(args.results)
+    files = plot_results(results, args.out or results.directory / "figures")
+    if not files:
+        print(f"{args.results}: the sweep has no swept axis; nothing to plot", file=sys.stderr)
+        return 1
+    for f in files:
+        print(f)
+    return 0
+
+
+def cmd_analyze(args) -> int:
+    from .analysis import analyze
+
+    result = analyze(args.results, args.out)
+    print(result.report.read_text())
+    print(f"report: {result.report}\nsummary: {result.summary}")
+    return 0
+
+
+def cmd_advise(args) -> int:
+    from .advise import advise, candidates, format_advice, list_images
+
+    sweep = _load(args.settings)
+    first = sweep.cells[0].config
+    seed = first.seed if args.seed is None else args.seed
+    if args.images:
+        images = list_images(args.images)
+        angle_step = args.angle_step
+        out = args.out or DEFAULT_RESULTS / sweep.name / f"advice-{args.images.resolve().name}"
+    else:
+        from .capture import make_capture
+
+        layout = Layout(DEFAULT_RESULTS / sweep.name, args.cache or default_cache())
+        cap = make_capture(layout, first.scene, first.capture, seed)
+        images = list_images(cap.path / "images")
+        angle_step = args.angle_step or first.capture.angle_step
+        out = args.out or DEFAULT_RESULTS / sweep.name / "advice"
+    if args.first < 2:
+        print("--first must be at least 2", file=sys.stderr)
+        return 2
+    advice = advise(images, candidates(sweep), first.reconstruction, out, n_first=args.first,
+                    overlap_views=args.overlap_views, angle_step=angle_step, seed=seed, threads=args.threads)
+    print(format_advice(advice, angle_step))
+    print(f"written: {out}")
+    return 0
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    return {"sweep": cmd_sweep, "render": cmd_render, "measure": cmd_measure}[args.command](args)
+    commands = {"sweep": cmd_sweep, "render": cmd_render, "measure": cmd_measure, "plot": cmd_plot,
+                "analyze": cmd_analyze, "advise": cmd_advise}
+    try:
+        return commands[args.command](args)
+    except FileNotFoundError as exc:
+        print(exc, file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

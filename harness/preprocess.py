@@ -181,7 +181,7 @@ def convolution(image: np.ndarray, *, kernel: int) -> np.ndarray:
 
 @register(
     "clahe",
-    clip_limit=Param(float, required=True, lo=0.0, lo_open=True, doc="a number > 0"),
+    clip_limit=Param(float, required=True, lo=0.0, doc="a number >= 0 (0: no CLAHE)"),
     tile_grid=Param(int, default=8, lo=1, hi=256, doc="an integer >= 1"),
 )
 def clahe(image: np.ndarray, *, clip_limit: float, tile_grid: int = 8) -> np.ndarray:
@@ -191,10 +191,16 @@ def clahe(image: np.ndarray, *, clip_limit: float, tile_grid: int = 8) -> np.nda
     images directly. ``clip_limit`` is OpenCV's: the histogram clip height relative to a flat
     histogram. Equalisation runs at 8 bits for uint8 input and 16 bits otherwise. Same shape
     and dtype as the input.
+
+    ``clip_limit=0`` returns the image unchanged: the no-CLAHE baseline of a clip-limit sweep,
+    at the end of the axis where the equalisation fades out. (OpenCV itself would read 0 as
+    no clipping at all, i.e. plain adaptive equalisation, the opposite extreme.)
     """
     _check_image(image)
-    if not clip_limit > 0:
-        raise ValueError(f"CLAHE clip limit must be > 0, got {clip_limit}")
+    if not clip_limit >= 0:
+        raise ValueError(f"CLAHE clip limit must be >= 0, got {clip_limit}")
+    if clip_limit == 0:
+        return image.copy()
     if int(tile_grid) != tile_grid or tile_grid < 1:
         raise ValueError(f"CLAHE tile grid must be an integer >= 1, got {tile_grid}")
     op = cv2.createCLAHE(clipLimit=float(clip_limit), tileGridSize=(int(tile_grid), int(tile_grid)))
@@ -225,21 +231,25 @@ def apply_chain(image: np.ndarray, steps) -> np.ndarray:
     return image
 
 
+def preprocess_file(src: Path, dst: Path, steps) -> Path:
+    """Apply ``steps`` to one image file and write the result to ``dst`` (atomically).
+
+    The image is read as 8-bit RGB (the chain sees RGB channel order) and written as PNG.
+    """
+    bgr = cv2.imread(str(src), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ValueError(f"cannot read image {src}")
+    rgb = apply_chain(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), steps)
+    tmp = dst.with_suffix(".tmp.png")
+    cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    tmp.replace(dst)
+    return dst
+
+
 def preprocess_folder(src: Path, dst: Path, steps) -> list[Path]:
     """Apply ``steps`` to every PNG in ``src``, writing same-named PNGs to ``dst``.
 
     Returns the written paths in name order. Images are read and written as 8-bit RGB.
     """
     dst.mkdir(parents=True, exist_ok=True)
-    written = []
-    for path in sorted(src.glob("*.png")):
-        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if bgr is None:
-            raise ValueError(f"cannot read image {path}")
-        rgb = apply_chain(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), steps)
-        out = dst / path.name
-        tmp = out.with_suffix(".tmp.png")
-        cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-        tmp.replace(out)
-        written.append(out)
-    return written
+    return [preprocess_file(path, dst / path.name, steps) for path in sorted(src.glob("*.png"))]

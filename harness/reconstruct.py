@@ -71,6 +71,46 @@ def _apply(obj, values) -> None:
         setattr(obj, key, value)
 
 
+def extract(database: Path, image_dir: Path, names: list[str], options: ReconstructionOptions) -> None:
+    """SIFT keypoints and descriptors of ``names`` into ``database``, one shared camera."""
+    import pycolmap
+
+    reader = pycolmap.ImageReaderOptions()
+    reader.camera_model = options.camera_model
+    extraction = pycolmap.FeatureExtractionOptions()
+    extraction.num_threads = options.num_threads
+    extraction.sift.max_num_features = options.max_num_features
+    _apply(extraction.sift, options.sift)
+    pycolmap.extract_features(database, image_dir, image_names=names,
+                              camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
+                              extraction_options=extraction, device=pycolmap.Device.cpu)
+
+
+def _matching_options(options: ReconstructionOptions, seed: int):
+    import pycolmap
+
+    matching = pycolmap.FeatureMatchingOptions()
+    matching.num_threads = options.num_threads
+    _apply(matching.sift, options.matching)
+    verification = pycolmap.TwoViewGeometryOptions()
+    verification.ransac.random_seed = seed
+    _apply(verification, options.verification)
+    return matching, verification
+
+
+def match_pairs(database: Path, pairs: list[tuple[str, str]], pairs_file: Path,
+                options: ReconstructionOptions, seed: int) -> None:
+    """Putative matches and verified two-view geometry of the listed image pairs only."""
+    import pycolmap
+
+    matching, verification = _matching_options(options, seed)
+    pairs_file.write_text("".join(f"{a} {b}\n" for a, b in pairs))
+    pairing = pycolmap.ImportedPairingOptions()
+    pairing.match_list_path = str(pairs_file)
+    pycolmap.match_image_pairs(database, matching_options=matching, pairing_options=pairing,
+                               verification_options=verification, device=pycolmap.Device.cpu)
+
+
 def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: int) -> ReconstructionResult:
     """Reconstruct the images in ``image_dir`` into ``cell_dir``; raise StageError on failure."""
     import pycolmap
@@ -88,19 +128,6 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
         raise StageError("extraction", f"{len(names)} image(s); a reconstruction needs at least 2")
     pycolmap.set_random_seed(seed)
     seconds: dict[str, float] = {}
-
-    reader = pycolmap.ImageReaderOptions()
-    reader.camera_model = options.camera_model
-    extraction = pycolmap.FeatureExtractionOptions()
-    extraction.num_threads = options.num_threads
-    extraction.sift.max_num_features = options.max_num_features
-    _apply(extraction.sift, options.sift)
-    matching = pycolmap.FeatureMatchingOptions()
-    matching.num_threads = options.num_threads
-    _apply(matching.sift, options.matching)
-    verification = pycolmap.TwoViewGeometryOptions()
-    verification.ransac.random_seed = seed
-    _apply(verification, options.verification)
     mapping = pycolmap.IncrementalPipelineOptions()
     mapping.num_threads = options.num_threads
     mapping.random_seed = seed
@@ -108,19 +135,13 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
 
     with redirect_native_stderr(log):
         t0 = time.perf_counter()
-        pycolmap.extract_features(database, image_dir, image_names=names,
-                                  camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
-                                  extraction_options=extraction, device=pycolmap.Device.cpu)
+        extract(database, image_dir, names, options)
         seconds["extract"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         if options.matcher == "sequential":
-            pairs_file = cell_dir / "pairs.txt"
-            pairs_file.write_text("".join(f"{a} {b}\n" for a, b in ring_pairs(names, options.overlap)))
-            pairing = pycolmap.ImportedPairingOptions()
-            pairing.match_list_path = str(pairs_file)
-            pycolmap.match_image_pairs(database, matching_options=matching, pairing_options=pairing,
-                                       verification_options=verification, device=pycolmap.Device.cpu)
+            match_pairs(database, ring_pairs(names, options.overlap), cell_dir / "pairs.txt", options, seed)
         else:
+            matching, verification = _matching_options(options, seed)
             pycolmap.match_exhaustive(database, matching_options=matching,
                                       verification_options=verification, device=pycolmap.Device.cpu)
         seconds["match"] = time.perf_counter() - t0

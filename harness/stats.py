@@ -53,8 +53,12 @@ def track_length_histogram(lengths) -> dict[str, int]:
     return out
 
 
-def database_statistics(database: Path, n_first: int = 3) -> dict:
-    """Early feature/match statistics from a COLMAP database (images in name order)."""
+def database_counts(database: Path, pairs: list[tuple[int, int]] | None = None):
+    """Images in name order, keypoints per image, and ``(i, j, putative, inliers)`` per pair.
+
+    ``pairs`` index the name-ordered images; by default every consecutive pair around the ring
+    (last view to first included when there are more than two).
+    """
     import pycolmap
 
     db = pycolmap.Database.open(str(database))
@@ -62,18 +66,24 @@ def database_statistics(database: Path, n_first: int = 3) -> dict:
         images = sorted(db.read_all_images(), key=lambda im: im.name)
         features = [db.num_keypoints_for_image(im.image_id) for im in images]
         n = len(images)
-
-        def pair(i: int, j: int) -> tuple[int, int, int, int]:
+        if pairs is None:
+            pairs = [(i, (i + 1) % n) for i in range(n if n > 2 else n - 1)]
+        counts = []
+        for i, j in pairs:
             a, b = images[i].image_id, images[j].image_id
             putative = db.read_matches(a, b).shape[0] if db.exists_matches(a, b) else 0
             inliers = (db.read_two_view_geometry(a, b).inlier_matches.shape[0]
                        if db.exists_two_view_geometry(a, b) else 0)
-            return i, j, putative, inliers
-
-        ring = [pair(i, (i + 1) % n) for i in range(n if n > 2 else n - 1)]
+            counts.append((i, j, putative, inliers))
     finally:
         db.close()
-    k = min(n_first, n)
+    return [im.name for im in images], features, counts
+
+
+def database_statistics(database: Path, n_first: int = 3) -> dict:
+    """Early feature/match statistics from a COLMAP database (images in name order)."""
+    names, features, ring = database_counts(database)
+    k = min(n_first, len(names))
     first = [p for p in ring if p[0] < k - 1 and p[1] == p[0] + 1]
     out = summarise_pairs(features[:k], first, "first3")
     out.update(summarise_pairs(features, ring, "all"))

@@ -94,3 +94,23 @@ def test_measure_command_prints_table_columns(sweep_run, capsys):
     df_cols = set(pd.read_csv(out / "results.csv").columns)
     assert set(printed) <= df_cols
     assert not math.isnan(printed["mean_abs_pct_error"])
+
+
+def test_advisor_reproduces_the_sweeps_first_three_statistics(sweep_run, tmp_path):
+    """The advisor runs the same extraction and matching as a cell, without mapping."""
+    sweep, out, cache, _ = sweep_run
+    assert main(["advise", str(sweep), "--cache", str(cache), "--out", str(tmp_path), "--overlap-views", "0"]) == 0
+    advice = pd.read_csv(tmp_path / "advice.csv").iloc[0]
+    cell = pd.read_csv(out / "results.csv").set_index("capture_angle_step").loc[15.0]
+    for stat in ("features", "putative", "inliers", "pct_matched", "pct_inliers"):
+        assert advice[stat] == pytest.approx(cell[f"first3_{stat}"], rel=1e-9), stat
+
+
+def test_analyze_and_plot_a_real_sweep(sweep_run):
+    _, out, _, _ = sweep_run
+    assert main(["analyze", str(out)]) == 0
+    summary = json.loads((out / "analysis" / "summary.json").read_text())
+    (axis,) = summary["axes"]
+    assert axis["lowest_error_value"] == 15.0  # the 90-degree cell failed
+    assert summary["failed"] == 1
+    assert (out / "analysis" / "figures" / "errors_capture_angle_step.pdf").exists()

@@ -104,13 +104,20 @@ def test_regression_pinned_values():
 @pytest.mark.parametrize("call", [
     lambda x: gaussian_blur(x, kernel=4),
     lambda x: high_pass(x, kernel=0),
-    lambda x: clahe(x, clip_limit=0),
+    lambda x: clahe(x, clip_limit=-1),
     lambda x: resize(x, factor=1.2),
     lambda x: convolution(x, kernel=2),
 ])
 def test_bad_parameters_raise_value_error(call):
     with pytest.raises(ValueError):
         call(image(np.uint8))
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32])
+def test_clahe_clip_limit_zero_is_the_unchanged_baseline(dtype):
+    x = image(dtype)
+    y = clahe(x, clip_limit=0)
+    assert y.dtype == x.dtype and np.array_equal(y, x) and y is not x
 
 
 def test_bad_image_raises_value_error():

@@ -1,0 +1,286 @@
+"""The early-inlier advisor (paper Sec. IV.B and V): choose a preprocessing from the first few
+images alone, with no reconstruction, and check that consecutive views overlap enough.
+
+For each candidate setting, the first ``n_first`` images (default 3) in turntable order are
+preprocessed, SIFT features are extracted and consecutive pairs matched and geometrically
+verified with the same pycolmap options a sweep uses, so the figures equal a sweep cell's
+``first3_*`` columns for the same images. The recommendation is
+:func:`harness.analysis.compromise` over the candidates in sweep order.
+
+The overlap check follows the paper's capture app (Appendix B), which counted ratio-test
+matches between the last photo taken and the live view, and prompted for the next photo when
+they fell to 30-50 % of the count just after the last photo. Here view 0 is matched with views
+1..K; the putative matches of pair (0, k) relative to pair (0, 1), the closest available
+stand-in for the app's reference, tell at which multiple of the input step the app would have
+prompted (ratio <= 50 %) and beyond which it would have been too late (< 30 %).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import logger
+from .analysis import compromise, highest_inliers, value_label
+from .config import PreprocessStep, ReconstructionOptions, Sweep
+from .layout import atomic_write_text
+from .reconstruct import extract, match_pairs, redirect_native_stderr
+from .stats import database_counts, summarise_pairs
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+#: The app prompted for a new photo when matches fell between these fractions of its reference.
+PROMPT_BAND = (0.30, 0.50)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One preprocessing setting to try, in the order the sweep lists it."""
+
+    label: str
+    value: object  # the swept value (for ordering and plots); the label when several vary
+    steps: tuple[PreprocessStep, ...]
+
+
+def describe_steps(steps) -> str:
+    return " > ".join(s.op + "(" + ", ".join(f"{k}={v}" for k, v in s.params) + ")" for s in steps) or "none"
+
+
+def candidates(sweep: Sweep) -> list[Candidate]:
+    """The distinct preprocessing chains of a sweep, in cell order."""
+    pre_axes = [a.path for a in sweep.axes if a.path.startswith("preprocess")]
+    out, seen = [], set()
+    for cell in sweep.cells:
+        steps = cell.config.preprocess
+        if steps in seen:
+            continue
+        seen.add(steps)
+        values = dict(cell.axis_values)
+        value = values[pre_axes[0]] if len(pre_axes) == 1 else describe_steps(steps)
+        out.append(Candidate(describe_steps(steps), value, steps))
+    return out
+
+
+def list_images(folder: Path) -> list[Path]:
+    """Image files of a folder in name order (taken as turntable order)."""
+    files = sorted(p for p in Path(folder).iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
+    if not files:
+        raise FileNotFoundError(f"{folder}: no images ({', '.join(IMAGE_SUFFIXES)})")
+    return files
+
+
+def _prepare(images: list[Path], steps, folder: Path) -> list[str]:
+    from .preprocess import preprocess_file
+
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
+    names = [f"view_{k:03d}.png" for k in range(len(images))]
+    for src, name in zip(images, names):
+        preprocess_file(src, folder / name, steps)
+    return names
+
+
+def pair_statistics(images: list[Path], steps, pairs: list[tuple[int, int]], options: ReconstructionOptions,
+                    work: Path, seed: int) -> tuple[list[int], list[tuple[int, int, int, int]]]:
+    """Features per image and ``(i, j, putative, inliers)`` per pair after preprocessing."""
+    names = _prepare(images, steps, work / "images")
+    database = work / "database.db"
+    database.unlink(missing_ok=True)
+    with redirect_native_stderr(work / "colmap.log"):
+        extract(database, work / "images", names, options)
+        match_pairs(database, [(names[i], names[j]) for i, j in pairs], work / "pairs.txt", options, seed)
+    _, features, counts = database_counts(database, pairs)
+    return features, counts
+
+
+def early_statistics(images: list[Path], steps, options: ReconstructionOptions, work: Path,
+                     seed: int) -> tuple[dict, list]:
+    """Mean features, putative matches, inliers and the two percentages of consecutive pairs,
+    and the ``(i, i + 1, putative, inliers)`` counts they come from."""
+    pairs = [(i, i + 1) for i in range(len(images) - 1)]
+    features, counts = pair_statistics(images, steps, pairs, options, work, seed)
+    s = summarise_pairs(features, counts, "s")
+    return {k[2:]: v for k, v in s.items()}, counts
+
+
+@dataclass
+class Overlap:
+    """Matches of view 0 with views 1..K relative to pair (0, 1)."""
+
+    table: pd.DataFrame  # k, angle, putative, inliers, ratio
+    prompt_k: int | None  # first k whose ratio is within or below the app's band
+    last_safe_k: int | None  # last k whose ratio is still >= the band's lower edge
+    consecutive_ok: bool  # every consecutive pair of the first images kept >= 50 % and enough inliers
+
+
+@dataclass
+class Advice:
+    """What the advisor measured and recommends."""
+
+    table: pd.DataFrame
+    pick: Candidate | None
+    highest: Candidate | None
+    overlap: Overlap | None
+    n_first: int
+    seconds: float
+    files: list[Path] = field(default_factory=list)
+
+
+def overlap_check(images: list[Path], steps, options: ReconstructionOptions, work: Path, seed: int,
+                  angle_step: float | None, min_inliers: int = 100, consecutive=None) -> Overlap:
+    """Ratios of pair (0, k) to pair (0, 1) for k = 1..len(images) - 1 (see module docstring)."""
+    pairs = [(0, k) for k in range(1, len(images))]
+    _, counts = pair_statistics(images, steps, pairs, options, work, seed)
+    ref = counts[0][2] if counts else 0
+    rows = []
+    for _, k, putative, inliers in counts:
+        rows.append({"k": k, "angle_deg": k * angle_step if angle_step else math.nan, "putative": putative,
+                     "inliers": inliers, "ratio": putative / ref if ref else math.nan})
+    table = pd.DataFrame(rows)
+    prompt = next((r["k"] for r in rows if r["ratio"] <= PROMPT_BAND[1]), None)
+    safe = None
+    for r in rows:
+        if not r["ratio"] >= PROMPT_BAND[0]:
+            break
+        safe = r["k"]
+    ok = True
+    if consecutive:
+        ok = all(inl >= min_inliers and (ref == 0 or put >= PROMPT_BAND[1] * ref)
+                 for _, _, put, inl in consecutive)
+    return Overlap(table, prompt, safe, ok)
+
+
+def advise(images: list[Path], cands: list[Candidate], options: ReconstructionOptions, out: Path, *,
+           n_first: int = 3, overlap_views: int = 6, angle_step: float | None = None, seed: int = 0,
+           threads: int | None = None) -> Advice:
+    """Try every candidate on the first ``n_first`` images and recommend one; write the files."""
+    import dataclasses
+
+    if len(images) < 2:
+        raise ValueError(f"the advisor needs at least 2 images, got {len(images)}")
+    if not cands:
+        raise ValueError("no candidate settings")
+    threads = threads or os.cpu_count() or 1
+    options = dataclasses.replace(options, num_threads=threads)
+    out = Path(out)
+    work = out / "work"
+    t_all = time.perf_counter()
+    first = images[:n_first]
+    rows, counts = [], []
+    for i, c in enumerate(cands):
+        t0 = time.perf_counter()
+        s, pairs = early_statistics(first, c.steps, options, work / f"{i:03d}", seed)
+        counts.append(pairs)
+        rows.append({"setting": c.label, "value": c.value, **s, "seconds": time.perf_counter() - t0})
+        logger.info("advise %s: %s", c.label, s)
+    table = pd.DataFrame(rows)
+    rule = compromise(table["pct_inliers"], table["pct_matched"], table["features"])
+    table["imbalance"] = rule.imbalance
+    table["inlier_peak"] = [i in rule.peaks for i in range(len(table))]
+    pick = cands[rule.index] if rule.index is not None else None
+    h = highest_inliers(table["pct_inliers"])
+    highest = cands[h] if h is not None else None
+
+    ov = None
+    if overlap_views >= 2 and len(images) >= 3:
+        steps = pick.steps if pick else ()
+        k = min(overlap_views, len(images) - 1)
+        consecutive = counts[rule.index] if pick is not None else None
+        ov = overlap_check(images[:k + 1], steps, options, work / "overlap", seed, angle_step,
+                           consecutive=consecutive)
+    advice = Advice(table, pick, highest, ov, len(first), time.perf_counter() - t_all)
+    advice.files = _write(advice, out, angle_step)
+    shutil.rmtree(work, ignore_errors=True)
+    return advice
+
+
+def _write(advice: Advice, out: Path, angle_step) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "advice.csv"]
+    atomic_write_text(files[0], advice.table.to_csv(index=False))
+    summary = {"n_first": advice.n_first, "seconds": advice.seconds,
+               "pick": advice.pick.label if advice.pick else None,
+               "pick_value": advice.pick.value if advice.pick else None,
+               "highest_inliers": advice.highest.label if advice.highest else None,
+               "settings": json.loads(advice.table.to_json(orient="records"))}
+    if advice.overlap is not None:
+        o = advice.overlap
+        atomic_write_text(out / "overlap.csv", o.table.to_csv(index=False))
+        files.append(out / "overlap.csv")
+        summary["overlap"] = {
+            "input_angle_step": angle_step, "prompt_k": o.prompt_k, "last_safe_k": o.last_safe_k,
+            "consecutive_ok": o.consecutive_ok,
+            "ratios": json.loads(o.table.to_json(orient="records"))}
+    atomic_write_text(out / "advice.json", json.dumps(summary, indent=1, sort_keys=True, default=str))
+    files.append(out / "advice.json")
+    files += plot_advice(advice, out / "advice")
+    return files
+
+
+def plot_advice(advice: Advice, stem: Path) -> list[Path]:
+    from .plot import COLUMN_WIDTH_IN, PANEL_HEIGHT_IN, _style
+
+    plt = _style()
+    t = advice.table
+    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in t["value"])
+    x = t["value"].astype(float).to_numpy() if numeric else np.arange(len(t))
+    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, PANEL_HEIGHT_IN))
+    ax.plot(x, t["pct_matched"], "o-", label="% matched")
+    ax.plot(x, t["pct_inliers"], "^-", label="% inliers")
+    ax.set_ylabel(f"First {advice.n_first} images (%)")
+    ax2 = ax.twinx()
+    ax2.plot(x, t["features"], "s--", color="tab:green", label="mean features")
+    ax2.set_ylabel("Mean extracted features")
+    if advice.pick is not None:
+        xi = x[[c == advice.pick.label for c in t["setting"]].index(True)]
+        ax.axvline(xi, color="red", linewidth=0.8, linestyle=":", label="recommended")
+    if not numeric:
+        ax.set_xticks(x, [value_label(v) for v in t["value"]], rotation=30, ha="right")
+    ax.set_xlabel("Setting")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, loc="best", frameon=False)
+    ax.grid(True, linewidth=0.3, alpha=0.5)
+    fig.tight_layout()
+    files = []
+    for ext in (".png", ".pdf"):
+        p = stem.with_suffix(ext)
+        fig.savefig(p, bbox_inches="tight")
+        files.append(p)
+    plt.close(fig)
+    return files
+
+
+def format_advice(advice: Advice, angle_step=None) -> str:
+    """The table and the verdicts as the command prints them."""
+    t = advice.table
+    lines = [f"{'setting':40s} {'features':>9s} {'putative':>9s} {'inliers':>8s} {'%matched':>9s} {'%inliers':>9s}"]
+    for _, r in t.iterrows():
+        mark = " <- recommended" if advice.pick and r["setting"] == advice.pick.label else (
+            " (peak)" if r["inlier_peak"] else "")
+        lines.append(f"{r['setting'][:40]:40s} {r['features']:9.0f} {r['putative']:9.0f} {r['inliers']:8.0f} "
+                     f"{r['pct_matched']:9.1f} {r['pct_inliers']:9.1f}{mark}")
+    lines.append(f"recommended: {advice.pick.label if advice.pick else 'none (no setting matched)'}; "
+                 f"highest % inliers: {advice.highest.label if advice.highest else '-'}; "
+                 f"{len(t)} settings on {advice.n_first} images in {advice.seconds:.1f} s")
+    o = advice.overlap
+    if o is not None:
+        unit = (lambda k: f"{k} x input step = {k * angle_step:g} deg") if angle_step else (lambda k: f"{k} x input step")
+        lines.append("overlap (matches of view 0 with view k, relative to view 1): " + ", ".join(
+            f"k={int(r.k)} {r.ratio:.0%}" for r in o.table.itertuples()))
+        lines.append("consecutive views overlap enough" if o.consecutive_ok else
+                     "WARNING: consecutive views overlap too little (under 100 inliers or 50 % of the reference)")
+        if o.prompt_k is not None:
+            lines.append(f"the capture app would have prompted for the next photo at {unit(o.prompt_k)}")
+        else:
+            lines.append(f"matches stayed above 50 % up to {unit(int(o.table.k.max()))}: a larger step is likely safe")
+        if o.last_safe_k is not None:
+            lines.append(f"largest step with matches >= 30 % of the reference: {unit(o.last_safe_k)}")
+    return "\n".join(lines)

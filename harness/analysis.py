@@ -1,0 +1,440 @@
+"""Analysis of a results table: the lowest-error setting, the early-inlier peaks, the paper's
+compromise rule, and rank correlations between early statistics and the length error.
+
+The paper (Sec. IV.B) claims that, for every parameter, one of the peaks of the first three
+images' percent inliers "corresponds to a quantitative compromise between the percentage of
+matched features and the mean extracted features", and that this peak sits at the setting with
+the lowest reconstruction error. :func:`compromise` makes that rule exact so it can be tested:
+
+1. candidates are the local maxima of percent inliers along the swept parameter
+   (:func:`local_peaks`; end points count, plateaus count once);
+2. percent matched and mean features are each scaled to [0, 1] over all settings (min-max);
+3. a candidate's *imbalance* is its distance from the median setting on both scales,
+   ``|m - median(m)| + |f - median(f)|``; the candidate with the smallest imbalance wins, ties
+   going to the higher percent inliers.
+
+The paper's own wording for the advisor ("the highest percentage of inlying matches and a mean
+or median value for the mean extracted features and percentage of matched features") is this
+rule with the median. :func:`highest_inliers` is the plain global maximum, reported beside it.
+
+Everything here is a pure function of tables; :func:`analyze` reads a results folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .config import Sweep, parse_sweep
+
+#: Early statistics of the first three images, as the paper's Figs 5, 6, 8, 9, 12 and 13 plot.
+EARLY = ("first3_features", "first3_putative", "first3_inliers", "first3_pct_matched", "first3_pct_inliers")
+ERROR = "mean_abs_pct_error"
+
+
+# --------------------------------------------------------------------------------------------
+# Pure rules
+
+
+def local_peaks(values) -> list[int]:
+    """Indices of the local maxima of a sequence; NaN entries are skipped over.
+
+    An end point is a peak when it is above its one neighbour; a plateau of equal maxima
+    counts once, at its first index; a sequence with one finite value has that one peak.
+    """
+    y = np.asarray(values, float)
+    idx = [i for i in range(len(y)) if math.isfinite(y[i])]
+    if not idx:
+        return []
+    if len(idx) == 1:
+        return idx
+    finite = y[idx]
+    peaks = []
+    k = 0
+    while k < len(finite):
+        j = k
+        while j + 1 < len(finite) and finite[j + 1] == finite[k]:
+            j += 1  # plateau k..j
+        left = finite[k - 1] if k > 0 else -math.inf
+        right = finite[j + 1] if j + 1 < len(finite) else -math.inf
+        if finite[k] > left and finite[k] > right:
+            peaks.append(idx[k])
+        k = j + 1
+    return peaks
+
+
+def _unit(values) -> np.ndarray:
+    y = np.asarray(values, float)
+    ok = np.isfinite(y)
+    if not ok.any():
+        return np.full_like(y, math.nan)
+    lo, hi = np.min(y[ok]), np.max(y[ok])
+    return np.where(ok, 0.5 if hi == lo else (y - lo) / (hi - lo if hi > lo else 1.0), math.nan)
+
+
+@dataclass(frozen=True)
+class Compromise:
+    """Result of the compromise rule over settings in parameter order."""
+
+    #: Index of the chosen setting, or None when no setting has a finite percent inliers.
+    index: int | None
+    #: Indices of the local maxima of percent inliers (the candidates).
+    peaks: tuple[int, ...]
+    #: Imbalance of every setting (NaN where undefined); the chosen peak has the smallest.
+    imbalance: tuple[float, ...]
+
+
+def compromise(pct_inliers, pct_matched, features) -> Compromise:
+    """The paper's rule: the percent-inliers peak that best balances matched % and features."""
+    peaks = local_peaks(pct_inliers)
+    m, f = _unit(pct_matched), _unit(features)
+    med_m = float(np.nanmedian(m)) if np.isfinite(m).any() else math.nan
+    med_f = float(np.nanmedian(f)) if np.isfinite(f).any() else math.nan
+    imbalance = np.abs(m - med_m) + np.abs(f - med_f)
+    if not peaks:
+        return Compromise(None, (), tuple(float(v) for v in imbalance))
+    inl = np.asarray(pct_inliers, float)
+    # NaN imbalance (a statistic missing) ranks after every finite one.
+    best = min(peaks, key=lambda i: (imbalance[i] if math.isfinite(imbalance[i]) else math.inf, -inl[i]))
+    return Compromise(best, tuple(peaks), tuple(float(v) for v in imbalance))
+
+
+def highest_inliers(pct_inliers) -> int | None:
+    """Index of the global maximum of percent inliers (first one on ties), None if all NaN."""
+    y = np.asarray(pct_inliers, float)
+    return None if not np.isfinite(y).any() else int(np.nanargmax(y))
+
+
+def lowest_error(errors, n_failed=None) -> int | None:
+    """Index of the setting with the lowest mean |%E|.
+
+    A setting some of whose cells failed is only chosen when every setting had failures: a
+    researcher would not pick a preprocessing that loses the reconstruction on some seeds.
+    """
+    e = np.asarray(errors, float)
+    ok = np.isfinite(e)
+    if n_failed is not None:
+        clean = ok & (np.asarray(n_failed) == 0)
+        if clean.any():
+            ok = clean
+    if not ok.any():
+        return None
+    return int(np.flatnonzero(ok)[np.argmin(e[ok])])
+
+
+def spearman(x, y) -> tuple[float, float, int]:
+    """Spearman rank correlation ``(rho, two-sided p, n)`` over pairs where both are finite.
+
+    NaN for rho and p with fewer than 3 pairs or a constant variable.
+    """
+    from scipy.stats import spearmanr
+
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    n = int(ok.sum())
+    if n < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
+        return math.nan, math.nan, n
+    res = spearmanr(x[ok], y[ok])
+    return float(res.statistic), float(res.pvalue), n
+
+
+# --------------------------------------------------------------------------------------------
+# Results folders
+
+
+@dataclass(frozen=True)
+class AxisInfo:
+    """A swept parameter as the table shows it."""
+
+    path: str  # key path in the sweep file, e.g. preprocess[0].clip_limit
+    column: str  # its column in results.csv
+    values: tuple  # in sweep order
+    zipped: tuple[str, ...] = ()  # columns that vary together with it
+
+    @property
+    def numeric(self) -> bool:
+        return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in self.values)
+
+
+@dataclass(frozen=True)
+class Results:
+    """A results folder: its table, the sweep that made it and the swept axes."""
+
+    directory: Path
+    table: pd.DataFrame
+    sweep: Sweep
+    axes: tuple[AxisInfo, ...]
+
+
+def value_key(v):
+    """Hashable, comparable form of an axis value (lists from JSON/CSV become tuples)."""
+    if isinstance(v, list):
+        return tuple(value_key(x) for x in v)
+    if isinstance(v, str) and v.startswith("["):
+        try:
+            return value_key(json.loads(v))
+        except json.JSONDecodeError:
+            return v
+    return v
+
+
+def value_label(v) -> str:
+    v = value_key(v)
+    if isinstance(v, tuple):
+        return "x".join(str(x) for x in v)
+    if isinstance(v, float) and v.is_integer():
+        return str(int(v)) if abs(v) >= 1 or v == 0 else str(v)
+    return str(v)
+
+
+def load_results(directory: Path) -> Results:
+    """Read ``results.csv`` and the sweep saved beside it."""
+    import yaml
+
+    from .sweep import axis_column
+
+    directory = Path(directory)
+    table_file = directory / "results.csv"
+    sweep_file = directory / "sweep.yaml"
+    for f in (table_file, sweep_file):
+        if not f.exists():
+            raise FileNotFoundError(f"{f} not found: is {directory} a results folder written by `harness sweep`?")
+    sweep = parse_sweep(yaml.safe_load(sweep_file.read_text()), str(sweep_file))
+    table = pd.read_csv(table_file)
+    zipped_with: dict[str, list[str]] = {}
+    for group in sweep.document.get("zip") or []:
+        for path in group:
+            zipped_with[path] = [p for p in group if p != path]
+    axes, seen = [], set()
+    for axis in sweep.axes:
+        if axis.path in seen:
+            continue
+        others = zipped_with.get(axis.path, [])
+        seen.update([axis.path, *others])
+        col = axis_column(axis.path)
+        if col in table.columns:
+            table[col] = table[col].map(value_key)
+        axes.append(AxisInfo(axis.path, col, tuple(value_key(v) for v in axis.values),
+                             tuple(axis_column(p) for p in others)))
+    return Results(directory, table, sweep, tuple(axes))
+
+
+def groups(results: Results, axis: AxisInfo) -> list[tuple[dict, pd.DataFrame]]:
+    """Subtables of the cells that differ only in ``axis`` (one per combination of the others)."""
+    others = [a for a in results.axes if a is not axis and a.column in results.table.columns]
+    if not others:
+        return [({}, results.table)]
+    out = []
+    for key, sub in results.table.groupby([a.column for a in others], sort=False, dropna=False):
+        key = key if isinstance(key, tuple) else (key,)
+        out.append(({a.path: value_key(k) for a, k in zip(others, key)}, sub))
+    return out
+
+
+def summarise(table: pd.DataFrame, axis: AxisInfo, metrics) -> pd.DataFrame:
+    """One row per axis value (sweep order): cells, failures, and mean and sd of each metric.
+
+    Metrics are averaged over the cells where they are finite: length errors over successful
+    cells only, early statistics also over cells whose mapping failed (their matching ran).
+    """
+    rows = []
+    for v in axis.values:
+        sub = table[table[axis.column].map(value_key) == v] if axis.column in table.columns else table.iloc[:0]
+        ok = sub[sub["status"] == "ok"]
+        stages = sub.loc[sub["status"] != "ok", "failure_stage"].dropna()
+        row = {"value": v, "label": value_label(v), "n_cells": len(sub), "n_ok": len(ok),
+               "n_failed": len(sub) - len(ok),
+               "failure": stages.mode().iloc[0] if len(stages) else ""}
+        for m in metrics:
+            col = sub[m] if m in sub.columns else pd.Series(dtype=float)
+            if m.startswith(("pct_error_", "mean_abs_pct_error", "length_")):
+                col = ok[m] if m in ok.columns else col.iloc[:0]
+            col = pd.to_numeric(col, errors="coerce").dropna()
+            row[m] = float(col.mean()) if len(col) else math.nan
+            row[m + "_sd"] = float(col.std(ddof=1)) if len(col) > 1 else math.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def error_columns(table: pd.DataFrame) -> list[str]:
+    """Per-length %E columns, in the order the table has them."""
+    return [c for c in table.columns if c.startswith("pct_error_")]
+
+
+@dataclass
+class AxisFinding:
+    """What the analysis found along one axis within one group of the other axes."""
+
+    axis: str
+    column: str
+    group: dict
+    summary: pd.DataFrame
+    lowest_error_value: object = None
+    lowest_error: float = math.nan
+    inlier_peaks: list = field(default_factory=list)
+    highest_inlier_value: object = None
+    compromise_value: object = None
+    error_at_compromise: float = math.nan
+    agrees: bool | None = None
+
+    @property
+    def error_difference(self) -> float:
+        """How much more mean |%E| the compromise pick has than the best setting (percentage points)."""
+        return self.error_at_compromise - self.lowest_error
+
+    def to_json(self) -> dict:
+        return _jsonable({
+            "axis": self.axis, "column": self.column, "group": self.group,
+            "lowest_error_value": self.lowest_error_value, "lowest_error": self.lowest_error,
+            "inlier_peak_values": self.inlier_peaks, "highest_inlier_value": self.highest_inlier_value,
+            "compromise_value": self.compromise_value, "error_at_compromise": self.error_at_compromise,
+            "error_difference": self.error_difference, "agrees": self.agrees,
+            "settings": self.summary.drop(columns=["label"]).to_dict(orient="records"),
+        })
+
+
+def find(summary: pd.DataFrame, axis: AxisInfo, group: dict) -> AxisFinding:
+    """Apply the rules to one summarised axis."""
+    f = AxisFinding(axis.path, axis.column, group, summary)
+    values = list(summary["value"])
+    i = lowest_error(summary[ERROR], summary["n_failed"]) if ERROR in summary else None
+    if i is not None:
+        f.lowest_error_value, f.lowest_error = values[i], float(summary[ERROR].iloc[i])
+    inl = summary.get("first3_pct_inliers", pd.Series([math.nan] * len(values)))
+    c = compromise(inl, summary.get("first3_pct_matched", inl * math.nan),
+                   summary.get("first3_features", inl * math.nan))
+    f.inlier_peaks = [values[k] for k in c.peaks]
+    h = highest_inliers(inl)
+    f.highest_inlier_value = values[h] if h is not None else None
+    if c.index is not None:
+        f.compromise_value = values[c.index]
+        f.error_at_compromise = float(summary[ERROR].iloc[c.index]) if ERROR in summary else math.nan
+    if c.index is not None and i is not None:
+        f.agrees = f.compromise_value == f.lowest_error_value
+    return f
+
+
+def findings(results: Results) -> list[AxisFinding]:
+    metrics = [ERROR, *error_columns(results.table), *EARLY, "registered"]
+    out = []
+    for axis in results.axes:
+        for group, sub in groups(results, axis):
+            out.append(find(summarise(sub, axis, metrics), axis, group))
+    return out
+
+
+def correlations(table: pd.DataFrame) -> list[dict]:
+    """Spearman rho of each early statistic against mean |%E| across successful cells."""
+    ok = table[table["status"] == "ok"]
+    out = []
+    for stat in EARLY:
+        if stat not in ok.columns or ERROR not in ok.columns:
+            continue
+        rho, p, n = spearman(pd.to_numeric(ok[stat], errors="coerce"), pd.to_numeric(ok[ERROR], errors="coerce"))
+        out.append({"statistic": stat, "rho": rho, "p_value": p, "n_cells": n})
+    return out
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return None if not math.isfinite(float(obj)) else float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+# --------------------------------------------------------------------------------------------
+# Report
+
+
+def _fmt(v, sd=math.nan, digits=2) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    s = f"{v:.{digits}f}"
+    return s + (f" ± {sd:.{digits}f}" if isinstance(sd, float) and math.isfinite(sd) else "")
+
+
+def _group_text(group: dict) -> str:
+    return ", ".join(f"{k} = {value_label(v)}" for k, v in group.items())
+
+
+@dataclass(frozen=True)
+class Analysis:
+    report: Path
+    summary: Path
+    figures: list[Path]
+
+
+def analyze(directory: Path, out: Path | None = None) -> Analysis:
+    """Write ``report.md`` (figures embedded) and ``summary.json`` for a results folder."""
+    from .layout import atomic_write_text
+    from .plot import plot_results
+
+    results = load_results(directory)
+    out = Path(out or results.directory / "analysis")
+    out.mkdir(parents=True, exist_ok=True)
+    figures = plot_results(results, out / "figures")
+    found = findings(results)
+    corr = correlations(results.table)
+    t = results.table
+    n_ok = int((t["status"] == "ok").sum())
+    lines = [f"# Analysis of sweep `{results.sweep.name}`", "",
+             f"{len(t)} cells, {n_ok} ok, {len(t) - n_ok} failed; seeds {list(results.sweep.seeds)}. "
+             f"Mean |%E| is the mean absolute percent length error of a cell (reference length "
+             f"excluded), averaged over the seeds whose reconstruction succeeded (± sd across seeds). "
+             f"Early statistics are those of the first three images.", ""]
+    if len(t) - n_ok:
+        fails = t[t["status"] != "ok"].groupby(["failure_stage", "failure_reason"]).size()
+        lines += ["Failures:", ""] + [f"- {n} × {stage}: {reason}" for (stage, reason), n in fails.items()] + [""]
+    for f in found:
+        title = f"## `{f.axis}`" + (f" ({_group_text(f.group)})" if f.group else "")
+        lines += [title, "", "| value | ok / cells | mean abs %E | % matched | % inliers | features |",
+                  "|---|---|---|---|---|---|"]
+        for _, r in f.summary.iterrows():
+            lines.append(f"| {r['label']} | {r['n_ok']} / {r['n_cells']} | {_fmt(r.get(ERROR), r.get(ERROR + '_sd'), 3)} | "
+                         f"{_fmt(r.get('first3_pct_matched'), r.get('first3_pct_matched_sd'), 1)} | "
+                         f"{_fmt(r.get('first3_pct_inliers'), r.get('first3_pct_inliers_sd'), 1)} | "
+                         f"{_fmt(r.get('first3_features'), r.get('first3_features_sd'), 0)} |")
+        verdict = {True: "**agree**", False: "**disagree**", None: "cannot be compared"}[f.agrees]
+        lines += ["",
+                  f"- Lowest mean |%E|: {value_label(f.lowest_error_value) if f.lowest_error_value is not None else '–'}"
+                  f" ({_fmt(f.lowest_error, digits=3)} %).",
+                  f"- Peaks of first-three % inliers: {', '.join(value_label(v) for v in f.inlier_peaks) or '–'};"
+                  f" highest at {value_label(f.highest_inlier_value) if f.highest_inlier_value is not None else '–'}.",
+                  f"- Compromise rule picks {value_label(f.compromise_value) if f.compromise_value is not None else '–'}"
+                  f" (mean |%E| {_fmt(f.error_at_compromise, digits=3)} %): the rule and the lowest error {verdict}"
+                  + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
+                  ""]
+        for kind in ("errors", "matching", "features"):
+            fig = out / "figures" / f"{kind}_{f.column}.png"
+            if fig in figures and f"figures/{fig.name}" not in "\n".join(lines):
+                lines.append(f"![{kind} against {f.axis}](figures/{fig.name})")
+        lines.append("")
+    for fig in figures:
+        if fig.suffix == ".png" and fig.stem.startswith("heatmap_"):
+            lines += [f"![mean |%E| heat map](figures/{fig.name})", ""]
+    lines += ["## Spearman rank correlation with mean |%E| (successful cells)", "",
+              "| statistic | rho | p | cells |", "|---|---|---|---|"]
+    for c in corr:
+        lines.append(f"| {c['statistic']} | {_fmt(c['rho'], digits=3)} | {_fmt(c['p_value'], digits=3)} | {c['n_cells']} |")
+    lines += ["", "A negative rho means the statistic rises as the error falls. With few cells the "
+              "p-values are weak evidence; they are not corrected for the several statistics tested.", ""]
+    report = out / "report.md"
+    atomic_write_text(report, "\n".join(lines))
+    summary = out / "summary.json"
+    atomic_write_text(summary, json.dumps(_jsonable({
+        "sweep": results.sweep.name, "cells": len(t), "ok": n_ok, "failed": len(t) - n_ok,
+        "seeds": list(results.sweep.seeds), "axes": [f.to_json() for f in found],
+        "spearman": corr}), indent=1, sort_keys=True))
+    return Analysis(report, summary, figures)

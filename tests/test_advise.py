@@ -1,0 +1,73 @@
+"""The advisor on a bare folder of images with no ground truth (rendered views copied out)."""
+
+import json
+import shutil
+import textwrap
+
+import pandas as pd
+import pytest
+
+from harness.advise import PROMPT_BAND, candidates, list_images
+from harness.cli import main
+from harness.config import load_sweep
+
+SETTINGS = textwrap.dedent("""
+    name: settings
+    scene: {type: cuboid}
+    preprocess:
+      - {op: clahe, clip_limit: [0, 2, 4]}
+""")
+
+
+@pytest.fixture
+def bare_folder(tiny_render, tmp_path):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for i, src in enumerate(sorted((tiny_render.path / "images").glob("*.png"))[:6]):
+        shutil.copy(src, photos / f"IMG_{i:04d}.PNG")  # a camera's names, upper-case suffix
+    (photos / "notes.txt").write_text("not an image")
+    settings = tmp_path / "settings.yaml"
+    settings.write_text(SETTINGS)
+    return photos, settings
+
+
+def test_candidates_follow_the_sweep_order(bare_folder):
+    _, settings = bare_folder
+    c = candidates(load_sweep(settings))
+    assert [x.value for x in c] == [0.0, 2.0, 4.0]
+    assert c[0].label == "clahe(clip_limit=0.0, tile_grid=8)"
+
+
+def test_advise_on_plain_images(bare_folder, tmp_path, capsys):
+    photos, settings = bare_folder
+    assert len(list_images(photos)) == 6
+    out = tmp_path / "advice"
+    assert main(["advise", str(settings), "--images", str(photos), "--angle-step", "30",
+                 "--overlap-views", "3", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "recommended:" in printed and ("capture app" in printed or "larger step" in printed)
+    table = pd.read_csv(out / "advice.csv")
+    assert list(table["value"]) == [0.0, 2.0, 4.0]
+    assert (table["features"] > 50).all()
+    assert (table["putative"] >= table["inliers"]).all() and (table["inliers"] > 0).all()
+    # CLAHE raises local contrast, so SIFT finds more keypoints as the clip limit rises.
+    assert table["features"].iloc[2] > table["features"].iloc[0]
+    advice = json.loads((out / "advice.json").read_text())
+    assert advice["pick"] in set(table["setting"])
+    assert advice["n_first"] == 3
+    ov = pd.read_csv(out / "overlap.csv")
+    assert list(ov["k"]) == [1, 2, 3] and list(ov["angle_deg"]) == [30, 60, 90]
+    assert ov["ratio"].iloc[0] == 1.0
+    assert ov["ratio"].iloc[-1] < ov["ratio"].iloc[0]  # 90 degrees apart shares less
+    k = advice["overlap"]["prompt_k"]
+    assert k is None or ov.set_index("k").loc[k, "ratio"] <= PROMPT_BAND[1]
+    assert (out / "advice.png").stat().st_size > 1000 and (out / "advice.pdf").exists()
+    assert not (out / "work").exists()  # scratch images are removed
+
+
+def test_advise_on_an_empty_folder_is_a_clear_error(bare_folder, tmp_path, capsys):
+    _, settings = bare_folder
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["advise", str(settings), "--images", str(empty)]) == 2
+    assert "no images" in capsys.readouterr().err

@@ -1,0 +1,193 @@
+"""The analysis rules on hand-worked numbers, and report/figures from a synthetic results folder."""
+
+import json
+import math
+import textwrap
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from harness.analysis import (
+    AxisInfo,
+    analyze,
+    compromise,
+    highest_inliers,
+    load_results,
+    local_peaks,
+    lowest_error,
+    spearman,
+    summarise,
+)
+from harness.cli import main
+
+NAN = math.nan
+
+
+@pytest.mark.parametrize("values, peaks", [
+    ([1, 3, 2, 5, 4], [1, 3]),
+    ([5, 1, 2], [0, 2]),  # end points count
+    ([1, 3, 3, 2], [1]),  # a plateau counts once, at its first index
+    ([1, NAN, 3, 2], [2]),  # NaN is skipped over, not a trough
+    ([2, 2, 2], [0]),
+    ([7], [0]),
+    ([NAN, NAN], []),
+    ([], []),
+])
+def test_local_peaks(values, peaks):
+    assert local_peaks(values) == peaks
+
+
+def test_compromise_picks_the_balanced_peak_not_the_highest():
+    # Peaks of % inliers at 1 (95) and 3 (96). Scaled to [0, 1]: matched m = [1, .75, .5, .25, 0]
+    # (median .5); features f = [0, .5, .55, .75, 1] (median .55). Imbalance at 1: .25 + .05 = .30;
+    # at 3: .25 + .20 = .45; so the rule picks 1 although 3 has more inliers.
+    c = compromise([90, 95, 92, 96, 91], [40, 35, 30, 25, 20], [1000, 2000, 2100, 2500, 3000])
+    assert c.peaks == (1, 3)
+    assert c.index == 1
+    assert c.imbalance[1] == pytest.approx(0.30) and c.imbalance[3] == pytest.approx(0.45)
+    assert highest_inliers([90, 95, 92, 96, 91]) == 3
+
+
+def test_compromise_tie_goes_to_more_inliers():
+    # Symmetric statistics: both peaks are .25 + .25 = .5 from the medians; 96 beats 95.
+    c = compromise([90, 95, 92, 96, 91], [40, 35, 30, 25, 20], [1000, 1500, 2000, 2500, 3000])
+    assert c.imbalance[1] == pytest.approx(0.5) == c.imbalance[3]
+    assert c.index == 3
+
+
+def test_compromise_with_nothing_matched():
+    c = compromise([NAN, NAN], [0, 0], [10, 20])
+    assert c.index is None and c.peaks == ()
+    assert highest_inliers([NAN, NAN]) is None
+
+
+def test_lowest_error_avoids_settings_that_failed_on_some_seeds():
+    assert lowest_error([0.3, 0.1, 0.2]) == 1
+    assert lowest_error([0.3, 0.1, 0.2], n_failed=[0, 1, 0]) == 2
+    assert lowest_error([0.3, 0.1, 0.2], n_failed=[1, 1, 1]) == 1  # all had failures
+    assert lowest_error([NAN, NAN]) is None
+
+
+def test_spearman_hand_worked_with_a_tie():
+    # y ranks [1, 2, 3.5, 5, 3.5]; Pearson of ranks = 8 / sqrt(10 * 9.5).
+    rho, p, n = spearman([1, 2, 3, 4, 5], [5, 6, 7, 8, 7])
+    assert rho == pytest.approx(8 / math.sqrt(95))
+    assert n == 5 and 0 < p < 1
+    assert spearman([1, 2, 3], [3, 2, 1])[0] == pytest.approx(-1.0)
+    rho, p, n = spearman([1, 2, NAN, 4], [1, 2, 3, NAN])  # two finite pairs
+    assert math.isnan(rho) and math.isnan(p) and n == 2
+    assert math.isnan(spearman([1, 1, 1], [1, 2, 3])[0])  # constant
+
+
+def test_summarise_averages_errors_over_ok_cells_and_counts_failures():
+    t = pd.DataFrame({
+        "v": [1.0, 1.0, 2.0, 2.0],
+        "status": ["ok", "ok", "ok", "failed"],
+        "failure_stage": ["", "", "", "mapping"],
+        "mean_abs_pct_error": [0.1, 0.3, 0.2, NAN],
+        "first3_pct_inliers": [90.0, 94.0, 80.0, 60.0],
+    })
+    s = summarise(t, AxisInfo("v", "v", (1.0, 2.0, 3.0)), ["mean_abs_pct_error", "first3_pct_inliers"])
+    assert list(s["n_cells"]) == [2, 2, 0] and list(s["n_failed"]) == [0, 1, 0]
+    assert s.loc[0, "mean_abs_pct_error"] == pytest.approx(0.2)
+    assert s.loc[0, "mean_abs_pct_error_sd"] == pytest.approx(math.sqrt(0.02))
+    assert s.loc[1, "mean_abs_pct_error"] == pytest.approx(0.2)  # the failed cell is left out
+    assert s.loc[1, "first3_pct_inliers"] == pytest.approx(70.0)  # early figures keep it
+    assert s.loc[1, "failure"] == "mapping"
+    assert math.isnan(s.loc[2, "mean_abs_pct_error"])
+
+
+SWEEP = textwrap.dedent("""
+    name: synth
+    scene: {type: cuboid}
+    capture: {angle_step: 30, resolution: [64, 48]}
+    preprocess:
+      - {op: clahe, clip_limit: [0, 1, 2, 3, 4]}
+    seeds: [0, 1]
+""")
+
+
+@pytest.fixture
+def results_dir(tmp_path):
+    """A results folder as `harness sweep` writes it, with numbers made up so that clip 2 has
+    the lowest error and is the balanced inlier peak, and clip 4 failed on every seed."""
+    (tmp_path / "sweep.yaml").write_text(SWEEP)
+    rng = np.random.default_rng(0)
+    err = {0: 0.5, 1: 0.3, 2: 0.1, 3: 0.4, 4: NAN}
+    inl = {0: 90, 1: 94, 2: 97, 3: 93, 4: 95}
+    matched = {0: 40, 1: 36, 2: 30, 3: 25, 4: 20}
+    feats = {0: 1000, 1: 1400, 2: 2000, 3: 2500, 4: 3000}
+    rows = []
+    for i, clip in enumerate([0, 1, 2, 3, 4]):
+        for seed in (0, 1):
+            ok = clip != 4
+            e = err[clip] + 0.01 * seed
+            rows.append({"cell_id": f"{2 * i + seed:04d}-x", "seed": seed, "status": "ok" if ok else "failed",
+                         "failure_stage": "" if ok else "mapping",
+                         "failure_reason": "" if ok else "no initial pair",
+                         "preprocess_0_clip_limit": float(clip),
+                         "mean_abs_pct_error": e if ok else NAN,
+                         "pct_error_x1": e if ok else NAN, "pct_error_z2": -e if ok else NAN,
+                         "first3_features": feats[clip] + seed, "first3_putative": 10.0,
+                         "first3_inliers": 9.0, "first3_pct_matched": matched[clip] + rng.normal(0, 0.1),
+                         "first3_pct_inliers": inl[clip] + 0.1 * seed, "registered": 12 if ok else 0})
+    pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
+    return tmp_path
+
+
+def test_load_results_reads_axes(results_dir):
+    r = load_results(results_dir)
+    assert [a.column for a in r.axes] == ["preprocess_0_clip_limit"]
+    assert r.axes[0].values == (0.0, 1.0, 2.0, 3.0, 4.0) and r.axes[0].numeric
+
+
+def test_analyze_writes_report_summary_and_figures(results_dir):
+    a = analyze(results_dir)
+    summary = json.loads(a.summary.read_text())
+    (axis,) = summary["axes"]
+    assert axis["lowest_error_value"] == 2.0
+    assert axis["compromise_value"] == 2.0 and axis["agrees"] is True
+    assert axis["error_difference"] == pytest.approx(0.0)
+    assert set(axis["inlier_peak_values"]) == {2.0, 4.0}
+    failed = [s for s in axis["settings"] if s["value"] == 4.0][0]
+    assert failed["n_failed"] == 2 and failed["mean_abs_pct_error"] is None  # NaN as null
+    rho = {c["statistic"]: c for c in summary["spearman"]}
+    assert rho["first3_pct_inliers"]["n_cells"] == 8
+    assert rho["first3_pct_inliers"]["rho"] < -0.8  # made up: more inliers, less error
+    text = a.report.read_text()
+    assert "**agree**" in text and "2 × mapping: no initial pair" in text
+    for kind in ("errors", "matching", "features"):
+        for ext in ("png", "pdf"):
+            f = a.report.parent / "figures" / f"{kind}_preprocess_0_clip_limit.{ext}"
+            assert f.exists() and f.stat().st_size > 1000
+        assert f"figures/{kind}_preprocess_0_clip_limit.png" in text
+
+
+def test_two_axes_give_panels_and_a_heat_map(tmp_path):
+    (tmp_path / "sweep.yaml").write_text(SWEEP.replace("angle_step: 30", "angle_step: [30, 45]"))
+    rows = []
+    for step in (30.0, 45.0):
+        for clip in (0.0, 1.0, 2.0, 3.0, 4.0):
+            for seed in (0, 1):
+                ok = not (step == 45.0 and clip == 4.0)
+                rows.append({"seed": seed, "status": "ok" if ok else "failed",
+                             "failure_stage": "" if ok else "mapping", "failure_reason": "",
+                             "capture_angle_step": step, "preprocess_0_clip_limit": clip,
+                             "mean_abs_pct_error": (0.1 * clip + step / 100) if ok else NAN,
+                             "first3_pct_inliers": 90 - clip, "first3_pct_matched": 30 + clip,
+                             "first3_features": 1000 + 10 * clip})
+    pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
+    assert main(["plot", str(tmp_path)]) == 0
+    figs = {p.name for p in (tmp_path / "figures").iterdir()}
+    assert "heatmap_capture_angle_step_preprocess_0_clip_limit.png" in figs
+    assert {"errors_capture_angle_step.pdf", "matching_preprocess_0_clip_limit.png"} <= figs
+    summary = json.loads(analyze(tmp_path).summary.read_text())
+    by_axis = [a for a in summary["axes"] if a["column"] == "preprocess_0_clip_limit"]
+    assert [a["group"] for a in by_axis] == [{"capture.angle_step": 30.0}, {"capture.angle_step": 45.0}]
+    assert all(a["lowest_error_value"] == 0.0 for a in by_axis)
+
+
+def test_plot_on_a_folder_that_is_not_results_is_a_clear_error(tmp_path, capsys):
+    assert main(["plot", str(tmp_path)]) == 2
+    assert "results.csv not found" in capsys.readouterr().err
