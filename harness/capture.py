@@ -48,7 +48,7 @@ def render_key(scene: SceneOptions, capture: CaptureOptions) -> str:
 
 def capture_key(scene: SceneOptions, capture: CaptureOptions, seed: int) -> str:
     return stable_hash({"render": render_key(scene, capture), "capture": capture, "seed": seed,
-                        "sensor_model": 1})
+                        "sensor_model": 2})
 
 
 def view_angles(capture: CaptureOptions) -> list[float]:
@@ -67,31 +67,54 @@ class CaptureResult:
     seconds_render: float
 
 
-def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions) -> tuple[Path, int, float]:
-    """Render every missing angle of ``capture``; return the render folder, count and seconds."""
+def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions,
+                 angles: list[float] | None = None) -> tuple[Path, int, float]:
+    """Render every missing angle of ``capture`` (or of ``angles``); return the render folder,
+    how many views this call rendered and the seconds it took.
+
+    Each angle is rendered under its own lock, so processes sharing a render folder split the
+    views between them and never render one twice.
+    """
     import time
 
-    folder = layout.render_dir(render_key(scene, capture))
+    from .cache import artifact_lock
+
+    key = render_key(scene, capture)
+    folder = layout.render_dir(key)
     folder.mkdir(parents=True, exist_ok=True)
-    missing = [a for a in view_angles(capture) if not (folder / f"a{a:010.5f}.npz").exists()]
-    if not missing:
+    angles = view_angles(capture) if angles is None else angles
+
+    def done(angle):
+        return (folder / f"a{angle:010.5f}.npz").exists()
+
+    if all(done(a) for a in angles):
         return folder, 0, 0.0
     t0 = time.perf_counter()
-    renderer = Renderer(scene, capture)
+    renderer = None
+    rendered = 0
     try:
-        for angle in missing:
-            rgb, pos = renderer.render(angle)
-            code = np.clip(np.rint(rgb * RADIANCE_SCALE), 0, 65535).astype(np.uint16)
-            png = folder / f"a{angle:010.5f}.png"
-            cv2.imwrite(str(png.with_suffix(".tmp.png")), code[..., ::-1])
-            png.with_suffix(".tmp.png").replace(png)
-            # The npz is written last: its presence marks the angle complete.
-            tmp = folder / f"a{angle:010.5f}.tmp.npz"
-            np.savez_compressed(tmp, position=pos)
-            tmp.replace(folder / f"a{angle:010.5f}.npz")
+        for angle in angles:
+            if done(angle):
+                continue
+            with artifact_lock(layout.cache, "renders", f"{key}-{angle:010.5f}"):
+                if done(angle):
+                    continue
+                if renderer is None:
+                    renderer = Renderer(scene, capture)
+                rgb, pos = renderer.render(angle)
+                code = np.clip(np.rint(rgb * RADIANCE_SCALE), 0, 65535).astype(np.uint16)
+                png = folder / f"a{angle:010.5f}.png"
+                cv2.imwrite(str(png.with_suffix(".tmp.png")), code[..., ::-1])
+                png.with_suffix(".tmp.png").replace(png)
+                # The npz is written last: its presence marks the angle complete.
+                tmp = folder / f"a{angle:010.5f}.tmp.npz"
+                np.savez_compressed(tmp, position=pos)
+                tmp.replace(folder / f"a{angle:010.5f}.npz")
+                rendered += 1
     finally:
-        renderer.close()
-    return folder, len(missing), time.perf_counter() - t0
+        if renderer is not None:
+            renderer.close()
+    return folder, rendered, time.perf_counter() - t0
 
 
 def _distortion_maps(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
@@ -122,10 +145,22 @@ def sensor(radiance: np.ndarray, capture: CaptureOptions, rng: np.random.Generat
 
 def make_capture(layout: Layout, scene: SceneOptions, capture: CaptureOptions, seed: int) -> CaptureResult:
     """Ensure the render folder for (scene, capture, seed) exists; return where it is."""
-    folder = layout.capture_dir(capture_key(scene, capture, seed))
+    from .cache import artifact_lock
+
+    key = capture_key(scene, capture, seed)
+    folder = layout.capture_dir(key)
     n = capture.n_views
     if (folder / "ground_truth.json").exists():
         return CaptureResult(folder, n, 0, 0.0)
+    with artifact_lock(layout.cache, "captures", key):
+        if (folder / "ground_truth.json").exists():  # another process made it while we waited
+            return CaptureResult(folder, n, 0, 0.0)
+        return _make_capture(folder, layout, scene, capture, seed)
+
+
+def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: CaptureOptions,
+                  seed: int) -> CaptureResult:
+    n = capture.n_views
     renders, rendered, seconds = render_views(layout, scene, capture)
     for sub in ("images", "labels", "positions"):
         (folder / sub).mkdir(parents=True, exist_ok=True)
@@ -141,7 +176,10 @@ def make_capture(layout: Layout, scene: SceneOptions, capture: CaptureOptions, s
             position = cv2.remap(position, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
                                  borderValue=0)
         labels = label_parts(position, scene)
-        image = sensor(radiance, capture, np.random.default_rng([seed, i]))
+        # Noise is seeded by the turntable angle, not the view's index, so a view at 6 degrees is
+        # the same photograph in a 3-degree and a 6-degree set: coarser angle steps are subsets
+        # of finer ones (as if one capture were subsampled) and share features and matches.
+        image = sensor(radiance, capture, np.random.default_rng([seed, round(angle * 1000)]))
         name = view_name(i)
         cv2.imwrite(str(folder / "images" / name), image[..., ::-1])
         cv2.imwrite(str(folder / "labels" / name), labels)

@@ -23,8 +23,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     s.add_argument("--out", type=Path, help="results folder (default results/<name>)")
     s.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
     s.add_argument("--dry-run", action="store_true", help="print the cells and the work they imply; run nothing")
-    s.add_argument("--overwrite", action="store_true", help="rerun every cell, replacing results of another configuration")
-    s.add_argument("--no-progress", action="store_true")
+    _run_options(s)
 
     r = sub.add_parser("render", help="render a sweep's scenes (captures) alone")
     r.add_argument("file", type=Path)
@@ -57,7 +56,44 @@ def parse_args(argv=None) -> argparse.Namespace:
     ad.add_argument("--threads", type=int, help="pycolmap threads (default every core)")
     ad.add_argument("--out", type=Path, help="output folder (default results/<name>/advice)")
     ad.add_argument("--cache", type=Path, help="stage cache for renders (sweep mode)")
+
+    st = sub.add_parser("study", help="agreement study: run a preprocessing sweep and the advisor on "
+                        "each seed, and say whether the advisor picks the lowest-error setting")
+    st.add_argument("file", type=Path)
+    st.add_argument("--out", type=Path, help="results folder (default results/<name>)")
+    st.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
+    _run_options(st)
+
+    ca = sub.add_parser("cache", help="what the stage cache holds, or clear it")
+    ca.add_argument("action", choices=("info", "clear"))
+    ca.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
+    ca.add_argument("--kind", action="append", help="with clear: only this folder (renders, captures, "
+                    "preprocessed, features, matches, locks); repeatable")
     return p.parse_args(argv)
+
+
+def _run_options(p) -> None:
+    p.add_argument("--jobs", "-j", type=int, default=1, help="cells in parallel processes (default 1)")
+    p.add_argument("--backend", choices=("local", "dask"), default="local")
+    p.add_argument("--scheduler", help="Dask scheduler address for --backend dask, e.g. tcp://host:8786")
+    p.add_argument("--cell-timeout", type=float, metavar="SECONDS",
+                   help="kill a cell that runs longer and record it as failed at stage 'timeout'")
+    p.add_argument("--overwrite", action="store_true",
+                   help="discard every cell's record (and results of another configuration) and rerun")
+    p.add_argument("--retry-failed", action="store_true", help="rerun the cells recorded as failed")
+    p.add_argument("--no-progress", action="store_true")
+
+
+def _options(args):
+    from .schedule import Options
+
+    if args.jobs < 1:
+        raise ConfigError([f"--jobs {args.jobs}: expected an integer >= 1"])
+    if args.cell_timeout is not None and not args.cell_timeout > 0:
+        raise ConfigError([f"--cell-timeout {args.cell_timeout}: expected seconds > 0"])
+    return Options(jobs=args.jobs, backend=args.backend, scheduler=args.scheduler,
+                   cell_timeout=args.cell_timeout, overwrite=args.overwrite,
+                   retry_failed=args.retry_failed, progress=not args.no_progress)
 
 
 def _load(path: Path):
@@ -70,7 +106,8 @@ def _load(path: Path):
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import axis_column, plan, run_sweep
+    from .schedule import run_sweep, summary
+    from .sweep import axis_column, plan
 
     sweep = _load(args.file)
     out = args.out or DEFAULT_RESULTS / sweep.name
@@ -88,14 +125,9 @@ def cmd_sweep(args) -> int:
               f"image sets, {w.reconstructions} reconstructions (extraction, matching, mapping)")
         print(f"results would go to {layout.results}")
         return 0
-    try:
-        df = run_sweep(sweep, layout, overwrite=args.overwrite, progress=not args.no_progress)
-    except ConfigError as exc:
-        for problem in exc.problems:
-            print(problem, file=sys.stderr)
-        return 2
-    ok = int((df["status"] == "ok").sum())
-    print(f"{sweep.name}: {ok}/{len(df)} cells ok; table: {layout.table}")
+    outcome = run_sweep(sweep, layout, _options(args))
+    df = outcome.table
+    print(f"{sweep.name}: {summary(outcome)}; table: {layout.table}")
     cols = [c for c in ("cell_id", "status", "failure_stage", "registered", "n_views",
                         "first3_pct_inliers", "mean_abs_pct_error") if c in df.columns]
     axes = [axis_column(a.path) for a in sweep.axes if axis_column(a.path) in df.columns]
@@ -185,17 +217,59 @@ def cmd_advise(args) -> int:
     return 0
 
 
+def cmd_study(args) -> int:
+    from .study import main as study
+
+    sweep = _load(args.file)
+    layout = Layout(args.out or DEFAULT_RESULTS / sweep.name, args.cache or default_cache())
+    result = study(sweep, layout, _options(args))
+    print(result.report.read_text())
+    print(f"report: {result.report}\nsummary: {result.summary}")
+    return 0
+
+
+def cmd_cache(args) -> int:
+    from .cache import KINDS, clear, info
+
+    root = args.cache or default_cache()
+    if args.action == "info":
+        total = 0
+        print(f"stage cache {root}")
+        for row in info(root):
+            total += row["bytes"]
+            print(f"  {row['kind']:13s} {row['entries']:7d} entries {row['bytes'] / 2**20:10.1f} MiB")
+        print(f"  {'total':13s} {'':7s}         {total / 2**20:10.1f} MiB")
+        return 0
+    kinds = args.kind or list(KINDS)
+    unknown = sorted(set(kinds) - set(KINDS))
+    if unknown:
+        raise ConfigError([f"--kind {', '.join(unknown)}: expected one of {', '.join(KINDS)}"])
+    freed = clear(root, kinds)
+    print(f"cleared {', '.join(kinds)} in {root}: {freed / 2**20:.1f} MiB freed")
+    return 0
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     commands = {"sweep": cmd_sweep, "render": cmd_render, "measure": cmd_measure, "plot": cmd_plot,
-                "analyze": cmd_analyze, "advise": cmd_advise}
+                "analyze": cmd_analyze, "advise": cmd_advise,
+                "study": cmd_study, "cache": cmd_cache}
+    from .schedule import SweepBusy
+
     try:
         return commands[args.command](args)
+    except ConfigError as exc:
+        for problem in exc.problems:
+            print(problem, file=sys.stderr)
+        return 2
     except FileNotFoundError as exc:
         print(exc, file=sys.stderr)
         return 2
+    except SweepBusy as exc:
+        print(exc, file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

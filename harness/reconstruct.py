@@ -38,6 +38,8 @@ class ReconstructionResult:
     #: Names of the images the mapper used to initialise, when its log said.
     initial_pair: tuple[str, str] | None
     seconds: dict[str, float] = field(default_factory=dict)
+    #: Work actually done: images extracted and pairs matched (fewer than the cell's when cached).
+    counts: dict[str, int] = field(default_factory=dict)
 
 
 @contextlib.contextmanager
@@ -111,8 +113,118 @@ def match_pairs(database: Path, pairs: list[tuple[str, str]], pairs_file: Path,
                                verification_options=verification, device=pycolmap.Device.cpu)
 
 
-def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: int) -> ReconstructionResult:
-    """Reconstruct the images in ``image_dir`` into ``cell_dir``; raise StageError on failure."""
+def _extraction_identity(options: ReconstructionOptions) -> dict:
+    # What changes keypoints and descriptors (threads and camera model do not).
+    return {"max_num_features": options.max_num_features, "sift": options.sift}
+
+
+def _matching_identity(options: ReconstructionOptions, seed: int) -> dict:
+    return {"matching": options.matching, "verification": options.verification, "seed": seed,
+            "camera_model": options.camera_model}
+
+
+def cached_features(database: Path, image_dir: Path, names: list[str], options: ReconstructionOptions,
+                    cache, scratch: Path) -> tuple[dict[str, str], int]:
+    """Fill ``database`` with images and features, extracting only what ``cache`` lacks.
+
+    Returns each image's feature key and how many images had to be extracted.
+    """
+    import pycolmap
+
+    from .cache import feature_key, file_digest
+
+    keys = {n: feature_key(file_digest(image_dir / n), _extraction_identity(options), pycolmap.__version__)
+            for n in names}
+    reader = pycolmap.ImageReaderOptions()
+    reader.camera_model = options.camera_model
+    pycolmap.Database.open(str(database)).close()
+    pycolmap.import_images(database, image_dir, camera_mode=pycolmap.CameraMode.SINGLE,
+                           image_names=names, options=reader)
+    missing = [n for n in names if cache.get_features(keys[n]) is None]
+    if missing:
+        # Concurrent cells wanting the same images wait for whichever locked them first and
+        # then read its features, instead of extracting them twice.
+        with cache.locks("features", [keys[n] for n in missing]):
+            todo = [n for n in missing if cache.get_features(keys[n]) is None]
+            if todo:
+                tmp = scratch / "extract.db"
+                tmp.unlink(missing_ok=True)
+                extract(tmp, image_dir, todo, options)
+                db = pycolmap.Database.open(str(tmp))
+                try:
+                    for im in db.read_all_images():
+                        d = db.read_descriptors(im.image_id)
+                        cache.put_features(keys[im.name], db.read_keypoints(im.image_id), d.data, d.type.name)
+                finally:
+                    db.close()
+                tmp.unlink(missing_ok=True)
+    db = pycolmap.Database.open(str(database))
+    try:
+        for im in db.read_all_images():
+            kp, desc, kind = cache.get_features(keys[im.name])
+            db.write_keypoints(im.image_id, kp)
+            db.write_descriptors(im.image_id, pycolmap.FeatureDescriptors(
+                getattr(pycolmap.FeatureExtractorType, kind), desc))
+    finally:
+        db.close()
+    return keys, len(missing)
+
+
+def cached_matches(database: Path, pairs: list[tuple[str, str]], feature_keys: dict[str, str],
+                   options: ReconstructionOptions, seed: int, cache, scratch: Path) -> int:
+    """Matches and two-view geometry of ``pairs`` into ``database``, matching only what
+    ``cache`` lacks. Returns how many pairs had to be matched."""
+    import pycolmap
+
+    from .cache import match_key
+
+    ident = _matching_identity(options, seed)
+    keys = {(a, b): match_key(feature_keys[a], feature_keys[b], ident, pycolmap.__version__) for a, b in pairs}
+    hits = {p: cache.get_matches(keys[p]) for p in pairs}
+    missing = [p for p in pairs if hits[p] is None]
+    todo = []
+    with cache.locks("matches", [keys[p] for p in missing]):
+        for pair in missing:  # another process may have matched some while we waited
+            hits[pair] = cache.get_matches(keys[pair])
+            if hits[pair] is None:
+                todo.append(pair)
+        db = pycolmap.Database.open(str(database))
+        try:
+            ids = {im.name: im.image_id for im in db.read_all_images()}
+            for (a, b), hit in hits.items():
+                if hit is not None:
+                    matches, geometry = hit
+                    if matches is not None:
+                        db.write_matches(ids[a], ids[b], matches)
+                    if geometry is not None:
+                        db.write_two_view_geometry(ids[a], ids[b], geometry)
+        finally:
+            db.close()
+        if todo:
+            match_pairs(database, todo, scratch / "pairs.txt", options, seed)
+            db = pycolmap.Database.open(str(database))
+            try:
+                for a, b in todo:
+                    i, j = ids[a], ids[b]
+                    matches = db.read_matches(i, j) if db.exists_matches(i, j) else None
+                    geometry = db.read_two_view_geometry(i, j) if db.exists_two_view_geometry(i, j) else None
+                    cache.put_matches(keys[a, b], matches, geometry)
+            finally:
+                db.close()
+    return len(todo)
+
+
+def all_pairs(names: list[str]) -> list[tuple[str, str]]:
+    return [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))]
+
+
+def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: int,
+         cache=None) -> ReconstructionResult:
+    """Reconstruct the images in ``image_dir`` into ``cell_dir``; raise StageError on failure.
+
+    With a :class:`harness.cache.StageCache`, features and matches already computed for the
+    same image content and options (by any cell) are reused instead of recomputed.
+    """
     import pycolmap
 
     cell_dir.mkdir(parents=True, exist_ok=True)
@@ -133,17 +245,22 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
     mapping.random_seed = seed
     _apply(mapping, options.mapper)
 
+    pairs = ring_pairs(names, options.overlap) if options.matcher == "sequential" else all_pairs(names)
+    counts = {}
     with redirect_native_stderr(log):
         t0 = time.perf_counter()
-        extract(database, image_dir, names, options)
+        if cache is None:
+            extract(database, image_dir, names, options)
+            counts["extracted"] = len(names)
+        else:
+            keys, counts["extracted"] = cached_features(database, image_dir, names, options, cache, cell_dir)
         seconds["extract"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        if options.matcher == "sequential":
-            match_pairs(database, ring_pairs(names, options.overlap), cell_dir / "pairs.txt", options, seed)
+        if cache is None:
+            match_pairs(database, pairs, cell_dir / "pairs.txt", options, seed)
+            counts["matched_pairs"] = len(pairs)
         else:
-            matching, verification = _matching_options(options, seed)
-            pycolmap.match_exhaustive(database, matching_options=matching,
-                                      verification_options=verification, device=pycolmap.Device.cpu)
+            counts["matched_pairs"] = cached_matches(database, pairs, keys, options, seed, cache, cell_dir)
         seconds["match"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         models = pycolmap.incremental_mapping(database, image_dir, sparse, options=mapping)
@@ -155,7 +272,7 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
                          "inliers and triangulation angle)")
     best = max(models, key=lambda k: (models[k].num_reg_images(), -k))
     return ReconstructionResult(model_dir=sparse / str(best), n_models=len(models),
-                                initial_pair=initial, seconds=seconds)
+                                initial_pair=initial, seconds=seconds, counts=counts)
 
 
 def parse_initial_pair(log_text: str, database: Path) -> tuple[str, str] | None:

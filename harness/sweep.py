@@ -57,17 +57,74 @@ def describe_chain(cell: Cell) -> str:
     return " > ".join(parts) or "none"
 
 
-def run_cell(cell: Cell, layout: Layout) -> dict:
-    """Run one cell end to end and return its row (never raises for a scientific failure)."""
+def base_row(cell: Cell) -> dict:
+    """The identifying columns of a cell's row, before any stage ran."""
     c = cell.config
-    cell_dir = layout.cell_dir(cell.cell_id)
-    cell_dir.mkdir(parents=True, exist_ok=True)
     row: dict = {"cell_id": cell.cell_id, "config_hash": config_hash(c), "seed": c.seed}
     for path, value in cell.axis_values:
         row[axis_column(path)] = list(value) if isinstance(value, tuple) else value
     row.update({"angle_step": c.capture.angle_step, "n_views": c.capture.n_views,
                 "preprocess": describe_chain(cell), "matcher": c.reconstruction.matcher,
+                "num_threads": c.reconstruction.num_threads,
                 "status": "ok", "failure_stage": "", "failure_reason": ""})
+    return row
+
+
+def saved_record(cell: Cell, layout: Layout) -> dict | None:
+    """The cell's record when it exists for the same configuration, else None."""
+    record = layout.cell_dir(cell.cell_id) / "record.json"
+    if not record.exists():
+        return None
+    try:
+        saved = json.loads(record.read_text())
+    except json.JSONDecodeError:  # cannot happen with atomic writes; treat as missing
+        return None
+    return saved if saved.get("config_hash") == config_hash(cell.config) else None
+
+
+def write_record(cell: Cell, layout: Layout, row: dict) -> dict:
+    # Key order is kept (not sorted) so a resumed sweep writes the table with the same columns.
+    row = _clean(row)
+    atomic_write_text(layout.cell_dir(cell.cell_id) / "record.json", json.dumps(row, indent=1))
+    return row
+
+
+def _preprocess(cell: Cell, layout: Layout, capture_dir) -> "Path":
+    from .cache import artifact_lock
+
+    key = preprocess_key(cell)
+    pre = layout.preprocessed_dir(key)
+    if not (pre / "done").exists():
+        with artifact_lock(layout.cache, "preprocessed", key):
+            if not (pre / "done").exists():
+                preprocess_folder(capture_dir / "images", pre / "images", cell.config.preprocess)
+                (pre / "done").write_text("")
+    return pre
+
+
+def run_cell(cell: Cell, layout: Layout, cache: bool = True) -> dict:
+    """Run one cell end to end, write its ``record.json`` and return its row.
+
+    Never raises for a scientific failure: that is a row with status ``failed``. Holds the cell
+    folder's lock, so two processes never work on one cell; a cell another process finished
+    meanwhile is returned as it recorded it. ``cache=False`` recomputes features and matches.
+    """
+    from .cache import StageCache, lock
+
+    cell_dir = layout.cell_dir(cell.cell_id)
+    cell_dir.mkdir(parents=True, exist_ok=True)
+    with lock(cell_dir / ".lock"):
+        done = saved_record(cell, layout)
+        if done is not None:
+            return done
+        row = _run_stages(cell, layout, StageCache(layout.cache) if cache else None)
+        return write_record(cell, layout, row)
+
+
+def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
+    c = cell.config
+    cell_dir = layout.cell_dir(cell.cell_id)
+    row = base_row(cell)
     stage = "capture"
     t_cell = time.perf_counter()
     try:
@@ -79,10 +136,7 @@ def run_cell(cell: Cell, layout: Layout) -> dict:
 
         stage = "preprocess"
         t0 = time.perf_counter()
-        pre = layout.preprocessed_dir(preprocess_key(cell))
-        if not (pre / "done").exists():
-            preprocess_folder(cap.path / "images", pre / "images", c.preprocess)
-            (pre / "done").write_text("")
+        pre = _preprocess(cell, layout, cap.path)
         row["seconds_preprocess"] = time.perf_counter() - t0
         import cv2
 
@@ -91,12 +145,14 @@ def run_cell(cell: Cell, layout: Layout) -> dict:
 
         stage = "reconstruction"
         try:
-            result = reconstruct(pre / "images", cell_dir, c.reconstruction, c.seed)
+            result = reconstruct(pre / "images", cell_dir, c.reconstruction, c.seed, cache=cache)
         finally:
             if (cell_dir / "database.db").exists():
                 row.update(database_statistics(cell_dir / "database.db"))
         for k, v in result.seconds.items():
             row[f"seconds_{k}"] = v
+        row["images_extracted"] = result.counts.get("extracted")
+        row["pairs_matched"] = result.counts.get("matched_pairs")
         row["n_models"] = result.n_models
         row["initial_pair"] = " ".join(result.initial_pair) if result.initial_pair else ""
         row["model_dir"] = str(result.model_dir)
@@ -122,8 +178,16 @@ def run_cell(cell: Cell, layout: Layout) -> dict:
         row.update(model_statistics(None))
     row["seconds_cell"] = time.perf_counter() - t_cell
     row.update(_versions())
-    # Key order is kept (not sorted) so a resumed sweep writes the table with the same columns.
-    atomic_write_text(cell_dir / "record.json", json.dumps(_clean(row), indent=1))
+    return row
+
+
+def failed_row(cell: Cell, stage: str, reason: str, seconds: float | None = None) -> dict:
+    """The row of a cell that never returned one of its own (timed out, or its process died)."""
+    row = base_row(cell)
+    row.update(status="failed", failure_stage=stage, failure_reason=reason)
+    row.update(model_statistics(None))
+    row["seconds_cell"] = seconds
+    row.update(_versions())
     return row
 
 
@@ -170,28 +234,6 @@ def _guard(sweep: Sweep, layout: Layout, overwrite: bool) -> None:
     import yaml
 
     atomic_write_text(layout.sweep_file, yaml.safe_dump(sweep.document, sort_keys=False))
-
-
-def run_sweep(sweep: Sweep, layout: Layout, overwrite: bool = False, progress: bool = True) -> pd.DataFrame:
-    """Run (or resume) every cell of ``sweep``; return and save the results table."""
-    from tqdm import tqdm
-
-    _guard(sweep, layout, overwrite)
-    rows = []
-    bar = tqdm(sweep.cells, desc=sweep.name, unit="cell", disable=not progress)
-    for cell in bar:
-        record = layout.cell_dir(cell.cell_id) / "record.json"
-        row = None
-        if record.exists() and not overwrite:
-            saved = json.loads(record.read_text())
-            if saved.get("config_hash") == config_hash(cell.config):
-                row = saved
-        if row is None:
-            row = run_cell(cell, layout)
-        rows.append(row)
-        bar.set_postfix_str(f"{row['status']} {row.get('mean_abs_pct_error', float('nan')) or float('nan'):.2f}%")
-        write_table(rows, layout)
-    return pd.DataFrame(rows)
 
 
 FIRST_COLUMNS = ["cell_id", "seed", "status", "failure_stage", "failure_reason", "angle_step",

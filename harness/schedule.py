@@ -1,0 +1,350 @@
+"""Scheduling a sweep: which work is left, where it runs, and the table written as it lands.
+
+A sweep runs in two phases. First every capture that a pending cell needs (Mitsuba renders and
+the sensor model), with the renders split by angle across the workers; then the cells. Cells
+whose ``record.json`` matches their configuration are done and are not scheduled again, so an
+interrupted sweep (Ctrl-C, kill -9) resumes with only the missing work, and a finished one
+reruns in the time it takes to read its records.
+
+Backends:
+
+* ``local`` with ``jobs=1`` and no timeout: in this process, one task after another;
+* ``local`` with ``jobs > 1`` or a ``cell_timeout``: every task in its own child process
+  (``python -m harness.worker``), at most ``jobs`` at a time. A child that overruns the timeout
+  is killed and its cell recorded as failed at stage ``timeout``; a child that dies (a native
+  abort in COLMAP, the OOM killer) is recorded as failed at stage ``crash``, and the sweep
+  goes on. (joblib's pools cannot do either: one lost worker aborts the whole ``Parallel``
+  call and its timeout is not per task; so the pool here is threads waiting on processes.)
+* ``dask``: the same child-process tasks, submitted to an existing ``distributed`` cluster.
+  Workers and driver must see the results and cache folders at the same paths (a shared
+  file system); workers return the records and the driver writes the table.
+
+Only the driver writes ``results.csv``, atomically, after every finished cell, in cell order.
+A lock on the results folder refuses a second sweep into it while one runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from . import logger
+from .capture import capture_key, render_key, view_angles
+from .config import ConfigError, Sweep
+from .layout import Layout
+
+#: A cell's own timeout stage and reason, as they appear in the table.
+TIMEOUT_STAGE, CRASH_STAGE = "timeout", "crash"
+
+
+class SweepBusy(RuntimeError):
+    """Another sweep holds the results folder's lock."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: render some angles, make one capture, or run one cell."""
+
+    kind: str  # "render" | "capture" | "cell"
+    index: int  # the cell (by position in the sweep) whose options define the work
+    angles: tuple[float, ...] = ()
+
+    @property
+    def name(self) -> str:
+        from .config import stable_hash
+
+        return f"{self.kind}-{self.index:04d}" + (f"-{stable_hash(list(self.angles), 8)}" if self.angles else "")
+
+    def argv(self, layout: Layout) -> list[str]:
+        a = [sys.executable, "-m", "harness.worker", str(layout.results), str(layout.cache), self.kind,
+             str(self.index)]
+        return a + [repr(x) for x in self.angles]
+
+
+@dataclass
+class Options:
+    """How to run a sweep (command-line flags of ``harness sweep``)."""
+
+    jobs: int = 1
+    backend: str = "local"  # local | dask
+    scheduler: str | None = None  # dask scheduler address, tcp://host:port
+    cell_timeout: float | None = None  # seconds
+    overwrite: bool = False
+    retry_failed: bool = False
+    progress: bool = True
+    cache: bool = True  # False: recompute features and matches (the naive pipeline, for benchmarks)
+
+
+@dataclass
+class Outcome:
+    """What a sweep run did."""
+
+    table: pd.DataFrame
+    ran: int = 0  # cells computed in this run
+    reused: int = 0  # cells whose records were already there
+    seconds: float = 0.0
+    task_seconds: dict[str, float] = field(default_factory=dict)  # per task kind, summed
+
+
+def run_task(task: Task, sweep: Sweep, layout: Layout, cache: bool = True) -> dict:
+    """Do one task in this process; return the cell's row (cell tasks) or a timing record."""
+    from .capture import make_capture, render_views
+    from .sweep import run_cell
+
+    c = sweep.cells[task.index].config
+    t0 = time.perf_counter()
+    if task.kind == "render":
+        render_views(layout, c.scene, c.capture, list(task.angles))
+    elif task.kind == "capture":
+        make_capture(layout, c.scene, c.capture, c.seed)
+    elif task.kind == "cell":
+        return run_cell(sweep.cells[task.index], layout, cache=cache)
+    else:
+        raise ValueError(f"unknown task kind {task.kind!r}")
+    return {"kind": task.kind, "seconds": time.perf_counter() - t0}
+
+
+def _die_with_parent():  # pragma: no cover - runs in the child between fork and exec
+    """Linux: the child gets SIGKILL when the thread that started it dies (kill -9 of a sweep
+    leaves no orphan still writing into its cell)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def run_isolated(task: Task, layout: Layout, timeout: float | None, cache: bool = True) -> dict:
+    """Run ``task`` in a child process; return what it returned, or a failure for its cell.
+
+    Used by the process pool and on Dask workers (where it runs on the worker's machine).
+    """
+    from .config import load_sweep
+    from .sweep import failed_row, saved_record, write_record
+
+    from .variant import choose_variant
+
+    variant = choose_variant()  # probed once here (it may set DRJIT_LIBLLVM_PATH), not per child
+    env = dict(os.environ)
+    env["HARNESS_MITSUBA_VARIANT"] = variant
+    if not cache:
+        env["HARNESS_NO_STAGE_CACHE"] = "1"
+    log = layout.results / "logs" / f"{task.name}.log"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with open(log, "ab") as out:
+        proc = subprocess.Popen(task.argv(layout), stdout=out, stderr=subprocess.STDOUT, env=env,
+                                preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+                                start_new_session=True)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        except BaseException:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            raise
+    seconds = time.perf_counter() - t0
+    result_file = layout.results / "logs" / f"{task.name}.json"
+    if task.kind != "cell":
+        if proc.returncode != 0:
+            raise RuntimeError(f"{task.kind} task for cell {task.index} failed (exit {proc.returncode}); "
+                               f"see {log}")
+        return {"kind": task.kind, "seconds": json.loads(result_file.read_text())["seconds"]}
+    sweep = load_sweep(layout.sweep_file)
+    cell = sweep.cells[task.index]
+    done = saved_record(cell, layout)
+    if done is not None:
+        return done
+    if proc.returncode == -signal.SIGKILL and timeout is not None and seconds >= timeout:
+        stage, reason = TIMEOUT_STAGE, f"--cell-timeout {timeout:g} s exceeded"
+    elif proc.returncode < 0:
+        stage, reason = CRASH_STAGE, f"the cell's process died of signal {-proc.returncode} ({log.name})"
+    else:
+        stage, reason = CRASH_STAGE, f"the cell's process exited {proc.returncode} without a record ({log.name})"
+    return write_record(cell, layout, failed_row(cell, stage, reason, seconds))
+
+
+def pending(sweep: Sweep, layout: Layout) -> tuple[list[int], dict[int, dict]]:
+    """Cells still to run, and the saved rows of those already done."""
+    from .sweep import saved_record
+
+    todo, done = [], {}
+    for i, cell in enumerate(sweep.cells):
+        row = saved_record(cell, layout)
+        if row is None:
+            todo.append(i)
+        else:
+            done[i] = row
+    return todo, done
+
+
+def capture_tasks(sweep: Sweep, todo: list[int], layout: Layout, jobs: int) -> tuple[list[Task], list[Task]]:
+    """Render tasks (missing angles split across ``jobs``) and capture tasks the cells need."""
+    captures: dict[str, int] = {}
+    angles: dict[str, tuple[int, set]] = {}
+    for i in todo:
+        c = sweep.cells[i].config
+        key = capture_key(c.scene, c.capture, c.seed)
+        if key in captures or (layout.capture_dir(key) / "ground_truth.json").exists():
+            continue
+        captures[key] = i
+        rkey = render_key(c.scene, c.capture)
+        folder = layout.render_dir(rkey)
+        missing = {a for a in view_angles(c.capture) if not (folder / f"a{a:010.5f}.npz").exists()}
+        first, have = angles.get(rkey, (i, set()))
+        angles[rkey] = (first, have | missing)
+    renders = []
+    for rkey, (i, needed) in angles.items():
+        needed = sorted(needed)
+        k = max(1, min(jobs, len(needed)))
+        for part in range(k):
+            chunk = tuple(needed[part::k])
+            if chunk:
+                renders.append(Task("render", i, chunk))
+    return renders, [Task("capture", i) for i in captures.values()]
+
+
+class _Runner:
+    """Runs batches of tasks on the chosen backend and reports each as it finishes."""
+
+    def __init__(self, sweep: Sweep, layout: Layout, opts: Options):
+        self.sweep, self.layout, self.opts = sweep, layout, opts
+        self.isolated = opts.backend == "dask" or opts.jobs > 1 or opts.cell_timeout is not None
+        self.client = None
+        if opts.backend == "dask":
+            try:
+                from distributed import Client
+            except ImportError:
+                raise ConfigError(["--backend dask needs the 'distributed' package: "
+                                   "pip install 'harness[dask]'"]) from None
+            if not opts.scheduler:
+                raise ConfigError(["--backend dask needs --scheduler tcp://HOST:PORT"])
+            self.client = Client(opts.scheduler)
+
+    def close(self):
+        if self.client is not None:
+            self.client.close()
+
+    def run(self, tasks: list[Task], on_done) -> None:
+        if not tasks:
+            return
+        timeout = lambda t: self.opts.cell_timeout if t.kind == "cell" else None  # noqa: E731
+        if not self.isolated:
+            for t in tasks:
+                on_done(t, run_task(t, self.sweep, self.layout, cache=self.opts.cache))
+            return
+        if self.client is not None:
+            from distributed import as_completed
+
+            futures = {self.client.submit(run_isolated, t, self.layout, timeout(t), self.opts.cache,
+                                          pure=False, key=f"harness-{self.sweep.name}-{t.name}-{time.time_ns()}"): t
+                       for t in tasks}
+            for fut in as_completed(futures):
+                on_done(futures[fut], fut.result())
+            return
+        with ThreadPoolExecutor(max_workers=self.opts.jobs) as pool:
+            futures = {pool.submit(run_isolated, t, self.layout, timeout(t), self.opts.cache): t for t in tasks}
+            try:
+                while futures:
+                    finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        on_done(futures.pop(fut), fut.result())
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+
+
+def _clear(sweep: Sweep, layout: Layout, failed_only: bool) -> None:
+    from .sweep import saved_record
+
+    for cell in sweep.cells:
+        record = layout.cell_dir(cell.cell_id) / "record.json"
+        if not record.exists():
+            continue
+        row = saved_record(cell, layout)
+        if not failed_only or (row is not None and row.get("status") != "ok"):
+            record.unlink()
+    if not failed_only:
+        layout.table.unlink(missing_ok=True)
+
+
+def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -> Outcome:
+    """Run (or resume) every cell of ``sweep``; return and save the results table.
+
+    Raises :class:`ConfigError` for a different configuration already in the folder (unless
+    ``overwrite``) and :class:`SweepBusy` while another sweep writes into it.
+    """
+    from tqdm import tqdm
+
+    from .cache import lock
+    from .sweep import _guard, write_table
+
+    opts = opts or Options(**kw)
+    layout.results.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    try:
+        with lock(layout.results / ".lock", blocking=False):
+            _guard(sweep, layout, opts.overwrite)
+            if opts.overwrite or opts.retry_failed:
+                _clear(sweep, layout, failed_only=not opts.overwrite)
+            todo, done = pending(sweep, layout)
+            outcome = Outcome(table=pd.DataFrame(), reused=len(done))
+            rows = dict(done)
+            runner = _Runner(sweep, layout, opts)
+            try:
+                renders, captures = capture_tasks(sweep, todo, layout, opts.jobs)
+
+                def timed(task, result):
+                    outcome.task_seconds[task.kind] = outcome.task_seconds.get(task.kind, 0.0) + result["seconds"]
+
+                runner.run(renders, timed)
+                runner.run(captures, timed)
+                bar = tqdm(total=len(sweep.cells), initial=len(done), desc=sweep.name, unit="cell",
+                           disable=not opts.progress)
+
+                def landed(task, row):
+                    rows[task.index] = row
+                    outcome.ran += 1
+                    outcome.task_seconds["cell"] = outcome.task_seconds.get("cell", 0.0) + (row.get("seconds_cell") or 0)
+                    write_table([rows[i] for i in sorted(rows)], layout)
+                    err = row.get("mean_abs_pct_error")
+                    bar.set_postfix_str(f"{row['status']} {err if err is not None else float('nan'):.2f}%")
+                    bar.update()
+
+                runner.run([Task("cell", i) for i in todo], landed)
+                bar.close()
+            finally:
+                runner.close()
+            write_table([rows[i] for i in sorted(rows)], layout)
+            outcome.table = pd.DataFrame([rows[i] for i in sorted(rows)])
+            outcome.seconds = time.perf_counter() - t_start
+            return outcome
+    except BlockingIOError:
+        pid = (layout.results / ".lock").read_text().strip() or "?"
+        raise SweepBusy(f"{layout.results}: another `harness sweep` (pid {pid}) is writing into this "
+                        f"folder; wait for it, or use --out elsewhere") from None
+
+
+def summary(outcome: Outcome) -> str:
+    """One line per status and failure stage, as the sweep prints at its end."""
+    t = outcome.table
+    ok = int((t["status"] == "ok").sum()) if len(t) else 0
+    parts = [f"{ok}/{len(t)} cells ok"]
+    if len(t) and ok < len(t):
+        by = t[t["status"] != "ok"].groupby("failure_stage").size()
+        parts.append("failed: " + ", ".join(f"{n} at {stage}" for stage, n in by.items()))
+    parts.append(f"{outcome.ran} run now, {outcome.reused} reused, {outcome.seconds:.1f} s")
+    return "; ".join(parts)
