@@ -73,6 +73,9 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def _run_options(p) -> None:
+    p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="override the sweep file, e.g. --set capture.resolution=[640,480] --set seeds=[0] "
+                   "(the results folder keeps the overridden sweep)")
     p.add_argument("--jobs", "-j", type=int, default=1, help="cells in parallel processes (default 1)")
     p.add_argument("--backend", choices=("local", "dask"), default="local")
     p.add_argument("--scheduler", help="Dask scheduler address for --backend dask, e.g. tcp://host:8786")
@@ -96,9 +99,9 @@ def _options(args):
                    retry_failed=args.retry_failed, progress=not args.no_progress)
 
 
-def _load(path: Path):
+def _load(path: Path, overrides=None):
     try:
-        return load_sweep(path)
+        return load_sweep(path, overrides)
     except ConfigError as exc:
         for problem in exc.problems:
             print(problem, file=sys.stderr)
@@ -109,7 +112,7 @@ def cmd_sweep(args) -> int:
     from .schedule import run_sweep, summary
     from .sweep import axis_column, plan
 
-    sweep = _load(args.file)
+    sweep = _load(args.file, args.set)
     out = args.out or DEFAULT_RESULTS / sweep.name
     layout = Layout(out, args.cache or default_cache())
     if args.dry_run:
@@ -220,7 +223,7 @@ def cmd_advise(args) -> int:
 def cmd_study(args) -> int:
     from .study import main as study
 
-    sweep = _load(args.file)
+    sweep = _load(args.file, args.set)
     layout = Layout(args.out or DEFAULT_RESULTS / sweep.name, args.cache or default_cache())
     result = study(sweep, layout, _options(args))
     print(result.report.read_text())

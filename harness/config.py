@@ -468,8 +468,66 @@ def _op_spec(p: "_preprocess.Param") -> Spec:
                 choices=p.choices, check=check)
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file; raise :class:`ConfigError` listing every problem."""
+def apply_overrides(document: Any, overrides: list[str], source: str = "--set") -> Any:
+    """Apply command-line ``KEY.PATH=YAML`` overrides to a loaded sweep document.
+
+    The layers are fixed: built-in defaults < the sweep file < these overrides, e.g.
+    ``capture.resolution=[640, 480]``, ``seeds=[0]``, ``preprocess[0].kernel=3``,
+    ``name=angle-640``. The result is validated like any sweep file.
+    """
+    import copy
+
+    doc = copy.deepcopy(document) if isinstance(document, dict) else {}
+    problems = []
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            problems.append(f"{source} {item!r}: expected KEY.PATH=VALUE, e.g. capture.resolution=[640,480]")
+            continue
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            problems.append(f"{source} {item!r}: value is not valid YAML: {exc}")
+            continue
+        tokens = re.findall(r"[^.\[\]]+|\[\d+\]", key)
+        node, ok = doc, True
+        for tok, nxt in zip(tokens, tokens[1:] + [None]):
+            index = int(tok[1:-1]) if tok.startswith("[") else None
+            if nxt is None:
+                break
+            if index is not None:
+                if not isinstance(node, list) or index >= len(node):
+                    problems.append(f"{source} {item!r}: {tok} is not in the sweep file")
+                    ok = False
+                    break
+                node = node[index]
+            else:
+                if not isinstance(node, dict):
+                    problems.append(f"{source} {item!r}: {tok} is not a section")
+                    ok = False
+                    break
+                node = node.setdefault(tok, {} if not nxt.startswith("[") else [])
+        if not ok:
+            continue
+        last = tokens[-1]
+        if last.startswith("["):
+            i = int(last[1:-1])
+            if not isinstance(node, list) or i >= len(node):
+                problems.append(f"{source} {item!r}: {last} is not in the sweep file")
+                continue
+            node[i] = value
+        elif isinstance(node, dict):
+            node[last] = value
+        else:
+            problems.append(f"{source} {item!r}: {last} is not in a section")
+    if problems:
+        raise ConfigError(problems)
+    return doc
+
+
+def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
+    """Read and validate a sweep file (with optional ``--set`` overrides, see
+    :func:`apply_overrides`); raise :class:`ConfigError` listing every problem."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -479,6 +537,8 @@ def load_sweep(path: str | Path) -> Sweep:
         document = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError([f"{path}: not valid YAML: {exc}"]) from None
+    if overrides:
+        document = apply_overrides(document, overrides)
     return parse_sweep(document, source=str(path))
 
 

@@ -134,3 +134,28 @@ def test_config_hash_changes_with_options_only():
     b = parse_sweep(BASE).cells[0]
     c = parse_sweep(with_(capture={"angle_step": 10})).cells[0]
     assert a.cell_id == b.cell_id != c.cell_id
+
+
+def test_command_line_overrides_layer_over_the_file(tmp_path):
+    from harness.config import apply_overrides
+
+    doc = {"name": "a", "scene": {"type": "cuboid"}, "capture": {"angle_step": [9, 18]},
+           "preprocess": [{"op": "convolution", "kernel": [1, 3]}]}
+    out = apply_overrides(doc, ["capture.resolution=[640, 480]", "seeds=[0, 1]", "preprocess[0].kernel=5",
+                                "name=a-640", "reconstruction.sift.peak_threshold=0.01"])
+    assert out["capture"] == {"angle_step": [9, 18], "resolution": [640, 480]}
+    assert out["seeds"] == [0, 1] and out["name"] == "a-640"
+    assert out["preprocess"][0] == {"op": "convolution", "kernel": 5}
+    assert out["reconstruction"] == {"sift": {"peak_threshold": 0.01}}
+    assert doc["capture"] == {"angle_step": [9, 18]}  # the loaded document is untouched
+    with pytest.raises(ConfigError) as err:
+        apply_overrides(doc, ["capture.resolution", "preprocess[3].kernel=1"])
+    assert len(err.value.problems) == 2
+    f = tmp_path / "s.yaml"
+    f.write_text("name: s\nscene: {type: cuboid}\ncapture: {angle_step: 30}\n")
+    from harness.config import load_sweep
+
+    sweep = load_sweep(f, ["capture.resolution=[64, 48]", "capture.angle_step=[30, 60]"])
+    assert [c.config.capture.resolution for c in sweep.cells] == [(64, 48), (64, 48)]
+    with pytest.raises(ConfigError, match="angel_step"):
+        load_sweep(f, ["capture.angel_step=9"])  # overrides are validated like the file
