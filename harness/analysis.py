@@ -211,16 +211,32 @@ def load_results(directory: Path) -> Results:
         for path in group:
             zipped_with[path] = [p for p in group if p != path]
     axes, seen = [], set()
+    by_path = {a.path: a for a in sweep.axes}
     for axis in sweep.axes:
         if axis.path in seen:
             continue
         others = zipped_with.get(axis.path, [])
         seen.update([axis.path, *others])
         col = axis_column(axis.path)
-        if col in table.columns:
-            table[col] = table[col].map(value_key)
-        axes.append(AxisInfo(axis.path, col, tuple(value_key(v) for v in axis.values),
-                             tuple(axis_column(p) for p in others)))
+        for c in [col] + [axis_column(p) for p in others]:
+            if c in table.columns:
+                table[c] = table[c].map(value_key)
+        if not others:
+            axes.append(AxisInfo(axis.path, col, tuple(value_key(v) for v in axis.values)))
+            continue
+        # A zip group is one axis whose values are the zipped combinations ("1 | 0.7 | 1.5"):
+        # its first parameter alone may repeat (Table I: kernel 1, 3, 3).
+        paths = [axis.path, *others]
+        cols = [axis_column(p) for p in paths]
+        combined = " | ".join(cols)
+
+        def combo(values):
+            return " | ".join(value_label(v) for v in values)
+
+        if all(c in table.columns for c in cols):
+            table[combined] = [combo(r) for r in table[cols].itertuples(index=False)]
+        values = tuple(combo(vs) for vs in zip(*[by_path[p].values for p in paths]))
+        axes.append(AxisInfo(" | ".join(paths), combined, values, tuple(cols[1:])))
     return Results(directory, table, sweep, tuple(axes))
 
 

@@ -31,7 +31,7 @@ from . import logger
 from .config import CaptureOptions, SceneOptions, stable_hash
 from .geometry import Camera, camera_centre, project, undistort
 from .layout import Layout, atomic_write_text
-from .scene import PART_IDS, PARTS, Renderer, camera_pose, cuboid_faces, intrinsics, label_parts, turntable_radius
+from .scene import PART_IDS, PARTS, Renderer, camera_pose, cuboid_faces, intrinsics, turntable_radius
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
 SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1")
@@ -42,8 +42,12 @@ def render_key(scene: SceneOptions, capture: CaptureOptions) -> str:
     import mitsuba
 
     optics = {k: v for k, v in dataclasses.asdict(capture).items() if k not in SENSOR_ONLY}
-    return stable_hash({"scene": scene, "optics": optics, "mitsuba": mitsuba.__version__,
-                        "renderer": 1})
+    key = {"scene": scene, "optics": optics, "mitsuba": mitsuba.__version__, "renderer": 2}
+    if scene.type == "dragonfly":
+        from .dragonfly import VERSION
+
+        key["dragonfly"] = VERSION  # bumped whenever the generated specimen or markers change
+    return stable_hash(key)
 
 
 def capture_key(scene: SceneOptions, capture: CaptureOptions, seed: int) -> str:
@@ -101,14 +105,14 @@ def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions,
                     continue
                 if renderer is None:
                     renderer = Renderer(scene, capture)
-                rgb, pos = renderer.render(angle)
+                rgb, pos, labels = renderer.render(angle)
                 code = np.clip(np.rint(rgb * RADIANCE_SCALE), 0, 65535).astype(np.uint16)
                 png = folder / f"a{angle:010.5f}.png"
                 cv2.imwrite(str(png.with_suffix(".tmp.png")), code[..., ::-1])
                 png.with_suffix(".tmp.png").replace(png)
                 # The npz is written last: its presence marks the angle complete.
                 tmp = folder / f"a{angle:010.5f}.tmp.npz"
-                np.savez_compressed(tmp, position=pos)
+                np.savez_compressed(tmp, position=pos, labels=labels)
                 tmp.replace(folder / f"a{angle:010.5f}.npz")
                 rendered += 1
     finally:
@@ -170,12 +174,14 @@ def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: Ca
     for i, angle in enumerate(view_angles(capture)):
         code = cv2.imread(str(renders / f"a{angle:010.5f}.png"), cv2.IMREAD_UNCHANGED)[..., ::-1]
         radiance = code.astype(np.float32) / RADIANCE_SCALE
-        position = np.load(renders / f"a{angle:010.5f}.npz")["position"]
+        with np.load(renders / f"a{angle:010.5f}.npz") as z:
+            position, labels = z["position"], z["labels"]
         if maps is not None:
             radiance = cv2.remap(radiance, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             position = cv2.remap(position, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
                                  borderValue=0)
-        labels = label_parts(position, scene)
+            labels = cv2.remap(labels, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                               borderValue=0)
         # Noise is seeded by the turntable angle, not the view's index, so a view at 6 degrees is
         # the same photograph in a 3-degree and a 6-degree set: coarser angle steps are subsets
         # of finer ones (as if one capture were subsampled) and share features and matches.
@@ -186,12 +192,26 @@ def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: Ca
         np.savez_compressed(folder / "positions" / name.replace(".png", ".npz"), position=position)
         R, t = camera_pose(scene, capture, angle)
         views.append({"name": name, "angle_deg": angle, "R": R.tolist(), "t": t.tolist()})
-    write_gt_model(folder / "gt_model", scene, cam, views, folder / "labels")
+    if scene.type == "dragonfly":
+        from . import dragonfly
+
+        X, parts = dragonfly.ground_truth_points(scene)
+        r0 = math.hypot(dragonfly.base_length(scene) / 2, dragonfly.BASE_DEPTH_MM / 2) + 3.0
+        T, tparts = _turntable_points(r0, turntable_radius(scene) * 0.95)
+        write_points_model(folder / "gt_model", np.concatenate([X, T]),
+                           np.array([PART_IDS[p] for p in parts] + list(tparts)), cam, views, folder)
+        lay = dragonfly.markers(scene)
+        lengths = {"outer": lay.outer_mm, "inner": lay.inner_mm}
+        diagonal = dragonfly.diagonal_mm(scene)
+    else:
+        write_gt_model(folder / "gt_model", scene, cam, views, folder / "labels")
+        sx, sy, sz = scene.size_mm
+        lengths = {"x1": sx, "x2": sx, "y1": sy, "y2": sy, "z1": sz, "z2": sz}
+        diagonal = float(np.linalg.norm(scene.size_mm))
     import mitsuba
 
     from .variant import choose_variant
 
-    sx, sy, sz = scene.size_mm
     truth = {
         "scene": dataclasses.asdict(scene),
         "capture": dataclasses.asdict(capture),
@@ -199,7 +219,8 @@ def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: Ca
         "camera": dataclasses.asdict(cam),
         "views": views,
         "parts": {str(k): v for k, v in PARTS.items()},
-        "lengths_mm": {"x1": sx, "x2": sx, "y1": sy, "y2": sy, "z1": sz, "z2": sz},
+        "lengths_mm": lengths,
+        "diagonal_mm": diagonal,
         "mitsuba": {"version": mitsuba.__version__, "variant": choose_variant()},
     }
     # Written last: its presence marks the folder complete.
@@ -222,15 +243,18 @@ def sample_surface_points(scene: SceneOptions, per_face: int = 24) -> tuple[np.n
         pts.append(p)
         parts += [PART_IDS[face.name]] * len(p)
     sx, sy, _ = scene.size_mm
-    r0, r1 = 0.5 * math.hypot(sx, sy) * 1.05, turntable_radius(scene) * 0.95
-    rings = max(2, per_face // 6)
+    T, tparts = _turntable_points(0.5 * math.hypot(sx, sy) * 1.05, turntable_radius(scene) * 0.95,
+                                  rings=max(2, per_face // 6), per_ring=6 * per_face)
+    return np.concatenate(pts + [T]), np.array(parts + list(tparts))
+
+
+def _turntable_points(r0: float, r1: float, rings: int = 4, per_ring: int = 144):
+    pts = []
     for k in range(rings):
         r = r0 + (r1 - r0) * (k + 0.5) / rings
-        m = 6 * per_face
-        phi = 2 * math.pi * (np.arange(m) + 0.5 * k) / m
-        pts.append(np.stack([r * np.cos(phi), r * np.sin(phi), np.zeros(m)], axis=1))
-        parts += [PART_IDS["turntable"]] * m
-    return np.concatenate(pts), np.array(parts)
+        phi = 2 * math.pi * (np.arange(per_ring) + 0.5 * k) / per_ring
+        pts.append(np.stack([r * np.cos(phi), r * np.sin(phi), np.zeros(per_ring)], axis=1))
+    return np.concatenate(pts), np.full(rings * per_ring, PART_IDS["turntable"])
 
 
 def _normals(parts: np.ndarray) -> np.ndarray:
@@ -275,6 +299,43 @@ def write_gt_model(path: Path, scene: SceneOptions, cam: Camera, views: list[dic
             continue
         track = pycolmap.Track([pycolmap.TrackElement(i, j) for i, j in elements])
         rec.add_point3D(X[k], track)
+    path.mkdir(parents=True, exist_ok=True)
+    rec.write(str(path))
+
+
+def write_points_model(path: Path, X: np.ndarray, parts: np.ndarray, cam: Camera, views: list[dict],
+                       folder: Path, tol_mm: float = 0.05) -> None:
+    """Write the exact reconstruction of ``X``: a point is observed in a view where it projects
+    into the frame onto a pixel whose rendered position is within ``tol_mm`` of it (plus the
+    pixel's footprint) and whose label is its part, so occluded points are left out."""
+    import pycolmap
+
+    rec = pycolmap.Reconstruction()
+    camera = pycolmap.Camera(model="SIMPLE_RADIAL", width=cam.width, height=cam.height,
+                             params=[cam.f, cam.cx, cam.cy, cam.k1], camera_id=1)
+    rec.add_camera_with_trivial_rig(camera)
+    tracks: dict[int, list[tuple[int, int]]] = {}
+    for image_id, view in enumerate(views, start=1):
+        R, t = np.array(view["R"]), np.array(view["t"])
+        uv, depth = project(cam, R, t, X)
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height) & (depth > 0)
+        idx = np.nonzero(inside)[0]
+        px = np.clip(uv[idx].astype(int), 0, [cam.width - 1, cam.height - 1])
+        labels = cv2.imread(str(folder / "labels" / view["name"]), cv2.IMREAD_UNCHANGED)
+        with np.load(folder / "positions" / view["name"].replace(".png", ".npz")) as z:
+            pos = z["position"]
+        seen = pos[px[:, 1], px[:, 0]]
+        footprint = 2.0 * depth[idx] / cam.f  # mm per pixel at that depth, twice for margin
+        near = np.linalg.norm(seen - X[idx], axis=1) <= tol_mm + footprint
+        idx = idx[near & (labels[px[:, 1], px[:, 0]] == parts[idx])]
+        image = pycolmap.Image(name=view["name"], points2D=pycolmap.Point2DList(
+            [pycolmap.Point2D(uv[k]) for k in idx]), camera_id=1, image_id=image_id)
+        rec.add_image_with_trivial_frame(image, pycolmap.Rigid3d(pycolmap.Rotation3d(R), t))
+        for p2d, k in enumerate(idx):
+            tracks.setdefault(int(k), []).append((image_id, p2d))
+    for k, elements in tracks.items():
+        if len(elements) >= 2:
+            rec.add_point3D(X[k], pycolmap.Track([pycolmap.TrackElement(i, j) for i, j in elements]))
     path.mkdir(parents=True, exist_ok=True)
     rec.write(str(path))
 

@@ -135,7 +135,9 @@ def _odd_positive(v: int) -> str | None:
 class SceneOptions:
     """The subject on the turntable. Lengths are in millimetres, in the object frame."""
 
-    type: str = opt("cuboid", Spec(str, choices=("cuboid",), sweep=False))
+    #: ``cuboid``: the calibration cuboid; ``dragonfly``: a pinned dragonfly specimen with two
+    #: printed markers on its mount (size_mm does not apply to it).
+    type: str = opt("cuboid", Spec(str, choices=("cuboid", "dragonfly"), sweep=False))
     #: Cuboid edge lengths along the object's x, y and z axes (z is up, the turntable axis).
     size_mm: tuple[float, float, float] = opt(
         (60.0, 40.0, 30.0), Spec(float, n=3, lo=1.0, hi=1000.0)
@@ -151,6 +153,16 @@ class SceneOptions:
     turntable_texture: str = opt("speckle", Spec(str, choices=("speckle", "noise", "plain")))
     #: Mean albedo of the subject's surface.
     albedo: float = opt(0.6, Spec(float, lo=0.02, hi=0.98))
+    #: Dragonfly: linear RGB albedo of the body (an Aeshna-like dark green by default).
+    body_color: tuple[float, float, float] = opt((0.10, 0.26, 0.16), Spec(float, n=3, lo=0.0, hi=0.98))
+    #: Dragonfly: 1 keeps body_color; towards 0 the body fades into the white backdrop's albedo,
+    #: making the subject harder to separate from it.
+    body_contrast: float = opt(1.0, Spec(float, lo=0.0, hi=1.0))
+    #: Dragonfly: opacity of the wing membrane between the veins (veins are opaque).
+    wing_opacity: float = opt(0.25, Spec(float, lo=0.0, hi=1.0))
+    #: Dragonfly: distance between the two markers' centres, and each marker's side.
+    marker_distance_mm: float = opt(42.0, Spec(float, lo=5.0, hi=200.0))
+    marker_size_mm: float = opt(14.0, Spec(float, lo=2.0, hi=50.0))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -559,7 +571,7 @@ def parse_sweep(document: Any, source: str = "<sweep>") -> Sweep:
     for key, cls in _SECTION_CLASSES.items():
         tree[key] = p.section(cls, document.get(key), key)
     if isinstance(document.get("scene"), dict) and "type" not in document["scene"]:
-        p.problem("scene.type", "missing; accepted: 'cuboid'")
+        p.problem("scene.type", "missing; accepted: 'cuboid', 'dragonfly'")
     tree["preprocess"] = p.preprocess(document.get("preprocess"))
 
     seeds_raw = document.get("seeds", [0])
@@ -583,6 +595,12 @@ def parse_sweep(document: Any, source: str = "<sweep>") -> Sweep:
         raise ConfigError(p.problems)
 
     cells = _expand(name, tree, tuple(p.axes), groups, seeds)
+    for cell in cells:
+        sc = cell.config.scene
+        if sc.type == "dragonfly" and sc.marker_size_mm >= 0.8 * sc.marker_distance_mm:
+            raise ConfigError([f"{source}: scene.marker_size_mm {sc.marker_size_mm:g} must be under 0.8 x "
+                               f"marker_distance_mm ({sc.marker_distance_mm:g}) so the markers' inner "
+                               f"edges stay apart"])
     return Sweep(name=name, source=source, document=document, axes=tuple(p.axes),
                  seeds=tuple(seeds), cells=cells)
 

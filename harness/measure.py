@@ -157,6 +157,8 @@ class Truth:
 
     @property
     def diagonal_mm(self) -> float:
+        if "diagonal_mm" in self.data:
+            return float(self.data["diagonal_mm"])
         return float(np.linalg.norm(self.data["scene"]["size_mm"]))
 
 
@@ -262,6 +264,79 @@ def measure_points(points: PointTruth, known: dict[str, float], reference: str) 
     return row
 
 
+def marker_edges(a: np.ndarray, b: np.ndarray, window: float = 0.08, support: int = 3) -> tuple[float, float, dict]:
+    """Inner- and outer-edge distances between two planar markers from their points (any units).
+
+    Both markers' points are fitted by one robust plane; the marker axis is the in-plane
+    direction from marker A's ring centre to B's (each the midpoint of its rows, both ways,
+    refined from the medians). Along it, each marker's edge rows are
+    its extreme points: an edge is the median coordinate of the outermost run of at least
+    ``support`` points lying within ``window`` x that marker's extent, which picks the row of
+    dots there, is robust to a missing dot, and skips an isolated mis-triangulated stray
+    beyond the row. Returns ``(inner, outer, details)``.
+    """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) < 3 or len(b) < 3:
+        raise ValueError(f"each marker needs at least 3 points, got {len(a)} and {len(b)}")
+    n, _, inliers = fit_plane(np.concatenate([a, b]))
+    a, b = a[inliers[:len(a)]], b[inliers[len(a):]]  # off-plane points are mis-triangulated
+    # In-plane coordinates: e1 roughly from A to B, e2 across.
+    d = np.median(b, axis=0) - np.median(a, axis=0)
+    e1 = d - (d @ n) * n
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    pa, pb = np.c_[a @ e1, a @ e2], np.c_[b @ e1, b @ e2]
+
+    def edge(t: np.ndarray, high: bool) -> float:
+        # The row is the outermost run of at least `support` points within the window: an
+        # isolated stray beyond it is skipped, a row with a missing dot is still found.
+        t = np.sort(-t if high else t)
+        w = window * (t[-1] - t[0])
+        for i in range(len(t)):
+            run = t[(t >= t[i]) & (t <= t[i] + w)]
+            if len(run) >= min(support, len(t)):
+                return float(-np.median(run) if high else np.median(run))
+        return float(-t[0] if high else t[0])
+
+    def centre(p: np.ndarray, u: np.ndarray) -> np.ndarray:
+        v = np.array([-u[1], u[0]])
+        tu, tv = p @ u, p @ v
+        return 0.5 * (edge(tu, False) + edge(tu, True)) * u + 0.5 * (edge(tv, False) + edge(tv, True)) * v
+
+    # The axis joins the two rings' centres (midpoints of their rows both ways), refined twice
+    # from the first guess; rows are then located along it.
+    u = np.array([1.0, 0.0])
+    for _ in range(3):
+        u = centre(pb, u) - centre(pa, u)
+        u /= np.linalg.norm(u)
+    ta, tb = pa @ u, pb @ u
+    a_in, a_out, b_in, b_out = edge(ta, True), edge(ta, False), edge(tb, False), edge(tb, True)
+    axis = u[0] * e1 + u[1] * e2
+    return b_in - a_in, b_out - a_out, {"axis": axis, "normal": n}
+
+
+def measure_markers(points: PointTruth, known: dict[str, float]) -> dict:
+    """The dragonfly scene's lengths: inner-edge distance scaled by the outer-edge distance.
+
+    As in the paper, the outer distance is the normaliser (it gets no error of its own) and
+    the inner distance is the evaluated length: ``pct_error_inner`` is Eq. 6 on it.
+    """
+    a = points.xyz[points.part == PART_IDS["marker_a"]]
+    b = points.xyz[points.part == PART_IDS["marker_b"]]
+    row = {"length_inner_mm": math.nan, "length_outer_mm": math.nan, "pct_error_inner": math.nan,
+           "mean_abs_pct_error": math.nan, "reference_length": "outer",
+           "points_marker_a": len(a), "points_marker_b": len(b), "measure_notes": ""}
+    if len(a) < 6 or len(b) < 6:
+        row["measure_notes"] = f"too few points on the markers: A {len(a)}, B {len(b)}"
+        return row
+    inner, outer, _ = marker_edges(a, b)
+    scale = known["outer"] / outer
+    row["length_inner_mm"], row["length_outer_mm"] = scale * inner, known["outer"]
+    row["pct_error_inner"] = percent_error(known["inner"], scale * inner)
+    row["mean_abs_pct_error"] = abs(row["pct_error_inner"])
+    return row
+
+
 def alignment_errors(rec, points: PointTruth, truth: Truth) -> dict:
     """Robust similarity alignment of reconstructed to true points; point and camera errors."""
     ok = np.all(np.isfinite(points.gt_xyz), axis=1)
@@ -297,9 +372,14 @@ def alignment_errors(rec, points: PointTruth, truth: Truth) -> dict:
 
 
 def measure_reconstruction(rec, truth: Truth, reference: str = "y1") -> dict:
-    """Every measurement of a pycolmap Reconstruction against a render's ground truth."""
+    """Every measurement of a pycolmap Reconstruction against a render's ground truth
+    (the cuboid's six lengths, or the dragonfly markers' inner distance; ``reference`` is the
+    cuboid's normalising length)."""
     points = label_points(rec, truth)
-    row = measure_points(points, truth.known_lengths, reference)
+    if truth.data["scene"].get("type") == "dragonfly":
+        row = measure_markers(points, truth.known_lengths)
+    else:
+        row = measure_points(points, truth.known_lengths, reference)
     row.update(alignment_errors(rec, points, truth))
     return row
 

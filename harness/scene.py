@@ -25,8 +25,9 @@ import numpy as np
 from .config import CaptureOptions, SceneOptions
 from .geometry import Camera, look_at, rotation_z
 
-#: Part labels stored in the label maps, by value.
-PARTS = {0: "none", 1: "+x", 2: "-x", 3: "+y", 4: "-y", 5: "top", 6: "turntable", 7: "backdrop"}
+#: Part labels stored in the label maps, by value (1-5: cuboid faces; 8-12: dragonfly scene).
+PARTS = {0: "none", 1: "+x", 2: "-x", 3: "+y", 4: "-y", 5: "top", 6: "turntable", 7: "backdrop",
+         8: "marker_a", 9: "marker_b", 10: "mount", 11: "body", 12: "wing"}
 PART_IDS = {name: i for i, name in PARTS.items()}
 FACE_NAMES = ("+x", "-x", "+y", "-y", "top")
 
@@ -34,11 +35,20 @@ TABLE_DEPTH_MM = 10.0
 
 
 def turntable_radius(scene: SceneOptions) -> float:
+    if scene.type == "dragonfly":
+        from .dragonfly import TURNTABLE_RADIUS_MM
+
+        return TURNTABLE_RADIUS_MM
     sx, sy, _ = scene.size_mm
     return 0.6 * math.hypot(sx, sy) + 5.0
 
 
 def target_point(scene: SceneOptions) -> np.ndarray:
+    """The point the camera looks at (on the turntable axis)."""
+    if scene.type == "dragonfly":
+        from .dragonfly import target_point as dragonfly_target
+
+        return dragonfly_target(scene)
     return np.array([0.0, 0.0, scene.size_mm[2] / 2.0])
 
 
@@ -176,7 +186,7 @@ class Renderer:
         rng = np.random.default_rng(s.texture_seed)
         px_per_mm = max(6.0, 4.0 / s.texture_scale_mm)
         tex = {}
-        for face in cuboid_faces(s):
+        for face in cuboid_faces(s) if s.type == "cuboid" else []:
             w_mm, h_mm = 2 * np.linalg.norm(face.u), 2 * np.linalg.norm(face.v)
             shape = (min(2048, int(h_mm * px_per_mm)), min(2048, int(w_mm * px_per_mm)))
             p = pattern(s.texture, shape, px_per_mm, s.texture_scale_mm, rng)
@@ -188,11 +198,12 @@ class Renderer:
                                        (0.9, 0.95, 1.0))
         return tex
 
-    def _bitmap(self, name: str) -> dict:
-        return {"type": "bitmap", "bitmap": self.mi.Bitmap(self._textures[name]),
+    def _bitmap(self, name_or_array) -> dict:
+        data = self._textures[name_or_array] if isinstance(name_or_array, str) else name_or_array
+        return {"type": "bitmap", "bitmap": self.mi.Bitmap(data), "raw": data.ndim == 2,
                 "filter_type": "bilinear", "wrap_mode": "clamp"}
 
-    def scene_dict(self, angle_deg: float) -> dict:
+    def scene_dict(self, angle_deg: float, wings: bool = True) -> dict:
         s, c = self.scene, self.capture
         w, h = c.resolution
         R, t = camera_pose(s, c, angle_deg)
@@ -252,7 +263,13 @@ class Renderer:
             "lamp": {"type": "point", "position": (-R.T @ t + np.array([0.0, 0.0, 0.08 * c.distance_mm])).tolist(),
                      "intensity": {"type": "rgb", "value": [2.5 * c.distance_mm ** 2] * 3}},
         }
-        for face in cuboid_faces(s):
+        if s.type == "dragonfly":
+            from .dragonfly import shapes
+
+            if not hasattr(self, "_specimen"):  # meshes and textures once per renderer
+                self._specimen, self._wing_opacity = shapes(s, self.mi, Path(self._tmp.name), self._bitmap)
+            d.update({k: v for k, v in self._specimen.items() if wings or not k.startswith("wing")})
+        for face in cuboid_faces(s) if s.type == "cuboid" else []:
             d[f"face_{face.name}"] = {
                 "type": "rectangle",
                 "to_world": self.mi.ScalarTransform4f(_face_matrix(face)),
@@ -260,19 +277,72 @@ class Renderer:
             }
         return d
 
-    def render(self, angle_deg: float) -> tuple[np.ndarray, np.ndarray]:
-        """Linear RGB radiance ``(H, W, 3) float32`` and object-frame position ``(H, W, 3)``.
+    def render(self, angle_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Linear RGB radiance ``(H, W, 3) float32``, object-frame position ``(H, W, 3)`` and
+        part labels ``(H, W) uint8`` (see :data:`PARTS`).
 
         Pixels that see nothing have position (0, 0, 0); the position render is a pinhole
-        with one sample at each pixel centre, so positions are exact, never blends.
+        with one sample at each pixel centre, so positions are exact, never blends. Labels come
+        from the shape hit at the pixel centre (an albedo-coded pass) for the dragonfly scene,
+        from the position for the cuboid.
         """
         mi = self.mi
         scene = mi.load_dict(self.scene_dict(angle_deg))
         sensors = scene.sensors()
         rgb = np.array(mi.render(scene, sensor=sensors[0]), dtype=np.float32)[..., :3]
-        aov = mi.load_dict({"type": "aov", "aovs": "pos:position"})
-        pos = np.array(mi.render(scene, sensor=sensors[1], integrator=aov), dtype=np.float32)
-        return rgb, pos[..., -3:]
+        if self.scene.type != "dragonfly":
+            aov = mi.load_dict({"type": "aov", "aovs": "pos:position"})
+            pos = np.array(mi.render(scene, sensor=sensors[1], integrator=aov), dtype=np.float32)[..., -3:]
+            return rgb, pos, label_parts(pos, self.scene)
+        # The wing membranes are semi-transparent. Mitsuba's direct integrator stops at the first
+        # surface, and a path tracer that passes through them also adds indirect light whose
+        # Monte Carlo grain would swamp the sensor model. So the views are composited from two
+        # noise-free direct renders: with the wings opaque (A, above) and without them (B), as
+        # alpha * A + (1 - alpha) * B on the wings (alpha from their opacity map), and with the
+        # membrane's mean opacity as the strength of their shadows elsewhere.
+        plain = mi.load_dict(self.scene_dict(angle_deg, wings=False))
+        rgb_b = np.array(mi.render(plain, sensor=plain.sensors()[0]), dtype=np.float32)[..., :3]
+        # Labels and opacity: the same geometry with every shape's BSDF a plain diffuse whose
+        # albedo codes its part id (red) and, on the wings, the opacity (green), read back by
+        # the albedo AOV at pixel centres: exact, and the wings count wherever their membrane is.
+        coded = mi.load_dict(_label_scene(self.scene_dict(angle_deg), self._wing_opacity, self._bitmap))
+        aov = mi.load_dict({"type": "aov", "aovs": "pos:position,alb:albedo"})
+        out = np.array(mi.render(coded, sensor=coded.sensors()[1], integrator=aov), dtype=np.float32)
+        pos = out[..., :3]
+        labels = np.rint(out[..., 3] * 255.0).astype(np.uint8)
+        labels[~np.any(pos != 0, axis=-1)] = PART_IDS["none"]
+        alpha = np.clip(out[..., 4], 0.0, 1.0)
+        # The composite is at pixel centres' labels; antialiased wing edges blend as rendered.
+        on_wing = (labels == PART_IDS["wing"])[..., None]
+        a = np.where(on_wing, alpha[..., None], self.scene.wing_opacity)
+        return (a * rgb + (1 - a) * rgb_b).astype(np.float32), pos, labels
+
+
+def _shape_part(shape_id: str) -> int:
+    from .dragonfly import SHAPE_PARTS
+
+    if shape_id.startswith("turntable"):
+        return PART_IDS["turntable"]
+    for prefix, part in SHAPE_PARTS.items():
+        if shape_id.startswith(prefix):
+            return PART_IDS[part]
+    return PART_IDS["backdrop"]
+
+
+def _label_scene(d: dict, wing_opacity: dict, bitmap) -> dict:
+    out = {}
+    for key, value in d.items():
+        if isinstance(value, dict) and "bsdf" in value:
+            pid = _shape_part(key) / 255.0
+            if key in wing_opacity:
+                alpha = wing_opacity[key]
+                code = np.stack([np.full_like(alpha, pid), alpha, np.zeros_like(alpha)], axis=-1)
+                reflectance = dict(bitmap(code), raw=True, filter_type="nearest")
+            else:
+                reflectance = {"type": "rgb", "value": [pid, 0.0, 0.0]}
+            value = dict(value, bsdf={"type": "diffuse", "reflectance": reflectance})
+        out[key] = value
+    return out
 
 
 def label_parts(position: np.ndarray, scene: SceneOptions) -> np.ndarray:

@@ -191,3 +191,28 @@ def test_two_axes_give_panels_and_a_heat_map(tmp_path):
 def test_plot_on_a_folder_that_is_not_results_is_a_clear_error(tmp_path, capsys):
     assert main(["plot", str(tmp_path)]) == 2
     assert "results.csv not found" in capsys.readouterr().err
+
+
+def test_a_zip_group_is_one_axis_of_combinations(tmp_path):
+    """Table I: kernel 1, 3, 3 zipped with factor 1, 0.7, 0.7 and clip 0, 0, 1.5: three settings,
+    although the first parameter repeats."""
+    (tmp_path / "sweep.yaml").write_text(textwrap.dedent("""
+        name: transfer
+        scene: {type: cuboid}
+        preprocess:
+          - {op: convolution, kernel: [1, 3, 3]}
+          - {op: resize, factor: [1.0, 0.7, 0.7]}
+          - {op: clahe, clip_limit: [0, 0, 1.5]}
+        zip: [["preprocess[0].kernel", "preprocess[1].factor", "preprocess[2].clip_limit"]]
+    """))
+    pd.DataFrame({"status": ["ok"] * 3, "failure_stage": [""] * 3, "failure_reason": [""] * 3,
+                  "preprocess_0_kernel": [1, 3, 3], "preprocess_1_factor": [1.0, 0.7, 0.7],
+                  "preprocess_2_clip_limit": [0.0, 0.0, 1.5], "mean_abs_pct_error": [3.0, 2.0, 1.0],
+                  "first3_pct_inliers": [90, 91, 92], "first3_pct_matched": [30, 31, 32],
+                  "first3_features": [100, 200, 300]}).to_csv(tmp_path / "results.csv", index=False)
+    r = load_results(tmp_path)
+    (axis,) = r.axes
+    assert axis.values == ("1 | 1 | 0", "3 | 0.7 | 0", "3 | 0.7 | 1.5")
+    (axis_summary,) = json.loads(analyze(tmp_path).summary.read_text())["axes"]
+    assert axis_summary["lowest_error_value"] == "3 | 0.7 | 1.5"
+    assert [s["n_cells"] for s in axis_summary["settings"]] == [1, 1, 1]

@@ -142,3 +142,15 @@ def test_defocus_blurs_and_exposure_brightens(cache_layout, tiny_scene, tiny_cap
     _, bright = sharpness_and_mean(replace(base, exposure=2.0))
     assert blurred < 0.5 * sharp
     assert bright > mean + 10
+
+
+def test_coarser_angle_step_views_are_the_finer_steps_photographs(cache_layout, tiny_scene, tiny_capture, tiny_render):
+    """Sensor noise follows the turntable angle, so a 60-degree set is the 30-degree set's even
+    views, byte for byte: features and matches are shared between angle-step cells."""
+    from dataclasses import replace
+
+    coarse = make_capture(cache_layout, tiny_scene, replace(tiny_capture, angle_step=60.0), seed=0)
+    for k in range(6):
+        a = (coarse.path / "images" / f"view_{k:03d}.png").read_bytes()
+        b = (tiny_render.path / "images" / f"view_{2 * k:03d}.png").read_bytes()
+        assert a == b, k

@@ -1,0 +1,373 @@
+"""The paper's second subject: a pinned dragonfly specimen with two printed markers on its mount.
+
+Generated from parameters by code (no downloaded asset), in the object frame (mm, z up, the
+turntable top at z = 0):
+
+* the mount: a cork-textured block with a white top, and a steel pin rising from its centre;
+* two markers printed on the mount's white top, centred at x = -D/2 (marker A) and +D/2
+  (marker B): each a square ring of black dots. The dots' rows are the markers' *edges*:
+  the outer-edge distance (the normaliser, like the paper's outer edges) is between the two
+  outermost rows, the inner-edge distance (the evaluated length) between the two innermost.
+  A dot is a blob whose SIFT keypoint sits at its centre, so an edge is measurable from
+  reconstructed points alone (a plain white card would give keypoints only at its outline,
+  at a scale-dependent offset from the true edge);
+* the specimen on the pin: head with two large compound eyes, thorax, a long abdomen of ten
+  banded segments, six two-part legs, and four wings (a thin membrane of ``wing_opacity``
+  with an opaque dark vein network and a pterostigma), about 70 mm across the wings.
+
+Shapes carry ids whose prefix is their part (see :data:`SHAPE_PARTS`), so the renderer's
+shape-index AOV gives exact part labels.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .config import SceneOptions
+
+#: Part of every dragonfly render's cache key: bump it with any change to what is generated.
+VERSION = 1
+BASE_HEIGHT_MM = 5.0
+BASE_DEPTH_MM = 28.0
+THORAX_Z_MM = 27.0
+WING_SPAN_MM = 35.0  # one wing, root to tip (about 70 mm tip to tip)
+TURNTABLE_RADIUS_MM = 50.0
+MARKER_INSET_FRACTION = 0.18  # dot rows sit this fraction of the side in from the marker's outline
+DOTS_PER_SIDE = 5
+WHITE = 0.85  # the backdrop's and the mount top's albedo
+
+#: Shape-id prefix -> part name (see harness.scene.PARTS).
+SHAPE_PARTS = {"marker_a": "marker_a", "marker_b": "marker_b", "mount": "mount", "body": "body",
+               "wing": "wing"}
+
+
+@dataclass(frozen=True)
+class MarkerLayout:
+    """Where the two markers' dot rows are."""
+
+    centre_a: np.ndarray  # marker centres on the mount top
+    centre_b: np.ndarray
+    half_ring: float  # distance from a marker's centre to its dot rows
+    dot_radius: float
+    size: float
+
+    @property
+    def outer_mm(self) -> float:
+        return float(np.linalg.norm(self.centre_b - self.centre_a) + 2 * self.half_ring)
+
+    @property
+    def inner_mm(self) -> float:
+        return float(np.linalg.norm(self.centre_b - self.centre_a) - 2 * self.half_ring)
+
+    def dots(self, centre: np.ndarray) -> np.ndarray:
+        """Object-frame centres of one marker's dots (the ring, each dot once)."""
+        c = np.linspace(-self.half_ring, self.half_ring, DOTS_PER_SIDE)
+        pts = {(float(x), float(y)) for x in c for y in (c[0], c[-1])}
+        pts |= {(float(x), float(y)) for x in (c[0], c[-1]) for y in c}
+        xy = np.array(sorted(pts))
+        return np.column_stack([centre[0] + xy[:, 0], centre[1] + xy[:, 1], np.full(len(xy), centre[2])])
+
+
+def base_length(scene: SceneOptions) -> float:
+    # Wide margins: the mount's edges (white top on cork) must be far from the markers' rows.
+    return scene.marker_distance_mm + scene.marker_size_mm + 16.0
+
+
+def markers(scene: SceneOptions) -> MarkerLayout:
+    d, s = scene.marker_distance_mm, scene.marker_size_mm
+    z = BASE_HEIGHT_MM + 0.02  # printed on the top, just above it
+    h = s / 2 - MARKER_INSET_FRACTION * s
+    return MarkerLayout(np.array([-d / 2, 0.0, z]), np.array([d / 2, 0.0, z]), h,
+                        0.065 * s, s)
+
+
+def target_point(scene: SceneOptions) -> np.ndarray:
+    return np.array([0.0, 0.0, 0.55 * THORAX_Z_MM])
+
+
+def diagonal_mm(scene: SceneOptions) -> float:
+    """Size of the subject for relative errors: the diagonal of its bounding box."""
+    return float(np.linalg.norm([max(base_length(scene), 48.0), 2 * WING_SPAN_MM, THORAX_Z_MM + 4]))
+
+
+def body_albedo(scene: SceneOptions) -> np.ndarray:
+    c = np.asarray(scene.body_color, float)
+    return WHITE + scene.body_contrast * (c - WHITE)
+
+
+# --------------------------------------------------------------------------------------------
+# Meshes (Wavefront OBJ with normals and texture coordinates)
+
+
+def write_obj(path: Path, v: np.ndarray, vt: np.ndarray, vn: np.ndarray | None, faces: np.ndarray) -> None:
+    lines = [f"v {a:.6f} {b:.6f} {c:.6f}" for a, b, c in v]
+    lines += [f"vt {a:.6f} {b:.6f}" for a, b in vt]
+    if vn is not None:
+        lines += [f"vn {a:.6f} {b:.6f} {c:.6f}" for a, b, c in vn]
+        lines += [f"f {a + 1}/{a + 1}/{a + 1} {b + 1}/{b + 1}/{b + 1} {c + 1}/{c + 1}/{c + 1}" for a, b, c in faces]
+    else:
+        lines += [f"f {a + 1}/{a + 1} {b + 1}/{b + 1} {c + 1}/{c + 1}" for a, b, c in faces]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def ellipsoid(centre, radii, axis=(1.0, 0.0, 0.0), n_u: int = 32, n_v: int = 16):
+    """UV-sphere mesh of an ellipsoid whose first radius lies along ``axis``.
+
+    Returns vertices, uvs, normals and triangles; u runs along the axis, v around it.
+    """
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    up = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e2 = np.cross(up, axis)
+    e2 /= np.linalg.norm(e2)
+    e3 = np.cross(axis, e2)
+    a, b, c = radii
+    verts, uvs, norms = [], [], []
+    for i in range(n_u + 1):
+        th = math.pi * i / n_u  # 0 at the +axis pole
+        for j in range(n_v + 1):
+            ph = 2 * math.pi * j / n_v
+            local = np.array([math.cos(th), math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph)])
+            p = a * local[0] * axis + b * local[1] * e2 + c * local[2] * e3
+            n = local[0] / a * axis + local[1] / b * e2 + local[2] / c * e3
+            verts.append(np.asarray(centre, float) + p)
+            norms.append(n / (np.linalg.norm(n) + 1e-12))
+            uvs.append((1 - i / n_u, j / n_v))
+    faces = []
+    for i in range(n_u):
+        for j in range(n_v):
+            k = i * (n_v + 1) + j
+            faces += [(k, k + n_v + 1, k + 1), (k + 1, k + n_v + 1, k + n_v + 2)]
+    return np.array(verts), np.array(uvs), np.array(norms), np.array(faces)
+
+
+def wing_planform(chord_mm: float, n: int = 40):
+    """Wing outline in its own frame: span along +y from 0 to WING_SPAN_MM, chord along x.
+
+    Returns the leading-edge and trailing-edge x at each of ``n + 1`` span stations.
+    """
+    t = np.linspace(0.0, 1.0, n + 1)
+    chord = chord_mm * (0.55 + 0.45 * np.sqrt(np.clip(1 - t ** 2, 0, 1))) * np.where(t > 0.92, np.sqrt(
+        np.clip((1 - t) / 0.08, 0, 1)) * 0.9 + 0.1, 1.0)
+    return t * WING_SPAN_MM, 0.25 * chord, -0.75 * chord
+
+
+def wing_mesh(root, side: float, chord_mm: float, sweep_deg: float, dihedral_deg: float):
+    """Flat wing mesh from ``root`` out along ``side`` (+1: +y, -1: -y), with planform uvs."""
+    y, le, te = wing_planform(chord_mm)
+    verts, uvs = [], []
+    for k in range(len(y)):
+        for x, vv in ((le[k], 1.0), (te[k], 0.0)):
+            verts.append((x, y[k]))
+            uvs.append((y[k] / WING_SPAN_MM, vv))
+    verts = np.array(verts)
+    sw, dh = math.radians(sweep_deg), math.radians(dihedral_deg)
+    x = verts[:, 0] + verts[:, 1] * math.tan(sw)
+    yy = verts[:, 1] * math.cos(dh)
+    z = verts[:, 1] * math.sin(dh)
+    v3 = np.column_stack([x, side * yy, z]) + np.asarray(root, float)
+    faces = []
+    for k in range(len(y) - 1):
+        a, b, c, d = 2 * k, 2 * k + 1, 2 * k + 2, 2 * k + 3
+        faces += [(a, b, c), (c, b, d)]
+    return v3, np.array(uvs), None, np.array(faces)
+
+
+# --------------------------------------------------------------------------------------------
+# Textures
+
+
+def wing_texture(rng: np.random.Generator, opacity: float, size=(160, 640)):
+    """(RGB reflectance, opacity) of a wing in planform coordinates (rows: chord, cols: span).
+
+    Longitudinal veins run from the root; cross veins join neighbours at random spacing; the
+    pterostigma is a dark cell near the leading edge at the tip.
+    """
+    h, w = size
+    rgb = np.empty((h, w, 3), np.float32)
+    rgb[:] = (0.78, 0.80, 0.76)
+    alpha = np.full((h, w), opacity, np.float32)
+    vein = (0.06, 0.05, 0.04)
+    rows = np.array([0.97, 0.86, 0.70, 0.55, 0.40, 0.25, 0.10]) * (h - 1)
+    curves = []
+    xs = np.arange(w)
+    for r in rows:
+        wobble = rng.uniform(-0.04, 0.04) * h * np.sin(xs / w * math.pi * rng.uniform(0.5, 1.5))
+        curve = np.clip(r + wobble * (xs / w), 0, h - 1)
+        curves.append(curve)
+        pts = np.column_stack([xs, curve]).astype(np.int32)
+        thick = 3 if r > 0.8 * h else 2
+        cv2.polylines(rgb, [pts], False, vein, thick)
+        cv2.polylines(alpha, [pts], False, 1.0, thick)
+    for k in range(len(curves) - 1):
+        x = rng.uniform(4, 12)
+        while x < w - 2:
+            xi = int(x)
+            p0 = (xi, int(curves[k][xi]))
+            p1 = (min(w - 1, xi + int(rng.integers(-3, 4))), int(curves[k + 1][xi]))
+            cv2.line(rgb, p0, p1, vein, 1)
+            cv2.line(alpha, p0, p1, 1.0, 1)
+            x += rng.uniform(5, 16)
+    # Pterostigma: dark, opaque, near the tip on the leading edge.
+    x0, x1 = int(0.80 * w), int(0.88 * w)
+    cv2.rectangle(rgb, (x0, int(0.88 * h)), (x1, h - 1), (0.12, 0.08, 0.05), -1)
+    cv2.rectangle(alpha, (x0, int(0.88 * h)), (x1, h - 1), 1.0, -1)
+    # Texture rows run from v = 0 (trailing edge) at the bottom; Mitsuba's v is flipped.
+    return np.ascontiguousarray(rgb[::-1]), np.ascontiguousarray(alpha[::-1])
+
+
+def marker_texture(scene: SceneOptions, seed: int, px_per_mm: float = 48.0) -> np.ndarray:
+    """White square with the ring of black dots and a random speckle inside it (RGB albedo).
+
+    Identical dots on white would have near-identical SIFT descriptors, which the matcher
+    mismatches or its ratio test rejects; so the dots' sizes vary at random (each stays round,
+    so its keypoint stays at its centre) and a random speckle fills the inside of the ring
+    (never outside it), so every dot's neighbourhood is unique.
+    """
+    from .scene import pattern
+
+    rng = np.random.default_rng(seed)
+    lay = markers(scene)
+    n = int(round(lay.size * px_per_mm))
+    img = np.full((n, n, 3), WHITE, np.float32)
+    # A random speckle inside the ring (never outside it, so no feature lies beyond the rows).
+    inner = 0.5 * lay.half_ring
+    lo, hi = int(round((lay.size / 2 - inner) * px_per_mm)), int(round((lay.size / 2 + inner) * px_per_mm))
+    speckle = pattern("speckle", (hi - lo, hi - lo), px_per_mm, 0.8, rng)
+    img[lo:hi, lo:hi] = (WHITE * (1 - 0.75 * speckle))[..., None]
+
+    def dot(x, y, r):
+        cx = (x + lay.size / 2) * px_per_mm
+        cy = (lay.size / 2 - y) * px_per_mm  # image rows go down = -y on the marker
+        cv2.circle(img, (int(round(cx * 16)), int(round(cy * 16))), int(round(r * px_per_mm * 16)),
+                   (0.03, 0.03, 0.03), -1, lineType=cv2.LINE_AA, shift=4)
+
+    for x, y, _ in lay.dots(np.zeros(3)):
+        dot(x, y, lay.dot_radius * rng.uniform(0.75, 1.1))
+    return img
+
+
+def banded(pattern: np.ndarray, colour: np.ndarray, bands: int, light: float, contrast: float) -> np.ndarray:
+    """Albedo map along a body segment: the colour modulated by a pattern and light bands."""
+    h, w = pattern.shape
+    u = np.linspace(0, 1, h)[:, None]
+    band = np.clip(np.cos(2 * math.pi * bands * u) * 3 - 2, 0, 1) if bands else np.zeros_like(u)  # light rings
+    base = colour[None, None, :] * (1 - contrast / 2 + contrast * pattern[..., None])
+    ring = np.array([light, light, 0.6 * light], np.float32)
+    out = base * (1 - band[..., None]) + ring * band[..., None]
+    return np.clip(out, 0, 0.95).astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------------
+# The scene
+
+
+def shapes(scene: SceneOptions, mi, folder: Path, bitmap) -> tuple[dict, dict]:
+    """Mitsuba shape dicts of the mount, markers and specimen (ids prefixed by their part),
+    with the wings opaque, and each wing's opacity map (see :class:`harness.scene.Renderer`)."""
+    from .scene import pattern
+
+    rng = np.random.default_rng(scene.texture_seed)
+    body = body_albedo(scene)
+    d: dict = {}
+
+    def diffuse(tex):
+        return {"type": "diffuse", "reflectance": bitmap(tex)}
+
+    def rgb(value):
+        return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [float(x) for x in value]}}
+
+    # Mount: cork sides, white top; the pin.
+    L = base_length(scene)
+    cork = pattern("speckle", (256, 256), 6.0, 1.2, rng)
+    cork_rgb = np.clip((0.55 - 0.25 + 0.5 * cork)[..., None] * np.array([0.75, 0.55, 0.35], np.float32), 0, 0.95)
+    d["mount_block"] = {"type": "cube", "bsdf": diffuse(cork_rgb.astype(np.float32)),
+                        "to_world": mi.ScalarTransform4f().translate([0, 0, BASE_HEIGHT_MM / 2]).scale(
+                            [L / 2, BASE_DEPTH_MM / 2, BASE_HEIGHT_MM / 2 - 0.01])}
+    d["mount_top"] = {"type": "rectangle", "bsdf": rgb([WHITE] * 3),
+                      "to_world": mi.ScalarTransform4f().translate([0, 0, BASE_HEIGHT_MM]).scale(
+                          [L / 2, BASE_DEPTH_MM / 2, 1])}
+    d["mount_pin"] = {"type": "cylinder", "p0": [0, 0, BASE_HEIGHT_MM], "p1": [0, 0, THORAX_Z_MM - 2],
+                      "radius": 0.35, "bsdf": rgb([0.25, 0.25, 0.27])}
+    lay = markers(scene)
+    for k, (name, centre) in enumerate((("marker_a", lay.centre_a), ("marker_b", lay.centre_b))):
+        tex = marker_texture(scene, seed=1000 * scene.texture_seed + k)
+        d[name] = {"type": "rectangle", "bsdf": diffuse(tex),
+                   "to_world": mi.ScalarTransform4f().translate(centre.tolist()).scale(
+                       [lay.size / 2, lay.size / 2, 1])}
+
+    # Specimen.
+    z = THORAX_Z_MM
+    meshes = {}
+    fine = pattern(scene.texture, (128, 256), 8.0, scene.texture_scale_mm, rng)
+    meshes["body_thorax"] = (ellipsoid([0, 0, z], (5.2, 3.4, 4.0)), banded(fine, body, 0, 0.6, scene.texture_contrast))
+    meshes["body_head"] = (ellipsoid([6.4, 0, z + 0.6], (1.8, 3.0, 2.4)), banded(fine, body * 0.8, 0, 0.5,
+                                                                                    scene.texture_contrast))
+    eye = WHITE + scene.body_contrast * (np.array([0.16, 0.20, 0.10]) - WHITE)
+    facets = pattern("noise", (128, 256), 16.0, 0.2, rng)
+    for side in (-1, 1):
+        meshes[f"body_eye_{'lr'[side > 0]}"] = (ellipsoid([7.2, side * 2.0, z + 1.4], (2.3, 2.4, 2.4)),
+                                                banded(facets, eye, 0, 0.5, 0.6))
+    x = -4.2
+    for k in range(10):
+        length = 3.6 - 0.08 * k
+        r = 1.55 - 0.05 * k if k > 1 else 1.9
+        cx = x - length / 2
+        meshes[f"body_abdomen_{k}"] = (ellipsoid([cx, 0, z - 0.15 * k], (0.62 * length, r, r * 1.05),
+                                                 axis=(1, 0, 0.04)),
+                                       banded(fine, body, 1, 0.55, scene.texture_contrast))
+        x -= length
+    meshes["body_appendage"] = (ellipsoid([x - 0.6, 0, z - 1.6], (1.0, 0.5, 0.5)), banded(fine, body * 0.6, 0, 0.4, 0))
+    for name, ((v, vt, vn, f), tex_map) in meshes.items():
+        path = folder / f"{name}.obj"
+        write_obj(path, v, vt, vn, f)
+        d[name] = {"type": "obj", "filename": str(path), "bsdf": diffuse(tex_map)}
+    # Legs: femur and tibia on each side, from under the thorax down and out.
+    leg = rgb(body * 0.5)
+    for i, xo in enumerate((2.5, 0.5, -1.5)):
+        for side in (-1, 1):
+            hip = np.array([xo, side * 1.2, z - 3.2])
+            knee = hip + np.array([1.5 - i, side * 4.5, -3.0])
+            foot = knee + np.array([1.0 - i, side * 2.5, -4.0])
+            d[f"body_leg_{i}{'lr'[side > 0]}_a"] = {"type": "cylinder", "p0": hip.tolist(), "p1": knee.tolist(),
+                                                    "radius": 0.32, "bsdf": leg}
+            d[f"body_leg_{i}{'lr'[side > 0]}_b"] = {"type": "cylinder", "p0": knee.tolist(), "p1": foot.tolist(),
+                                                    "radius": 0.22, "bsdf": leg}
+    # Wings: fore and hind on each side, from the top of the thorax.
+    opacity = {}
+    for name, xo, chord, sweep in (("fore", 1.8, 8.5, 2.0), ("hind", -1.6, 10.5, -4.0)):
+        col, alpha = wing_texture(rng, scene.wing_opacity)
+        for side in (-1, 1):
+            v, vt, vn, f = wing_mesh([xo, side * 1.5, z + 3.0], side, chord, sweep, 4.0)
+            key = f"wing_{name}_{'lr'[side > 0]}"
+            path = folder / f"{key}.obj"
+            write_obj(path, v, vt, vn, f)
+            d[key] = {"type": "obj", "filename": str(path), "face_normals": True,
+                      "bsdf": {"type": "twosided", "bsdf": diffuse(col)}}
+            opacity[key] = alpha
+    return d, opacity
+
+
+def ground_truth_points(scene: SceneOptions, per_mm2: float = 0.6, seed: int = 0):
+    """Object-frame points for the ground-truth model, with part names: every marker dot's
+    centre (where a feature on a dot is) and a sample of the mount's cork sides."""
+    rng = np.random.default_rng(seed)
+    lay = markers(scene)
+    pts, parts = [], []
+    for name, centre in (("marker_a", lay.centre_a), ("marker_b", lay.centre_b)):
+        dots = lay.dots(centre)
+        pts.append(dots)
+        parts += [name] * len(dots)
+    L = base_length(scene)
+    n = int(L * BASE_DEPTH_MM * per_mm2)
+    # Mount sides (cork): points on the two long faces.
+    x = rng.uniform(-L / 2 * 0.95, L / 2 * 0.95, n)
+    zz = rng.uniform(0.1 * BASE_HEIGHT_MM, 0.9 * BASE_HEIGHT_MM, n)
+    yy = np.where(rng.random(n) < 0.5, -BASE_DEPTH_MM / 2, BASE_DEPTH_MM / 2)
+    pts.append(np.column_stack([x, yy, zz]))
+    parts += ["mount"] * n
+    return np.concatenate(pts), parts
