@@ -96,9 +96,10 @@ def _finish(fig, axes, axis, ticklabels_per_panel, path_stem: Path) -> list[Path
     seen = {}
     for h, l in zip(handles, labels):
         seen.setdefault(l, h)
-    if seen:
-        axes[-1].legend(seen.values(), seen.keys(), loc="best", frameon=False)
     fig.tight_layout()
+    if seen:  # below the panels, so it never hides a curve
+        fig.legend(seen.values(), seen.keys(), loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                   ncol=min(4, len(seen)), frameon=False)
     path_stem.parent.mkdir(parents=True, exist_ok=True)
     out = []
     for ext in (".png", ".pdf"):
@@ -108,7 +109,8 @@ def _finish(fig, axes, axis, ticklabels_per_panel, path_stem: Path) -> list[Path
     return out
 
 
-def _series(ax, x, summary, column, label, **kw):
+def _series(ax, x, summary, column, label, dodge: float = 0.0, **kw):
+    x = x + dodge
     y = summary[column].to_numpy(float) if column in summary else np.full(len(x), math.nan)
     sd = summary[column + "_sd"].to_numpy(float) if column + "_sd" in summary else None
     if sd is not None and np.isfinite(sd).any():
@@ -130,8 +132,10 @@ def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
     for ax, (group, s) in zip(axes, panels):
         x, t = _x(axis, s)
         ticks.append(t)
-        for col in lengths:
-            _series(ax, x, s, col, col.replace("pct_error_", ""), marker="o", markersize=2.5)
+        step = np.min(np.diff(np.unique(x))) if len(np.unique(x)) > 1 else 1.0
+        for k, col in enumerate(lengths):  # dodged sideways so the error bars stay apart
+            _series(ax, x, s, col, col.replace("pct_error_", ""), marker="o", markersize=2.5,
+                    dodge=0.06 * step * (k - (len(lengths) - 1) / 2), linewidth=0.8)
         _series(ax, x, s, ERROR, "mean |%E|", color="black", linewidth=1.6, marker="s")
         ax.axhline(0, color="0.5", linewidth=0.5)
         _mark_failures(ax, x, s)

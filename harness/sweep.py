@@ -168,6 +168,11 @@ def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
         if result.n_models > 1:
             row["measure_notes"] = (row.get("measure_notes", "") + "; " if row.get("measure_notes") else "") + \
                 f"split reconstruction: {result.n_models} models, the largest measured"
+        if not math.isfinite(row.get("mean_abs_pct_error") if row.get("mean_abs_pct_error") is not None else math.nan):
+            # A model too partial to measure is a failed cell, not an ok row with a blank error.
+            row.update(status="failed", failure_stage="measurement",
+                       failure_reason=f"lengths unmeasurable, {row.get('registered', 0)} of "
+                                      f"{c.capture.n_views} views registered: {row.get('measure_notes', '')}"[:400])
     except StageError as exc:
         row.update(status="failed", failure_stage=exc.stage, failure_reason=exc.reason)
     except Exception as exc:  # failure is data: record it, keep the traceback, go on

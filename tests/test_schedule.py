@@ -55,7 +55,12 @@ def reference(sweep_file):
     t0 = time.perf_counter()
     outcome = run_sweep(load_sweep(sweep_file), layout, Options(progress=False))
     wall = time.perf_counter() - t0
-    assert outcome.ran == 4 and (outcome.table["status"] == "ok").all()
+    assert outcome.ran == 4
+    t = outcome.table.set_index("capture_angle_step")
+    assert (t.loc[15.0, "status"] == "ok").all()
+    # At 30 degrees and 320 x 240 the mapper stops after a few views: lengths unmeasurable,
+    # which is a failed row at stage measurement (a row either way).
+    assert set(t.loc[30.0, "status"]) <= {"ok", "failed"}
     return layout, wall
 
 
