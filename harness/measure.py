@@ -264,7 +264,8 @@ def measure_points(points: PointTruth, known: dict[str, float], reference: str) 
     return row
 
 
-def marker_edges(a: np.ndarray, b: np.ndarray, window: float = 0.08, support: int = 3) -> tuple[float, float, dict]:
+def marker_edges(a: np.ndarray, b: np.ndarray, window: float = 0.08, support: int = 3,
+                 ring_ratio: float | None = None, tolerance: float = 0.25) -> tuple[float, float, dict]:
     """Inner- and outer-edge distances between two planar markers from their points (any units).
 
     Both markers' points are fitted by one robust plane; the marker axis is the in-plane
@@ -273,7 +274,11 @@ def marker_edges(a: np.ndarray, b: np.ndarray, window: float = 0.08, support: in
     its extreme points: an edge is the median coordinate of the outermost run of at least
     ``support`` points lying within ``window`` x that marker's extent, which picks the row of
     dots there, is robust to a missing dot, and skips an isolated mis-triangulated stray
-    beyond the row. Returns ``(inner, outer, details)``.
+    beyond the row. With the printed design's ``ring_ratio`` = (outer - inner) / (outer + inner)
+    (row spacing over centre distance), ``details["resolved"]`` says whether the measured
+    ratio is within ``tolerance`` of it: a plausibility gate only (it never enters the value);
+    when the dots were not reconstructed the rows found are the speckle's and it fails.
+    Returns ``(inner, outer, details)``.
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     if len(a) < 3 or len(b) < 3:
@@ -312,7 +317,15 @@ def marker_edges(a: np.ndarray, b: np.ndarray, window: float = 0.08, support: in
     ta, tb = pa @ u, pb @ u
     a_in, a_out, b_in, b_out = edge(ta, True), edge(ta, False), edge(tb, False), edge(tb, True)
     axis = u[0] * e1 + u[1] * e2
-    return b_in - a_in, b_out - a_out, {"axis": axis, "normal": n}
+    inner, outer = b_in - a_in, b_out - a_out
+    resolved = True
+    if ring_ratio is not None:
+        # Each ring's row spacing against the centre distance, both from the points, beside the
+        # printed design's: when the dots were not reconstructed the "rows" found are the
+        # speckle's edges, about half as far apart.
+        measured = (outer - inner) / (outer + inner)
+        resolved = abs(measured / ring_ratio - 1) <= tolerance
+    return inner, outer, {"axis": axis, "normal": n, "resolved": resolved}
 
 
 def measure_markers(points: PointTruth, known: dict[str, float]) -> dict:
@@ -329,7 +342,12 @@ def measure_markers(points: PointTruth, known: dict[str, float]) -> dict:
     if len(a) < 6 or len(b) < 6:
         row["measure_notes"] = f"too few points on the markers: A {len(a)}, B {len(b)}"
         return row
-    inner, outer, _ = marker_edges(a, b)
+    design = (known["outer"] - known["inner"]) / (known["outer"] + known["inner"])
+    inner, outer, details = marker_edges(a, b, ring_ratio=design)
+    if not details["resolved"]:
+        row["measure_notes"] = (f"marker rows not resolved (A {len(a)}, B {len(b)} points): the ring spacing "
+                                f"found is over 25 % off the printed design's, so the dots were not reconstructed")
+        return row
     scale = known["outer"] / outer
     row["length_inner_mm"], row["length_outer_mm"] = scale * inner, known["outer"]
     row["pct_error_inner"] = percent_error(known["inner"], scale * inner)
