@@ -242,6 +242,7 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
     seconds: dict[str, float] = {}
     mapping = pycolmap.IncrementalPipelineOptions()
     mapping.num_threads = options.num_threads
+    mapping.mapper.num_threads = options.num_threads  # its own default is every core
     mapping.random_seed = seed
     _apply(mapping, options.mapper)
 
