@@ -42,7 +42,7 @@ def render_key(scene: SceneOptions, capture: CaptureOptions) -> str:
     import mitsuba
 
     optics = {k: v for k, v in dataclasses.asdict(capture).items() if k not in SENSOR_ONLY}
-    key = {"scene": scene, "optics": optics, "mitsuba": mitsuba.__version__, "renderer": 2}
+    key = {"scene": scene, "optics": optics, "mitsuba": mitsuba.__version__, "renderer": 3}
     if scene.type == "dragonfly":
         from .dragonfly import VERSION
 

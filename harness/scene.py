@@ -212,7 +212,8 @@ class Renderer:
         world_from_cam[:3, 3] = -R.T @ t
         to_world = self.mi.ScalarTransform4f(world_from_cam.tolist())
         film = {"type": "hdrfilm", "width": w, "height": h, "pixel_format": "rgb",
-                "rfilter": {"type": "gaussian"}}
+                # Box: each sample lands in one pixel only (see _radiance on determinism).
+                "rfilter": {"type": "box"}}
         if c.aperture_mm > 0:
             focus = c.focus_mm if c.focus_mm is not None else c.distance_mm
             sensor = {"type": "thinlens", "aperture_radius": c.aperture_mm,
@@ -277,6 +278,23 @@ class Renderer:
             }
         return d
 
+    def _radiance(self, scene, angle_deg: float) -> np.ndarray:
+        """The camera's radiance at ``spp`` samples per pixel, reproducible to the bit.
+
+        One multi-sample render accumulates a pixel's samples with parallel atomic adds whose
+        order (and so rounding) varies from run to run; after quantisation a few pixels then
+        differ, and so do SIFT keypoints and the final numbers. So each pass renders one sample
+        per pixel with a box filter (no two samples meet in a pixel) from its own seed, and
+        the passes are averaged here in a fixed order.
+        """
+        mi = self.mi
+        base = int(round(angle_deg * 1000)) % 2**20 * 1024
+        total = None
+        for k in range(self.capture.spp):
+            img = np.array(mi.render(scene, sensor=scene.sensors()[0], spp=1, seed=base + k), dtype=np.float64)
+            total = img[..., :3] if total is None else total + img[..., :3]
+        return (total / self.capture.spp).astype(np.float32)
+
     def render(self, angle_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Linear RGB radiance ``(H, W, 3) float32``, object-frame position ``(H, W, 3)`` and
         part labels ``(H, W) uint8`` (see :data:`PARTS`).
@@ -289,7 +307,7 @@ class Renderer:
         mi = self.mi
         scene = mi.load_dict(self.scene_dict(angle_deg))
         sensors = scene.sensors()
-        rgb = np.array(mi.render(scene, sensor=sensors[0]), dtype=np.float32)[..., :3]
+        rgb = self._radiance(scene, angle_deg)
         if self.scene.type != "dragonfly":
             aov = mi.load_dict({"type": "aov", "aovs": "pos:position"})
             pos = np.array(mi.render(scene, sensor=sensors[1], integrator=aov), dtype=np.float32)[..., -3:]
@@ -301,7 +319,7 @@ class Renderer:
         # alpha * A + (1 - alpha) * B on the wings (alpha from their opacity map), and with the
         # membrane's mean opacity as the strength of their shadows elsewhere.
         plain = mi.load_dict(self.scene_dict(angle_deg, wings=False))
-        rgb_b = np.array(mi.render(plain, sensor=plain.sensors()[0]), dtype=np.float32)[..., :3]
+        rgb_b = self._radiance(plain, angle_deg)
         # Labels and opacity: the same geometry with every shape's BSDF a plain diffuse whose
         # albedo codes its part id (red) and, on the wings, the opacity (green), read back by
         # the albedo AOV at pixel centres: exact, and the wings count wherever their membrane is.

@@ -54,8 +54,13 @@ def test_lock_excludes_a_second_holder(tmp_path):
 
 
 @pytest.mark.slow
-def test_cached_reconstruction_equals_uncached(tiny_render, tmp_path):
-    images = tiny_render.path / "images"
+def test_cached_reconstruction_equals_uncached(cache_layout, tiny_scene, tmp_path):
+    from harness.capture import make_capture
+    from harness.config import CaptureOptions
+
+    # 320 x 240 at 15 degrees: small, but enough for the mapper to make a model.
+    capture = CaptureOptions(angle_step=15.0, resolution=(320, 240), spp=4, noise=0.005)
+    images = make_capture(cache_layout, tiny_scene, capture, seed=0).path / "images"
     opts = ReconstructionOptions()
     cache = StageCache(tmp_path / "cache")
     runs = {}
@@ -66,5 +71,5 @@ def test_cached_reconstruction_equals_uncached(tiny_render, tmp_path):
         rec = pycolmap.Reconstruction(str(result.model_dir))
         runs[name] = (database_statistics(tmp_path / name / "database.db"), model_statistics(rec), result.counts)
     assert runs["cold"][:2] == runs["none"][:2] == runs["warm"][:2]
-    assert runs["cold"][2] == {"extracted": 12, "matched_pairs": 36}
+    assert runs["cold"][2] == {"extracted": 24, "matched_pairs": 72}
     assert runs["warm"][2] == {"extracted": 0, "matched_pairs": 0}

@@ -31,6 +31,11 @@ SWEEP = textwrap.dedent("""
 """)
 
 
+def same(a, b) -> None:
+    """Bit-identical numbers: renders, noise, SIFT, RANSAC and the mapper are all seeded."""
+    pd.testing.assert_frame_equal(comparable(a), comparable(b), check_exact=True)
+
+
 def comparable(table_file) -> pd.DataFrame:
     """The table without what legitimately differs between runs: timings, the folders it was
     written to, and how the work was split between processes."""
@@ -89,7 +94,7 @@ def test_two_jobs_give_the_same_table(reference, sweep_file):
     out = sweep_file.parent / "jobs2"
     assert main(["sweep", str(sweep_file), "--out", str(out), "--cache", str(out) + "-cache",
                  "--jobs", "2", "--no-progress"]) == 0
-    pd.testing.assert_frame_equal(comparable(out / "results.csv"), comparable(layout.table))
+    same(out / "results.csv", layout.table)
 
 
 def test_naive_uncached_pipeline_gives_the_same_table(reference, sweep_file):
@@ -97,7 +102,7 @@ def test_naive_uncached_pipeline_gives_the_same_table(reference, sweep_file):
     out = Layout(sweep_file.parent / "naive", sweep_file.parent / "naive-cache")
     outcome = run_sweep(load_sweep(sweep_file), out, Options(progress=False, cache=False))
     assert (outcome.table["images_extracted"] == outcome.table["n_views"]).all()
-    pd.testing.assert_frame_equal(comparable(out.table), comparable(layout.table))
+    same(out.table, layout.table)
 
 
 def test_dask_local_cluster_gives_the_same_table(reference, sweep_file):
@@ -108,7 +113,7 @@ def test_dask_local_cluster_gives_the_same_table(reference, sweep_file):
                                   dashboard_address=None) as cluster:
         assert main(["sweep", str(sweep_file), "--out", str(out), "--cache", str(out) + "-cache",
                      "--backend", "dask", "--scheduler", cluster.scheduler_address, "--no-progress"]) == 0
-    pd.testing.assert_frame_equal(comparable(out / "results.csv"), comparable(layout.table))
+    same(out / "results.csv", layout.table)
 
 
 def test_killed_at_random_moments_the_sweep_resumes_to_the_same_table(reference, sweep_file):
@@ -137,7 +142,7 @@ def test_killed_at_random_moments_the_sweep_resumes_to_the_same_table(reference,
             break
     assert kills >= 1
     assert subprocess.run(argv, capture_output=True).returncode == 0
-    pd.testing.assert_frame_equal(comparable(out / "results.csv"), comparable(layout.table))
+    same(out / "results.csv", layout.table)
 
 
 def test_second_sweep_into_a_busy_folder_is_refused(reference, sweep_file, capsys):
@@ -164,7 +169,7 @@ def test_cell_timeout_is_a_failed_row_and_the_sweep_goes_on(reference, sweep_fil
     # --retry-failed reruns exactly those cells.
     assert main(["sweep", str(sweep_file), "--out", str(out), "--cache", str(layout.cache),
                  "--retry-failed", "--no-progress"]) == 0
-    pd.testing.assert_frame_equal(comparable(out / "results.csv"), comparable(layout.table))
+    same(out / "results.csv", layout.table)
 
 
 def test_cache_info_and_clear(reference, tmp_path, capsys):
