@@ -93,7 +93,7 @@ def main() -> None:
     print("\n2. naive per-cell pipeline (renders, sensor model, SIFT, matching, mapping per cell)")
     print(f"   wall {wall_n:.1f} s; stages: " + ", ".join(f"{k} {v:.1f}" for k, v in ns.items()))
     print(f"   speed-up of the cached sweep: {wall_n / wall1:.2f}x  (goal >= 2.5)")
-    print(f"   mapping / extraction per cell (naive, each cell extracts all its views): "
+    print("   mapping / extraction per cell (naive, each cell extracts all its views): "
           + ", ".join(f"{int(r.n_views)} views {r.seconds_map / r.seconds_extract:.2f}" for r in tn.itertuples())
           + "  (goal <= 2)")
     v = tn.set_index("n_views")["seconds_cell"]

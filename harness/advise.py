@@ -33,6 +33,7 @@ from .analysis import compromise, highest_inliers, value_label
 from .config import PreprocessStep, ReconstructionOptions, Sweep
 from .layout import atomic_write_text
 from .reconstruct import extract, match_pairs, redirect_native_stderr
+from .preprocess import describe_steps
 from .stats import database_counts, summarise_pairs
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
@@ -47,10 +48,6 @@ class Candidate:
     label: str
     value: object  # the swept value (for ordering and plots); the label when several vary
     steps: tuple[PreprocessStep, ...]
-
-
-def describe_steps(steps) -> str:
-    return " > ".join(s.op + "(" + ", ".join(f"{k}={v}" for k, v in s.params) + ")" for s in steps) or "none"
 
 
 def candidates(sweep: Sweep) -> list[Candidate]:

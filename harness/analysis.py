@@ -154,7 +154,6 @@ class AxisInfo:
     path: str  # key path in the sweep file, e.g. preprocess[0].clip_limit
     column: str  # its column in results.csv
     values: tuple  # in sweep order
-    zipped: tuple[str, ...] = ()  # columns that vary together with it
 
     @property
     def numeric(self) -> bool:
@@ -236,7 +235,7 @@ def load_results(directory: Path) -> Results:
         if all(c in table.columns for c in cols):
             table[combined] = [combo(r) for r in table[cols].itertuples(index=False)]
         values = tuple(combo(vs) for vs in zip(*[by_path[p].values for p in paths]))
-        axes.append(AxisInfo(" | ".join(paths), combined, values, tuple(cols[1:])))
+        axes.append(AxisInfo(" | ".join(paths), combined, values))
     return Results(directory, table, sweep, tuple(axes))
 
 

@@ -263,51 +263,10 @@ def _normals(parts: np.ndarray) -> np.ndarray:
     return np.array([lookup[int(p)] for p in parts], float)
 
 
-def write_gt_model(path: Path, scene: SceneOptions, cam: Camera, views: list[dict],
-                   labels_dir: Path) -> None:
-    """Write the exact reconstruction: true cameras, poses and surface points with the
-    observations the camera would make of them (visible, in frame, label map agreeing)."""
-    import pycolmap
-
-    X, parts = sample_surface_points(scene)
-    normals = _normals(parts)
-    rec = pycolmap.Reconstruction()
-    camera = pycolmap.Camera(model="SIMPLE_RADIAL", width=cam.width, height=cam.height,
-                             params=[cam.f, cam.cx, cam.cy, cam.k1], camera_id=1)
-    rec.add_camera_with_trivial_rig(camera)
-    tracks: dict[int, list[tuple[int, int]]] = {}
-    for image_id, view in enumerate(views, start=1):
-        R, t = np.array(view["R"]), np.array(view["t"])
-        uv, depth = project(cam, R, t, X)
-        C = camera_centre(R, t)
-        facing = np.einsum("ij,ij->i", normals, C - X) > 0
-        inside = (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height)
-        ok = facing & inside & (depth > 0)
-        labels = cv2.imread(str(labels_dir / view["name"]), cv2.IMREAD_UNCHANGED)
-        idx = np.nonzero(ok)[0]
-        px = np.clip(uv[idx].astype(int), 0, [cam.width - 1, cam.height - 1])
-        idx = idx[labels[px[:, 1], px[:, 0]] == parts[idx]]  # drops occluded points
-        points2D = [pycolmap.Point2D(uv[k]) for k in idx]
-        image = pycolmap.Image(name=view["name"], points2D=pycolmap.Point2DList(points2D),
-                               camera_id=1, image_id=image_id)
-        pose = pycolmap.Rigid3d(pycolmap.Rotation3d(R), t)
-        rec.add_image_with_trivial_frame(image, pose)
-        for p2d, k in enumerate(idx):
-            tracks.setdefault(int(k), []).append((image_id, p2d))
-    for k, elements in tracks.items():
-        if len(elements) < 2:
-            continue
-        track = pycolmap.Track([pycolmap.TrackElement(i, j) for i, j in elements])
-        rec.add_point3D(X[k], track)
-    path.mkdir(parents=True, exist_ok=True)
-    rec.write(str(path))
-
-
-def write_points_model(path: Path, X: np.ndarray, parts: np.ndarray, cam: Camera, views: list[dict],
-                       folder: Path, tol_mm: float = 0.05) -> None:
-    """Write the exact reconstruction of ``X``: a point is observed in a view where it projects
-    into the frame onto a pixel whose rendered position is within ``tol_mm`` of it (plus the
-    pixel's footprint) and whose label is its part, so occluded points are left out."""
+def _write_exact_model(path: Path, X: np.ndarray, cam: Camera, views: list[dict], observed) -> None:
+    """The exact reconstruction of points ``X``: true camera and poses, and each point observed
+    at its projection in the views where ``observed(view, uv, depth)`` (indices into X) says so.
+    Points seen in fewer than two views are left out."""
     import pycolmap
 
     rec = pycolmap.Reconstruction()
@@ -318,16 +277,7 @@ def write_points_model(path: Path, X: np.ndarray, parts: np.ndarray, cam: Camera
     for image_id, view in enumerate(views, start=1):
         R, t = np.array(view["R"]), np.array(view["t"])
         uv, depth = project(cam, R, t, X)
-        inside = (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height) & (depth > 0)
-        idx = np.nonzero(inside)[0]
-        px = np.clip(uv[idx].astype(int), 0, [cam.width - 1, cam.height - 1])
-        labels = cv2.imread(str(folder / "labels" / view["name"]), cv2.IMREAD_UNCHANGED)
-        with np.load(folder / "positions" / view["name"].replace(".png", ".npz")) as z:
-            pos = z["position"]
-        seen = pos[px[:, 1], px[:, 0]]
-        footprint = 2.0 * depth[idx] / cam.f  # mm per pixel at that depth, twice for margin
-        near = np.linalg.norm(seen - X[idx], axis=1) <= tol_mm + footprint
-        idx = idx[near & (labels[px[:, 1], px[:, 0]] == parts[idx])]
+        idx = observed(view, uv, depth)
         image = pycolmap.Image(name=view["name"], points2D=pycolmap.Point2DList(
             [pycolmap.Point2D(uv[k]) for k in idx]), camera_id=1, image_id=image_id)
         rec.add_image_with_trivial_frame(image, pycolmap.Rigid3d(pycolmap.Rotation3d(R), t))
@@ -338,6 +288,52 @@ def write_points_model(path: Path, X: np.ndarray, parts: np.ndarray, cam: Camera
             rec.add_point3D(X[k], pycolmap.Track([pycolmap.TrackElement(i, j) for i, j in elements]))
     path.mkdir(parents=True, exist_ok=True)
     rec.write(str(path))
+
+
+def _in_frame(cam: Camera, uv: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    return (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height) & (depth > 0)
+
+
+def _pixels(cam: Camera, uv: np.ndarray) -> np.ndarray:
+    return np.clip(uv.astype(int), 0, [cam.width - 1, cam.height - 1])
+
+
+def write_gt_model(path: Path, scene: SceneOptions, cam: Camera, views: list[dict],
+                   labels_dir: Path) -> None:
+    """Write the exact reconstruction: true cameras, poses and surface points with the
+    observations the camera would make of them (visible, in frame, label map agreeing)."""
+    X, parts = sample_surface_points(scene)
+    normals = _normals(parts)
+
+    def observed(view, uv, depth):
+        C = camera_centre(np.array(view["R"]), np.array(view["t"]))
+        facing = np.einsum("ij,ij->i", normals, C - X) > 0
+        idx = np.nonzero(facing & _in_frame(cam, uv, depth))[0]
+        px = _pixels(cam, uv[idx])
+        labels = cv2.imread(str(labels_dir / view["name"]), cv2.IMREAD_UNCHANGED)
+        return idx[labels[px[:, 1], px[:, 0]] == parts[idx]]  # drops occluded points
+
+    _write_exact_model(path, X, cam, views, observed)
+
+
+def write_points_model(path: Path, X: np.ndarray, parts: np.ndarray, cam: Camera, views: list[dict],
+                       folder: Path, tol_mm: float = 0.05) -> None:
+    """Write the exact reconstruction of ``X``: a point is observed in a view where it projects
+    into the frame onto a pixel whose rendered position is within ``tol_mm`` of it (plus the
+    pixel's footprint) and whose label is its part, so occluded points are left out."""
+
+    def observed(view, uv, depth):
+        idx = np.nonzero(_in_frame(cam, uv, depth))[0]
+        px = _pixels(cam, uv[idx])
+        labels = cv2.imread(str(folder / "labels" / view["name"]), cv2.IMREAD_UNCHANGED)
+        with np.load(folder / "positions" / view["name"].replace(".png", ".npz")) as z:
+            pos = z["position"]
+        seen = pos[px[:, 1], px[:, 0]]
+        footprint = 2.0 * depth[idx] / cam.f  # mm per pixel at that depth, twice for margin
+        near = np.linalg.norm(seen - X[idx], axis=1) <= tol_mm + footprint
+        return idx[near & (labels[px[:, 1], px[:, 0]] == parts[idx])]
+
+    _write_exact_model(path, X, cam, views, observed)
 
 
 def load_truth(folder: Path) -> dict:

@@ -62,7 +62,7 @@ def _x(axis: AxisInfo, summary):
     return np.arange(len(summary)), list(summary["label"])
 
 
-def _mark_failures(ax, x, summary, y_for_partial=None):
+def _mark_failures(ax, x, summary):
     import matplotlib.transforms as mtransforms
 
     trans = mtransforms.blended_transform_factory(ax.transData, ax.transAxes)
@@ -125,45 +125,38 @@ def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
     lengths = error_columns(results.table)
     metrics = [ERROR, *lengths, *EARLY]
     panels = [(g, summarise(sub, axis, metrics)) for g, sub in groups(results, axis)]
-    written = []
+    ticks = [_x(axis, s)[1] for _, s in panels]
 
-    fig, axes = _figure(plt, len(panels))
-    ticks = []
-    for ax, (group, s) in zip(axes, panels):
-        x, t = _x(axis, s)
-        ticks.append(t)
+    def figure(name: str, ylabel: str, draw) -> list[Path]:
+        fig, axes = _figure(plt, len(panels))
+        for ax, (group, s) in zip(axes, panels):
+            x, _ = _x(axis, s)
+            draw(ax, x, s)
+            _mark_failures(ax, x, s)
+            ax.set_title(_panel_title(group))
+        axes[0].set_ylabel(ylabel)
+        files = _finish(fig, axes, axis, ticks, out_dir / f"{name}_{axis.column}")
+        plt.close(fig)
+        return files
+
+    def errors(ax, x, s):
         step = np.min(np.diff(np.unique(x))) if len(np.unique(x)) > 1 else 1.0
         for k, col in enumerate(lengths):  # dodged sideways so the error bars stay apart
             _series(ax, x, s, col, col.replace("pct_error_", ""), marker="o", markersize=2.5,
                     dodge=0.06 * step * (k - (len(lengths) - 1) / 2), linewidth=0.8)
         _series(ax, x, s, ERROR, "mean |%E|", color="black", linewidth=1.6, marker="s")
         ax.axhline(0, color="0.5", linewidth=0.5)
-        _mark_failures(ax, x, s)
-        ax.set_title(_panel_title(group))
-    axes[0].set_ylabel("Length error %E (%)")
-    written += _finish(fig, axes, axis, ticks, out_dir / f"errors_{axis.column}")
-    plt.close(fig)
 
-    fig, axes = _figure(plt, len(panels))
-    for ax, (group, s) in zip(axes, panels):
-        x, _ = _x(axis, s)
+    def matching(ax, x, s):
         _series(ax, x, s, "first3_pct_matched", "% matched", marker="o")
         _series(ax, x, s, "first3_pct_inliers", "% inliers", marker="^")
-        _mark_failures(ax, x, s)
-        ax.set_title(_panel_title(group))
-    axes[0].set_ylabel("First three images (%)")
-    written += _finish(fig, axes, axis, ticks, out_dir / f"matching_{axis.column}")
-    plt.close(fig)
 
-    fig, axes = _figure(plt, len(panels))
-    for ax, (group, s) in zip(axes, panels):
-        x, _ = _x(axis, s)
+    def features(ax, x, s):
         _series(ax, x, s, "first3_features", "mean features", marker="o", color="tab:green")
-        _mark_failures(ax, x, s)
-        ax.set_title(_panel_title(group))
-    axes[0].set_ylabel("Mean extracted features,\nfirst three images")
-    written += _finish(fig, axes, axis, ticks, out_dir / f"features_{axis.column}")
-    plt.close(fig)
+
+    written = figure("errors", "Length error %E (%)", errors)
+    written += figure("matching", "First three images (%)", matching)
+    written += figure("features", "Mean extracted features,\nfirst three images", features)
     return written
 
 

@@ -231,6 +231,11 @@ def apply_chain(image: np.ndarray, steps) -> np.ndarray:
     return image
 
 
+def describe_steps(steps) -> str:
+    """A chain as the table writes it: ``resize(factor=0.9) > clahe(clip_limit=1.0, tile_grid=8)``."""
+    return " > ".join(s.op + "(" + ", ".join(f"{k}={v}" for k, v in s.params) + ")" for s in steps) or "none"
+
+
 def preprocess_file(src: Path, dst: Path, steps) -> Path:
     """Apply ``steps`` to one image file and write the result to ``dst`` (atomically).
 

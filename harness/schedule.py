@@ -33,11 +33,9 @@ import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import pandas as pd
 
-from . import logger
 from .capture import capture_key, render_key, view_angles
 from .config import ConfigError, Sweep
 from .layout import Layout
@@ -124,12 +122,12 @@ def _die_with_parent():  # pragma: no cover - runs in the child between fork and
         pass
 
 
-def run_isolated(task: Task, layout: Layout, timeout: float | None, cache: bool = True) -> dict:
-    """Run ``task`` in a child process; return what it returned, or a failure for its cell.
+def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache: bool = True) -> dict:
+    """Run ``task`` (for ``cell``, the sweep's cell it names) in a child process; return what
+    it returned, or a failure row for the cell.
 
     Used by the process pool and on Dask workers (where it runs on the worker's machine).
     """
-    from .config import load_sweep
     from .sweep import failed_row, saved_record, write_record
 
     from .variant import choose_variant
@@ -162,8 +160,6 @@ def run_isolated(task: Task, layout: Layout, timeout: float | None, cache: bool 
             raise RuntimeError(f"{task.kind} task for cell {task.index} failed (exit {proc.returncode}); "
                                f"see {log}")
         return {"kind": task.kind, "seconds": json.loads(result_file.read_text())["seconds"]}
-    sweep = load_sweep(layout.sweep_file)
-    cell = sweep.cells[task.index]
     done = saved_record(cell, layout)
     if done is not None:
         return done
@@ -206,7 +202,7 @@ def capture_tasks(sweep: Sweep, todo: list[int], layout: Layout, jobs: int) -> t
         first, have = angles.get(rkey, (i, set()))
         angles[rkey] = (first, have | missing)
     renders = []
-    for rkey, (i, needed) in angles.items():
+    for i, needed in angles.values():
         needed = sorted(needed)
         k = max(1, min(jobs, len(needed)))
         for part in range(k):
@@ -248,14 +244,16 @@ class _Runner:
         if self.client is not None:
             from distributed import as_completed
 
-            futures = {self.client.submit(run_isolated, t, self.layout, timeout(t), self.opts.cache,
+            futures = {self.client.submit(run_isolated, t, self.sweep.cells[t.index], self.layout, timeout(t),
+                                          self.opts.cache,
                                           pure=False, key=f"harness-{self.sweep.name}-{t.name}-{time.time_ns()}"): t
                        for t in tasks}
             for fut in as_completed(futures):
                 on_done(futures[fut], fut.result())
             return
         with ThreadPoolExecutor(max_workers=self.opts.jobs) as pool:
-            futures = {pool.submit(run_isolated, t, self.layout, timeout(t), self.opts.cache): t for t in tasks}
+            futures = {pool.submit(run_isolated, t, self.sweep.cells[t.index], self.layout, timeout(t),
+                                   self.opts.cache): t for t in tasks}
             try:
                 while futures:
                     finished, _ = wait(futures, return_when=FIRST_COMPLETED)

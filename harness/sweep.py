@@ -14,6 +14,7 @@ import platform
 import time
 import traceback
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -23,7 +24,7 @@ from .capture import capture_key, make_capture, render_key, view_angles
 from .config import Cell, ConfigError, Sweep, config_hash, stable_hash, to_jsonable
 from .layout import Layout, atomic_write_text
 from .measure import Truth, measure_reconstruction
-from .preprocess import preprocess_folder
+from .preprocess import describe_steps, preprocess_folder
 from .reconstruct import StageError
 from .reconstruct import main as reconstruct
 from .stats import database_statistics, model_statistics
@@ -50,13 +51,6 @@ def preprocess_key(cell: Cell) -> str:
     return stable_hash({"capture": capture_key(c.scene, c.capture, c.seed), "steps": c.preprocess})
 
 
-def describe_chain(cell: Cell) -> str:
-    parts = []
-    for s in cell.config.preprocess:
-        parts.append(s.op + "(" + ", ".join(f"{k}={v}" for k, v in s.params) + ")")
-    return " > ".join(parts) or "none"
-
-
 def base_row(cell: Cell) -> dict:
     """The identifying columns of a cell's row, before any stage ran."""
     c = cell.config
@@ -64,7 +58,7 @@ def base_row(cell: Cell) -> dict:
     for path, value in cell.axis_values:
         row[axis_column(path)] = list(value) if isinstance(value, tuple) else value
     row.update({"angle_step": c.capture.angle_step, "n_views": c.capture.n_views,
-                "preprocess": describe_chain(cell), "matcher": c.reconstruction.matcher,
+                "preprocess": describe_steps(c.preprocess), "matcher": c.reconstruction.matcher,
                 "num_threads": c.reconstruction.num_threads,
                 "status": "ok", "failure_stage": "", "failure_reason": ""})
     return row
@@ -89,7 +83,7 @@ def write_record(cell: Cell, layout: Layout, row: dict) -> dict:
     return row
 
 
-def _preprocess(cell: Cell, layout: Layout, capture_dir) -> "Path":
+def _preprocess(cell: Cell, layout: Layout, capture_dir: Path) -> Path:
     from .cache import artifact_lock
 
     key = preprocess_key(cell)
