@@ -5,11 +5,52 @@ The stages (one module each) are chained by :mod:`harness.sweep`:
 ``config`` (sweep files) -> ``scene`` (Mitsuba renders and ground truth) -> ``capture``
 (sensor model) -> ``preprocess`` (image ops) -> ``reconstruct`` (pycolmap) -> ``stats``
 (feature / match statistics) -> ``measure`` (percent length error and accuracy).
+
+From Python (a notebook), the front door is two functions::
+
+    import harness
+    outcome = harness.run_sweep("sweeps/quick.yaml", out="results/quick", set=["seeds=[0]"])
+    r = harness.load_results("results/quick")
+    r.table          # the results table (pandas), one row per cell and seed
+    r.axes           # the swept parameters, with their table columns and values
 """
 
-import logging
+from __future__ import annotations
 
-__version__ = "0.1.0"
+import logging
+from pathlib import Path
+
+__version__ = "0.2.0"
 
 logger = logging.getLogger("harness")
 logger.addHandler(logging.NullHandler())
+
+__all__ = ["__version__", "load_results", "run_sweep"]
+
+
+def load_results(directory: str | Path):
+    """A results folder written by ``harness sweep``: a :class:`harness.analysis.Results` with
+    ``.table`` (pandas DataFrame), ``.sweep`` (the parsed sweep) and ``.axes`` (swept parameters).
+    Raises :class:`harness.errors.ConfigError` when the folder is not one."""
+    from .analysis import load_results as _load
+
+    return _load(Path(directory))
+
+
+def run_sweep(sweep_file: str | Path, out: str | Path | None = None, cache: str | Path | None = None,
+              set: list[str] | tuple[str, ...] = (), **options):
+    """Run (or resume) a sweep file, as ``harness sweep`` does; return its
+    :class:`harness.schedule.Outcome` (``.table`` is the results table).
+
+    ``out`` defaults to ``results/<name>``, ``cache`` to ``results/.cache`` (or
+    ``$HARNESS_CACHE``); ``set`` holds ``KEY.PATH=VALUE`` overrides; ``options`` are those of
+    :class:`harness.schedule.Options` (``jobs``, ``cell_timeout``, ``overwrite``, ...).
+    """
+    from .config import load_sweep
+    from .layout import DEFAULT_RESULTS, Layout, default_cache
+    from .schedule import Options
+    from .schedule import run_sweep as _run
+
+    sweep = load_sweep(Path(sweep_file), list(set))
+    layout = Layout(Path(out) if out else DEFAULT_RESULTS / sweep.name, Path(cache) if cache else default_cache())
+    return _run(sweep, layout, Options(**{"progress": False, **options}))

@@ -30,7 +30,7 @@ import pandas as pd
 
 from . import logger
 from .analysis import compromise, highest_inliers, value_label
-from .config import PreprocessStep, ReconstructionOptions, Sweep
+from .config import ConfigError, PreprocessStep, ReconstructionOptions, Sweep
 from .layout import atomic_write_text
 from .reconstruct import extract, match_pairs, redirect_native_stderr
 from .preprocess import describe_steps
@@ -65,12 +65,47 @@ def candidates(sweep: Sweep) -> list[Candidate]:
     return out
 
 
+#: The candidates when `harness advise` is given only a folder of photographs: the shipped
+#: CLAHE sweep's grid (sweeps/clahe.yaml; a test keeps the two equal).
+DEFAULT_SETTINGS = {"name": "clahe", "scene": {"type": "cuboid"},
+                    "preprocess": [{"op": "clahe", "clip_limit": [0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0],
+                                    "tile_grid": 8}]}
+
+
 def list_images(folder: Path) -> list[Path]:
-    """Image files of a folder in name order (taken as turntable order)."""
-    files = sorted(p for p in Path(folder).iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
+    """Image files of a folder in name order (taken as turntable order); ConfigError when the
+    path is not a folder or holds no images."""
+    folder = Path(folder)
+    if not folder.exists():
+        raise ConfigError([f"{folder}: no such folder"])
+    if not folder.is_dir():
+        raise ConfigError([f"{folder}: is a file; expected a folder of photographs in turntable order"])
+    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
     if not files:
-        raise FileNotFoundError(f"{folder}: no images ({', '.join(IMAGE_SUFFIXES)})")
+        raise ConfigError([f"{folder}: no images ({', '.join(IMAGE_SUFFIXES)})"])
     return files
+
+
+def check_images(files: list[Path], at_least: int = 2) -> None:
+    """Refuse (ConfigError, every bad file listed) photographs that do not decode completely
+    (a non-image, a truncated JPEG or PNG) or that differ in size, and fewer than ``at_least``."""
+    from PIL import Image
+
+    problems, sizes = [], {}
+    for p in files:
+        try:
+            with Image.open(p) as im:
+                im.load()  # decodes every byte: a truncated file raises here, not silently greys
+                sizes.setdefault(im.size, []).append(p.name)
+        except Exception as exc:  # Pillow raises OSError, SyntaxError, ValueError by format
+            problems.append(f"{p}: not a complete image ({type(exc).__name__}: {exc})")
+    if len(sizes) > 1:
+        problems.append("the photographs differ in size: " + "; ".join(
+            f"{w} x {h}: {', '.join(names[:3])}{' ...' if len(names) > 3 else ''}" for (w, h), names in sizes.items()))
+    if len(files) < at_least:
+        problems.append(f"{len(files)} image(s); the advisor needs at least {at_least} in turntable order")
+    if problems:
+        raise ConfigError(problems)
 
 
 def _prepare(images: list[Path], steps, folder: Path) -> list[str]:
@@ -160,13 +195,16 @@ def advise(images: list[Path], cands: list[Candidate], options: ReconstructionOp
     """Try every candidate on the first ``n_first`` images and recommend one; write the files."""
     import dataclasses
 
-    if len(images) < 2:
-        raise ValueError(f"the advisor needs at least 2 images, got {len(images)}")
+    if n_first < 2:
+        raise ConfigError([f"--first {n_first}: the advisor compares settings on at least 2 images"])
     if not cands:
-        raise ValueError("no candidate settings")
+        raise ConfigError(["no candidate settings"])
+    check_images(images[:max(n_first, overlap_views + 1)])
+    from .layout import claim
+
     threads = threads or os.cpu_count() or 1
     options = dataclasses.replace(options, num_threads=threads)
-    out = Path(out)
+    out = claim(Path(out), "advice")
     work = out / "work"
     t_all = time.perf_counter()
     first = images[:n_first]

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .config import Sweep, parse_sweep
+from .config import ConfigError, Sweep
 
 #: Early statistics of the first three images, as the paper's Figs 5, 6, 8, 9, 12 and 13 plot.
 EARLY = ("first3_features", "first3_putative", "first3_inliers", "first3_pct_matched", "first3_pct_inliers")
@@ -191,20 +191,50 @@ def value_label(v) -> str:
     return str(v)
 
 
-def load_results(directory: Path) -> Results:
-    """Read ``results.csv`` and the sweep saved beside it."""
-    import yaml
+#: Columns every results table has; a file without them was not written by `harness sweep`.
+TABLE_COLUMNS = ("cell_id", "seed", "status")
 
+
+def read_table(table_file: Path) -> pd.DataFrame:
+    """``results.csv`` as a DataFrame; ConfigError when it is empty, not a table, lacks the
+    harness's columns or repeats a cell (a table harness wrote has one row per cell)."""
+    try:
+        table = pd.read_csv(table_file)
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
+        raise ConfigError([f"{table_file}: not a results table ({' '.join(str(exc).split())[:120]})"]) from None
+    missing = [c for c in TABLE_COLUMNS if c not in table.columns]
+    if missing:
+        raise ConfigError([f"{table_file}: not a results table written by `harness sweep` (no column "
+                           f"{', '.join(missing)})"])
+    if table.empty:
+        raise ConfigError([f"{table_file}: has no rows; run the sweep first"])
+    repeated = table["cell_id"][table["cell_id"].duplicated()].unique()
+    if len(repeated):
+        raise ConfigError([f"{table_file}: {len(repeated)} cell(s) appear more than once (e.g. {repeated[0]}); a "
+                           f"table harness wrote has one row per cell; rerun the sweep to rewrite it"])
+    bad = sorted(set(table["status"].astype(str)) - {"ok", "failed"})
+    if bad:
+        raise ConfigError([f"{table_file}: unknown status {', '.join(bad)}; expected ok or failed"])
+    return table
+
+
+def load_results(directory: Path) -> Results:
+    """Read ``results.csv`` and the sweep saved beside it (ConfigError when either is missing
+    or is not what `harness sweep` writes)."""
+    from .config import Limits, load_sweep
     from .sweep import axis_column
 
     directory = Path(directory)
     table_file = directory / "results.csv"
     sweep_file = directory / "sweep.yaml"
+    if not directory.is_dir():
+        raise ConfigError([f"{directory}: no such results folder"])
     for f in (table_file, sweep_file):
-        if not f.exists():
-            raise FileNotFoundError(f"{f} not found: is {directory} a results folder written by `harness sweep`?")
-    sweep = parse_sweep(yaml.safe_load(sweep_file.read_text()), str(sweep_file))
-    table = pd.read_csv(table_file)
+        if not f.is_file():
+            raise ConfigError([f"{f}: not found; is {directory} a results folder written by `harness sweep`?"])
+    # The saved sweep ran already, perhaps with raised limits: read it without them.
+    sweep = load_sweep(sweep_file, limits=Limits(max_cells=10**9, max_views=10**9))
+    table = read_table(table_file)
     zipped_with: dict[str, list[str]] = {}
     for group in sweep.document.get("zip") or []:
         for path in group:
@@ -396,9 +426,10 @@ def analyze(directory: Path, out: Path | None = None) -> Analysis:
     from .layout import atomic_write_text
     from .plot import plot_results
 
+    from .layout import claim
+
     results = load_results(directory)
-    out = Path(out or results.directory / "analysis")
-    out.mkdir(parents=True, exist_ok=True)
+    out = claim(Path(out or results.directory / "analysis"), "analysis")
     figures = plot_results(results, out / "figures")
     found = findings(results)
     corr = correlations(results.table)

@@ -6,9 +6,13 @@ reconstruction stages:
 
 * ``features/<key>.npz``: keypoints and descriptors of one image, keyed by the hash of the
   image file's bytes, the extraction options and the pycolmap version;
-* ``matches/<key>.pkl``: putative matches and the verified two-view geometry of one ordered
+* ``matches/<key>.npz``: putative matches and the verified two-view geometry of one ordered
   image pair, keyed by both images' feature keys, the matching and verification options, the
   camera model, the RANSAC seed and the pycolmap version.
+
+Both are plain arrays read with ``allow_pickle=False`` and carry a checksum
+(:mod:`harness.integrity`): nothing in the cache can execute, and an entry that fails its check
+is deleted and recomputed, never used.
 
 Keys hash content and options only, never source code, so an unrelated code edit keeps the
 cache (unlike ``joblib.Memory``); a change that alters what a stage computes must bump its
@@ -23,19 +27,79 @@ import contextlib
 import fcntl
 import hashlib
 import os
-import pickle
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from . import logger
 from .config import stable_hash
+from .errors import CacheCorrupt, ConfigError
+from .integrity import load_npz, save_npz
 
-FEATURES_VERSION = 1
-MATCHES_VERSION = 1
+# 2: sealed npz entries (checksummed, no pickle).
+FEATURES_VERSION = 2
+MATCHES_VERSION = 2
 #: Cache folders, in pipeline order, as ``harness cache info`` lists them.
 KINDS = ("renders", "captures", "preprocessed", "features", "matches", "locks")
+
+
+_MATRICES = ("E", "F", "H")
+
+
+def encode_matches(matches, geometry) -> dict[str, np.ndarray]:
+    """Arrays that hold a pair's putative matches and pycolmap ``TwoViewGeometry`` exactly."""
+    out = {"has_matches": np.array(matches is not None),
+           "matches": np.zeros((0, 2), np.uint32) if matches is None else np.asarray(matches, np.uint32),
+           "has_geometry": np.array(geometry is not None)}
+    if geometry is not None:
+        for name in ("camera1", "camera2"):
+            cam = getattr(geometry, name)
+            out[f"has_{name}"] = np.array(cam is not None)
+            if cam is not None:
+                out[f"{name}_model"] = np.array(cam.model.name)
+                out[f"{name}_size"] = np.array([cam.camera_id, cam.width, cam.height], np.int64)
+                out[f"{name}_params"] = np.asarray(cam.params, np.float64)
+        out["config"] = np.array(int(geometry.config), np.int64)
+        for m in _MATRICES:
+            value = getattr(geometry, m)
+            out[f"has_{m}"] = np.array(value is not None)
+            out[m] = np.zeros((3, 3)) if value is None else np.asarray(value, np.float64)
+        pose = geometry.cam2_from_cam1
+        out["has_pose"] = np.array(pose is not None)
+        out["pose_quat"] = np.zeros(4) if pose is None else np.asarray(pose.rotation.quat, np.float64)
+        out["pose_translation"] = np.zeros(3) if pose is None else np.asarray(pose.translation, np.float64)
+        out["inlier_matches"] = np.asarray(geometry.inlier_matches, np.uint32).reshape(-1, 2)
+        out["tri_angle"] = np.array(float(geometry.tri_angle))
+    return out
+
+
+def decode_matches(z: dict[str, np.ndarray]):
+    """Inverse of :func:`encode_matches`: ``(matches or None, TwoViewGeometry or None)``."""
+    import pycolmap
+
+    matches = z["matches"].astype(np.uint32).reshape(-1, 2) if bool(z["has_matches"]) else None
+    if not bool(z["has_geometry"]):
+        return matches, None
+    g = pycolmap.TwoViewGeometry()
+    g.config = int(z["config"])
+    for m in _MATRICES:
+        if bool(z[f"has_{m}"]):
+            setattr(g, m, z[m].astype(np.float64).reshape(3, 3))
+    if bool(z["has_pose"]):
+        g.cam2_from_cam1 = pycolmap.Rigid3d(pycolmap.Rotation3d(z["pose_quat"].astype(np.float64)),
+                                            z["pose_translation"].astype(np.float64))
+    g.inlier_matches = z["inlier_matches"].astype(np.uint32).reshape(-1, 2)
+    g.tri_angle = float(z["tri_angle"])
+    for name in ("camera1", "camera2"):
+        if bool(z.get(f"has_{name}", False)):
+            model = str(z[f"{name}_model"])
+            if model not in pycolmap.CameraModelId.__members__:
+                raise ValueError(f"unknown camera model {model!r}")
+            camera_id, width, height = (int(v) for v in z[f"{name}_size"])
+            setattr(g, name, pycolmap.Camera(model=model, width=width, height=height,
+                                             params=z[f"{name}_params"].astype(np.float64), camera_id=camera_id))
+    return matches, g
 
 
 def file_digest(path: Path) -> str:
@@ -57,18 +121,6 @@ def match_key(feature_a: str, feature_b: str, matching: dict, pycolmap_version: 
                         "v": MATCHES_VERSION}, length=20)
 
 
-def _atomic_bytes(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 class StageCache:
     """Features and matches under ``root`` (the sweep's cache folder)."""
 
@@ -79,31 +131,53 @@ class StageCache:
         return self.root / "features" / key[:2] / f"{key}.npz"
 
     def match_path(self, key: str) -> Path:
-        return self.root / "matches" / key[:2] / f"{key}.pkl"
+        return self.root / "matches" / key[:2] / f"{key}.npz"
+
+    def _read(self, path: Path) -> dict | None:
+        """The entry's arrays, or None when absent or damaged (a damaged one is deleted, so
+        whoever asked recomputes it)."""
+        try:
+            return load_npz(path)
+        except FileNotFoundError:
+            return None
+        except CacheCorrupt as exc:
+            logger.warning("discarding a damaged cache entry: %s", exc)
+            path.unlink(missing_ok=True)
+            return None
 
     def get_features(self, key: str):
         """``(keypoints float32 (n, k), descriptors uint8 (n, d), descriptor type name)`` or None."""
-        p = self.feature_path(key)
-        if not p.exists():
+        import pycolmap
+
+        z = self._read(self.feature_path(key))
+        if z is None:
             return None
-        with np.load(p) as z:
-            return z["keypoints"], z["descriptors"], str(z["type"])
+        kp, desc, kind = z.get("keypoints"), z.get("descriptors"), str(z.get("type"))
+        if (kp is None or desc is None or kp.ndim != 2 or desc.ndim != 2 or len(kp) != len(desc)
+                or kind not in pycolmap.FeatureExtractorType.__members__):
+            logger.warning("discarding a malformed feature entry %s", self.feature_path(key))
+            self.feature_path(key).unlink(missing_ok=True)
+            return None
+        return kp, desc, kind
 
     def put_features(self, key: str, keypoints: np.ndarray, descriptors: np.ndarray, kind: str) -> None:
-        _atomic_bytes(self.feature_path(key), lambda f: np.savez(
-            f, keypoints=np.asarray(keypoints, np.float32), descriptors=np.asarray(descriptors, np.uint8),
-            type=np.array(kind)))
+        save_npz(self.feature_path(key), keypoints=np.asarray(keypoints, np.float32),
+                 descriptors=np.asarray(descriptors, np.uint8), type=np.array(kind))
 
     def get_matches(self, key: str):
         """``(matches uint32 (m, 2) or None, TwoViewGeometry or None)``, or None when not cached."""
-        p = self.match_path(key)
-        if not p.exists():
+        z = self._read(self.match_path(key))
+        if z is None:
             return None
-        with open(p, "rb") as f:
-            return pickle.load(f)  # our own cache, written by put_matches
+        try:
+            return decode_matches(z)
+        except (KeyError, ValueError, TypeError) as exc:
+            logger.warning("discarding a malformed match entry %s: %s", self.match_path(key), exc)
+            self.match_path(key).unlink(missing_ok=True)
+            return None
 
     def put_matches(self, key: str, matches, geometry) -> None:
-        _atomic_bytes(self.match_path(key), lambda f: pickle.dump((matches, geometry), f))
+        save_npz(self.match_path(key), **encode_matches(matches, geometry))
 
     @contextlib.contextmanager
     def locks(self, kind: str, keys):
@@ -142,8 +216,10 @@ def artifact_lock(cache: Path, kind: str, key: str):
 
 
 def info(cache: Path) -> list[dict]:
-    """Entries and bytes per cache folder."""
-    cache = Path(cache)
+    """Entries and bytes per cache folder. Raises ConfigError unless harness made ``cache``."""
+    from .layout import require
+
+    cache = require(Path(cache), "cache")
     rows = []
     for kind in KINDS:
         folder = cache / kind
@@ -162,7 +238,14 @@ def info(cache: Path) -> list[dict]:
 
 
 def clear(cache: Path, kinds=KINDS) -> int:
-    """Delete the given cache folders; return the bytes freed."""
+    """Delete the given cache folders; return the bytes freed.
+
+    Only a folder harness marked as a stage cache is touched (ConfigError otherwise), and in it
+    only the stage folders it names; the marker stays, so the folder remains a cache.
+    """
+    unknown = sorted(set(kinds) - set(KINDS))
+    if unknown:
+        raise ConfigError([f"--kind {', '.join(unknown)}: expected one of {', '.join(KINDS)}"])
     freed = 0
     for row in info(cache):
         if row["kind"] in kinds:

@@ -19,8 +19,10 @@ clipping at full scale, sRGB encoding and 8-bit quantisation.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +31,10 @@ import numpy as np
 
 from . import logger
 from .config import CaptureOptions, SceneOptions, stable_hash
+from .errors import CacheCorrupt, ConfigError
 from .geometry import Camera, camera_centre, project, undistort
+from .integrity import (atomic_write_bytes, is_complete, load_npz, save_npz, verify_manifest, write_image,
+                        write_manifest)
 from .layout import Layout, atomic_write_text
 from .scene import PART_IDS, PARTS, Renderer, camera_pose, cuboid_faces, intrinsics, turntable_radius
 
@@ -107,18 +112,46 @@ def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions,
                     renderer = Renderer(scene, capture)
                 rgb, pos, labels = renderer.render(angle)
                 code = np.clip(np.rint(rgb * RADIANCE_SCALE), 0, 65535).astype(np.uint16)
-                png = folder / f"a{angle:010.5f}.png"
-                cv2.imwrite(str(png.with_suffix(".tmp.png")), code[..., ::-1])
-                png.with_suffix(".tmp.png").replace(png)
-                # The npz is written last: its presence marks the angle complete.
-                tmp = folder / f"a{angle:010.5f}.tmp.npz"
-                np.savez_compressed(tmp, position=pos, labels=labels)
-                tmp.replace(folder / f"a{angle:010.5f}.npz")
+                ok, png = cv2.imencode(".png", code[..., ::-1])
+                if not ok:
+                    raise OSError(f"cannot encode the render of {angle} degrees")
+                atomic_write_bytes(folder / f"a{angle:010.5f}.png", png.tobytes())
+                # The npz (with the PNG's checksum) is written last: it marks the angle complete.
+                save_npz(folder / f"a{angle:010.5f}.npz", compress=True, position=pos, labels=labels,
+                         png_sha256=np.array(hashlib.sha256(png.tobytes()).hexdigest()))
                 rendered += 1
     finally:
         if renderer is not None:
             renderer.close()
     return folder, rendered, time.perf_counter() - t0
+
+
+def load_render(folder: Path, angle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(radiance float32, position, labels)`` of one rendered angle; CacheCorrupt unless whole."""
+    npz, png = folder / f"a{angle:010.5f}.npz", folder / f"a{angle:010.5f}.png"
+    try:
+        z = load_npz(npz)
+        data = png.read_bytes()
+    except FileNotFoundError as exc:
+        raise CacheCorrupt(exc.filename, "missing") from None
+    if hashlib.sha256(data).hexdigest() != str(z.get("png_sha256")):
+        raise CacheCorrupt(png, "checksum mismatch with its npz")
+    code = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if code is None or "position" not in z or "labels" not in z:
+        raise CacheCorrupt(png, "cannot be decoded")
+    return code[..., ::-1].astype(np.float32) / RADIANCE_SCALE, z["position"], z["labels"]
+
+
+def _render_or_heal(layout: Layout, scene: SceneOptions, capture: CaptureOptions, folder: Path, angle: float):
+    """The render of ``angle``; a damaged one is deleted and rendered again (once)."""
+    try:
+        return load_render(folder, angle)
+    except CacheCorrupt as exc:
+        logger.warning("re-rendering a damaged render: %s", exc)
+        for suffix in (".npz", ".png"):
+            (folder / f"a{angle:010.5f}{suffix}").unlink(missing_ok=True)
+    render_views(layout, scene, capture, [angle])
+    return load_render(folder, angle)  # still damaged: the disk is at fault, and that is raised
 
 
 def _distortion_maps(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
@@ -154,16 +187,20 @@ def make_capture(layout: Layout, scene: SceneOptions, capture: CaptureOptions, s
     key = capture_key(scene, capture, seed)
     folder = layout.capture_dir(key)
     n = capture.n_views
-    if (folder / "ground_truth.json").exists():
+    if is_complete(folder) and not verify_manifest(folder):
         return CaptureResult(folder, n, 0, 0.0)
     with artifact_lock(layout.cache, "captures", key):
-        if (folder / "ground_truth.json").exists():  # another process made it while we waited
-            return CaptureResult(folder, n, 0, 0.0)
-        return _make_capture(folder, layout, scene, capture, seed)
+        if is_complete(folder):  # another process made it while we waited, or it is damaged
+            problems = verify_manifest(folder)
+            if not problems:
+                return CaptureResult(folder, n, 0, 0.0)
+            logger.warning("remaking a damaged capture: %s", "; ".join(problems[:3]))
+            shutil.rmtree(folder)
+        return _make_capture(folder, layout, scene, capture, seed, key)
 
 
 def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: CaptureOptions,
-                  seed: int) -> CaptureResult:
+                  seed: int, key: str) -> CaptureResult:
     n = capture.n_views
     renders, rendered, seconds = render_views(layout, scene, capture)
     for sub in ("images", "labels", "positions"):
@@ -172,10 +209,7 @@ def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: Ca
     maps = _distortion_maps(cam) if capture.k1 != 0 else None
     views = []
     for i, angle in enumerate(view_angles(capture)):
-        code = cv2.imread(str(renders / f"a{angle:010.5f}.png"), cv2.IMREAD_UNCHANGED)[..., ::-1]
-        radiance = code.astype(np.float32) / RADIANCE_SCALE
-        with np.load(renders / f"a{angle:010.5f}.npz") as z:
-            position, labels = z["position"], z["labels"]
+        radiance, position, labels = _render_or_heal(layout, scene, capture, renders, angle)
         if maps is not None:
             radiance = cv2.remap(radiance, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             position = cv2.remap(position, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
@@ -187,8 +221,8 @@ def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: Ca
         # of finer ones (as if one capture were subsampled) and share features and matches.
         image = sensor(radiance, capture, np.random.default_rng([seed, round(angle * 1000)]))
         name = view_name(i)
-        cv2.imwrite(str(folder / "images" / name), image[..., ::-1])
-        cv2.imwrite(str(folder / "labels" / name), labels)
+        write_image(folder / "images" / name, image[..., ::-1])
+        write_image(folder / "labels" / name, labels)
         np.savez_compressed(folder / "positions" / name.replace(".png", ".npz"), position=position)
         R, t = camera_pose(scene, capture, angle)
         views.append({"name": name, "angle_deg": angle, "R": R.tolist(), "t": t.tolist()})
@@ -222,9 +256,11 @@ def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: Ca
         "lengths_mm": lengths,
         "diagonal_mm": diagonal,
         "mitsuba": {"version": mitsuba.__version__, "variant": choose_variant()},
+        "capture_key": key,
     }
-    # Written last: its presence marks the folder complete.
     atomic_write_text(folder / "ground_truth.json", json.dumps(truth, indent=1, sort_keys=True))
+    # Written last: its presence marks the folder complete, and its checksums guard every file.
+    write_manifest(folder, {"capture_key": key})
     logger.debug("capture %s: %d views (%d rendered)", folder.name, n, rendered)
     return CaptureResult(folder, n, rendered, seconds)
 
@@ -337,7 +373,19 @@ def write_points_model(path: Path, X: np.ndarray, parts: np.ndarray, cam: Camera
 
 
 def load_truth(folder: Path) -> dict:
-    path = Path(folder) / "ground_truth.json"
-    if not path.exists():
-        raise FileNotFoundError(f"{folder} is not a render folder: no ground_truth.json")
-    return json.loads(path.read_text())
+    """A render folder's ``ground_truth.json``; ConfigError when it is not one or is damaged."""
+    folder = Path(folder)
+    path = folder / "ground_truth.json"
+    if not path.is_file():
+        raise ConfigError([f"{folder}: not a render folder (no ground_truth.json)"])
+    problems = verify_manifest(folder) if is_complete(folder) else []
+    if problems:
+        raise ConfigError([f"{folder}: damaged render folder: {'; '.join(problems[:3])}"])
+    try:
+        truth = json.loads(path.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError([f"{path}: not valid JSON ({exc})"]) from None
+    missing = [k for k in ("camera", "views", "lengths_mm", "scene") if not isinstance(truth, dict) or k not in truth]
+    if missing:
+        raise ConfigError([f"{path}: not a harness ground truth (missing {', '.join(missing)})"])
+    return truth

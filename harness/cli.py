@@ -1,4 +1,11 @@
-"""Command line: parses arguments and calls the stage entry points; no logic of its own."""
+"""harness: run an image-preprocessing study for photogrammetry as one experiment.
+
+Expand a sweep file's grid, render the ground-truth turntable scenes, apply the sensor model and
+the preprocessing, reconstruct with COLMAP, measure the percent length error, and write a tidy
+table, the paper's figures and a recommended preprocessing. Exit status: 0 done (scientific
+failures are rows of the table), 2 bad input (nothing written), 3 results folder busy, 1 a fault
+of the machine or of harness (disk full, permission; rerun to resume), 130 interrupted.
+"""
 
 from __future__ import annotations
 
@@ -9,31 +16,40 @@ import math
 import sys
 from pathlib import Path
 
-from .config import ConfigError, load_sweep
+from .config import ConfigError, Limits, load_sweep
+from .errors import EnvironmentFault
 from .layout import DEFAULT_RESULTS, Layout, default_cache
+
+SWEEP_FILE_HELP = "sweep file (YAML): scene, capture, preprocess, reconstruction, seeds; see sweeps/"
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="harness", description=__doc__)
+    p = argparse.ArgumentParser(prog="harness", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    sub = p.add_subparsers(dest="command", required=True)
+    p.add_argument("--debug", action="store_true", help="show the traceback of an error instead of one line")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     s = sub.add_parser("sweep", help="run every cell of a sweep file into a results table")
-    s.add_argument("file", type=Path)
+    s.add_argument("file", type=Path, help=SWEEP_FILE_HELP)
     s.add_argument("--out", type=Path, help="results folder (default results/<name>)")
     s.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
     s.add_argument("--dry-run", action="store_true", help="print the cells and the work they imply; run nothing")
     _run_options(s)
 
     r = sub.add_parser("render", help="render a sweep's scenes (captures) alone")
-    r.add_argument("file", type=Path)
+    r.add_argument("file", type=Path, help=SWEEP_FILE_HELP)
     r.add_argument("--out", type=Path, help="stage cache to render into (default as for sweep)")
+    _set_option(r)
+    _limit_options(r)
 
     m = sub.add_parser("measure", help="measure a COLMAP model against a render folder's ground truth")
     m.add_argument("model", type=Path, help="COLMAP model folder (cameras, images, points3D)")
     m.add_argument("--scene", type=Path, required=True, help="render folder with ground_truth.json")
     m.add_argument("--reference", default="y1", help="length the model is scaled to (default y1)")
     m.add_argument("--json", action="store_true", help="print one JSON object keyed by table column")
+    m.add_argument("--force", action="store_true",
+                   help="measure even a model whose points and cameras are far from this render's (another scene's)")
 
     pl = sub.add_parser("plot", help="the paper's figures (PNG and PDF) from a results folder")
     pl.add_argument("results", type=Path, help="results folder written by `harness sweep`")
@@ -45,8 +61,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     an.add_argument("--out", type=Path, help="analysis folder (default RESULTS/analysis)")
 
     ad = sub.add_parser("advise", help="recommend a preprocessing from the first few images, no mapping")
-    ad.add_argument("settings", type=Path, help="sweep file whose preprocess grid lists the candidates "
-                    "(its scene is rendered unless --images is given)")
+    ad.add_argument("settings", type=Path, help="a folder of your photographs in turntable order (the "
+                    "candidates are the shipped CLAHE grid), or a sweep file whose preprocess grid lists the "
+                    "candidates (its scene is rendered unless --images is given)")
     ad.add_argument("--images", type=Path, help="folder of your own photographs in turntable order")
     ad.add_argument("--first", type=int, default=3, help="images the candidates are compared on (default 3)")
     ad.add_argument("--overlap-views", type=int, default=6,
@@ -56,26 +73,40 @@ def parse_args(argv=None) -> argparse.Namespace:
     ad.add_argument("--threads", type=int, help="pycolmap threads (default every core)")
     ad.add_argument("--out", type=Path, help="output folder (default results/<name>/advice)")
     ad.add_argument("--cache", type=Path, help="stage cache for renders (sweep mode)")
+    _set_option(ad)
 
     st = sub.add_parser("study", help="agreement study: run a preprocessing sweep and the advisor on "
                         "each seed, and say whether the advisor picks the lowest-error setting")
-    st.add_argument("file", type=Path)
+    st.add_argument("file", type=Path, help=SWEEP_FILE_HELP + " (one swept preprocessing parameter)")
     st.add_argument("--out", type=Path, help="results folder (default results/<name>)")
     st.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
     _run_options(st)
 
     ca = sub.add_parser("cache", help="what the stage cache holds, or clear it")
-    ca.add_argument("action", choices=("info", "clear"))
+    ca.add_argument("action", choices=("info", "clear"), help="info: entries and sizes; clear: delete")
     ca.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
     ca.add_argument("--kind", action="append", help="with clear: only this folder (renders, captures, "
                     "preprocessed, features, matches, locks); repeatable")
     return p.parse_args(argv)
 
 
-def _run_options(p) -> None:
+def _set_option(p) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
                    help="override the sweep file, e.g. --set capture.resolution=[640,480] --set seeds=[0] "
                    "(the results folder keeps the overridden sweep)")
+
+
+def _limit_options(p) -> None:
+    d = Limits()
+    p.add_argument("--max-cells", type=int, default=d.max_cells,
+                   help=f"refuse a grid of more cells (default {d.max_cells})")
+    p.add_argument("--max-views", type=int, default=d.max_views,
+                   help=f"refuse an angle step of more views per revolution (default {d.max_views})")
+
+
+def _run_options(p) -> None:
+    _set_option(p)
+    _limit_options(p)
     p.add_argument("--jobs", "-j", type=int, default=1, help="cells in parallel processes (default 1)")
     p.add_argument("--backend", choices=("local", "dask"), default="local")
     p.add_argument("--scheduler", help="Dask scheduler address for --backend dask, e.g. tcp://host:8786")
@@ -84,35 +115,44 @@ def _run_options(p) -> None:
     p.add_argument("--overwrite", action="store_true",
                    help="discard every cell's record (and results of another configuration) and rerun")
     p.add_argument("--retry-failed", action="store_true", help="rerun the cells recorded as failed")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _options(args):
     from .schedule import Options
 
+    problems = []
     if args.jobs < 1:
-        raise ConfigError([f"--jobs {args.jobs}: expected an integer >= 1"])
-    if args.cell_timeout is not None and not args.cell_timeout > 0:
-        raise ConfigError([f"--cell-timeout {args.cell_timeout}: expected seconds > 0"])
+        problems.append(f"--jobs {args.jobs}: expected an integer >= 1")
+    if args.cell_timeout is not None and not (math.isfinite(args.cell_timeout) and args.cell_timeout > 0):
+        problems.append(f"--cell-timeout {args.cell_timeout}: expected seconds > 0")
+    if args.backend == "dask" and not args.scheduler:
+        problems.append("--backend dask needs --scheduler tcp://HOST:PORT")
+    if problems:
+        raise ConfigError(problems)
     return Options(jobs=args.jobs, backend=args.backend, scheduler=args.scheduler,
                    cell_timeout=args.cell_timeout, overwrite=args.overwrite,
                    retry_failed=args.retry_failed, progress=not args.no_progress)
 
 
-def _load(path: Path, overrides=None):
-    try:
-        return load_sweep(path, overrides)
-    except ConfigError as exc:
-        for problem in exc.problems:
-            print(problem, file=sys.stderr)
-        raise SystemExit(2)
+def _limits(args) -> Limits:
+    problems = [f"--{flag.replace('_', '-')} {getattr(args, flag)}: expected an integer >= 1"
+                for flag in ("max_cells", "max_views") if getattr(args, flag) < 1]
+    if problems:
+        raise ConfigError(problems)
+    return Limits(max_cells=args.max_cells, max_views=args.max_views)
+
+
+def _load(args, path: Path):
+    return load_sweep(path, getattr(args, "set", None), _limits(args) if hasattr(args, "max_cells") else None)
 
 
 def cmd_sweep(args) -> int:
     from .schedule import run_sweep, summary
     from .sweep import axis_column, plan
 
-    sweep = _load(args.file, args.set)
+    sweep = _load(args, args.file)
+    opts = _options(args)  # checked before a dry run too
     out = args.out or DEFAULT_RESULTS / sweep.name
     layout = Layout(out, args.cache or default_cache())
     if args.dry_run:
@@ -128,7 +168,7 @@ def cmd_sweep(args) -> int:
               f"image sets, {w.reconstructions} reconstructions (extraction, matching, mapping)")
         print(f"results would go to {layout.results}")
         return 0
-    outcome = run_sweep(sweep, layout, _options(args))
+    outcome = run_sweep(sweep, layout, opts)
     df = outcome.table
     print(f"{sweep.name}: {summary(outcome)}; table: {layout.table}")
     cols = [c for c in ("cell_id", "status", "failure_stage", "registered", "n_views",
@@ -140,9 +180,10 @@ def cmd_sweep(args) -> int:
 
 def cmd_render(args) -> int:
     from .capture import make_capture
+    from .layout import claim
 
-    sweep = _load(args.file)
-    layout = Layout(DEFAULT_RESULTS / sweep.name, args.out or default_cache())
+    sweep = _load(args, args.file)
+    layout = Layout(DEFAULT_RESULTS / sweep.name, claim(args.out or default_cache(), "cache"))
     done = set()
     for cell in sweep.cells:
         c = cell.config
@@ -159,7 +200,7 @@ def cmd_render(args) -> int:
 def cmd_measure(args) -> int:
     from .measure import main as measure
 
-    row = measure(args.model, args.scene, args.reference)
+    row = measure(args.model, args.scene, args.reference, force=args.force)
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                           for k, v in row.items()}, sort_keys=True))
@@ -193,9 +234,19 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_advise(args) -> int:
-    from .advise import advise, candidates, format_advice, list_images
+    from .advise import DEFAULT_SETTINGS, advise, candidates, format_advice, list_images
+    from .config import parse_sweep
 
-    sweep = _load(args.settings)
+    if args.first < 2:
+        raise ConfigError([f"--first {args.first}: the advisor compares settings on at least 2 images"])
+    if args.settings.is_dir():  # `harness advise photos/`: the photographs, the shipped grid
+        if args.images:
+            raise ConfigError([f"{args.settings}: is a folder; give either a folder of photographs or a "
+                               f"sweep file with --images"])
+        args.images = args.settings
+        sweep = parse_sweep(DEFAULT_SETTINGS, source="the default CLAHE grid")
+    else:
+        sweep = _load(args, args.settings)
     first = sweep.cells[0].config
     seed = first.seed if args.seed is None else args.seed
     if args.images:
@@ -204,15 +255,13 @@ def cmd_advise(args) -> int:
         out = args.out or DEFAULT_RESULTS / sweep.name / f"advice-{args.images.resolve().name}"
     else:
         from .capture import make_capture
+        from .layout import claim
 
-        layout = Layout(DEFAULT_RESULTS / sweep.name, args.cache or default_cache())
+        layout = Layout(DEFAULT_RESULTS / sweep.name, claim(args.cache or default_cache(), "cache"))
         cap = make_capture(layout, first.scene, first.capture, seed)
         images = list_images(cap.path / "images")
         angle_step = args.angle_step or first.capture.angle_step
         out = args.out or DEFAULT_RESULTS / sweep.name / "advice"
-    if args.first < 2:
-        print("--first must be at least 2", file=sys.stderr)
-        return 2
     advice = advise(images, candidates(sweep), first.reconstruction, out, n_first=args.first,
                     overlap_views=args.overlap_views, angle_step=angle_step, seed=seed, threads=args.threads)
     print(format_advice(advice, angle_step))
@@ -223,9 +272,10 @@ def cmd_advise(args) -> int:
 def cmd_study(args) -> int:
     from .study import main as study
 
-    sweep = _load(args.file, args.set)
+    sweep = _load(args, args.file)
+    opts = _options(args)
     layout = Layout(args.out or DEFAULT_RESULTS / sweep.name, args.cache or default_cache())
-    result = study(sweep, layout, _options(args))
+    result = study(sweep, layout, opts)
     print(result.report.read_text())
     print(f"report: {result.report}\nsummary: {result.summary}")
     return 0
@@ -244,35 +294,43 @@ def cmd_cache(args) -> int:
         print(f"  {'total':13s} {'':7s}         {total / 2**20:10.1f} MiB")
         return 0
     kinds = args.kind or list(KINDS)
-    unknown = sorted(set(kinds) - set(KINDS))
-    if unknown:
-        raise ConfigError([f"--kind {', '.join(unknown)}: expected one of {', '.join(KINDS)}"])
     freed = clear(root, kinds)
     print(f"cleared {', '.join(kinds)} in {root}: {freed / 2**20:.1f} MiB freed")
     return 0
+
+
+COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "measure": cmd_measure, "plot": cmd_plot,
+            "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "cache": cmd_cache}
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    commands = {"sweep": cmd_sweep, "render": cmd_render, "measure": cmd_measure, "plot": cmd_plot,
-                "analyze": cmd_analyze, "advise": cmd_advise,
-                "study": cmd_study, "cache": cmd_cache}
     from .schedule import SweepBusy
 
     try:
-        return commands[args.command](args)
+        return COMMANDS[args.command](args)
     except ConfigError as exc:
         for problem in exc.problems:
             print(problem, file=sys.stderr)
         return 2
-    except FileNotFoundError as exc:
-        print(exc, file=sys.stderr)
-        return 2
     except SweepBusy as exc:
         print(exc, file=sys.stderr)
         return 3
+    except KeyboardInterrupt:
+        print("harness: interrupted; finished cells are saved, rerun the same command to resume", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if args.debug:
+            raise
+        if isinstance(exc, EnvironmentFault) or isinstance(exc, OSError):
+            print(f"harness: {exc}\nnothing was recorded for the work that failed; fix the cause (free space, "
+                  f"permissions) and rerun the same command to resume", file=sys.stderr)
+        else:
+            print(f"harness: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
+                  file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -23,16 +23,41 @@ from typing import Any, Callable
 import yaml
 
 from . import preprocess as _preprocess
+from .errors import ConfigError
+
+__all__ = ["ConfigError", "load_sweep", "parse_sweep", "Limits"]
 
 LENGTH_NAMES = ("x1", "x2", "y1", "y2", "z1", "z2")
+#: Seeds are 32-bit for COLMAP's random generator.
+MAX_SEED = 2**31 - 1
+#: A sweep file larger than this is refused before it is parsed.
+MAX_FILE_BYTES = 1 << 20
+#: Values (scalars, lists and mappings) a sweep document may hold once YAML aliases are expanded.
+MAX_DOCUMENT_NODES = 100_000
+MAX_DOCUMENT_DEPTH = 32
+#: Pixels of one view: 8192 x 8192 is already 0.8 GB of ground-truth positions.
+MAX_PIXELS = 8192 * 8192
 
 
-class ConfigError(ValueError):
-    """A sweep file that cannot be run. ``problems`` holds one message per problem."""
+@dataclass(frozen=True)
+class Limits:
+    """How large a sweep may be before anything is expanded; raise with --max-cells, --max-views."""
 
-    def __init__(self, problems: list[str]):
-        self.problems = list(problems)
-        super().__init__("\n".join(self.problems))
+    #: Cells of the grid, seeds included.
+    max_cells: int = 10_000
+    #: Views of one revolution: 720 is a 0.5-degree step.
+    max_views: int = 720
+
+
+def _num(x: float) -> str:
+    """A bound as a person writes it: 2147483647 and 1000000, not 2.14748e+09 and 1e+06."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
+def _show(value: Any, width: int = 60) -> str:
+    """``repr`` cut to ``width`` characters, so a message never quotes a megabyte back."""
+    text = repr(value)
+    return text if len(text) <= width else text[: width - 5] + " ...]"
 
 
 # --------------------------------------------------------------------------------------------
@@ -62,12 +87,12 @@ class Spec:
                 self.kind
             ]
             if self.lo is not None or self.hi is not None:
-                lo = "" if self.lo is None else ("(" if self.lo_open else "[") + f"{self.lo:g}"
-                hi = "" if self.hi is None else f"{self.hi:g}" + (")" if self.hi_open else "]")
+                lo = "" if self.lo is None else ("(" if self.lo_open else "[") + _num(self.lo)
+                hi = "" if self.hi is None else _num(self.hi) + (")" if self.hi_open else "]")
                 if self.lo is None:
-                    what += f" {'<' if self.hi_open else '<='} {self.hi:g}"
+                    what += f" {'<' if self.hi_open else '<='} {_num(self.hi)}"
                 elif self.hi is None:
-                    what += f" {'>' if self.lo_open else '>='} {self.lo:g}"
+                    what += f" {'>' if self.lo_open else '>='} {_num(self.lo)}"
                 else:
                     what += f" in {lo}, {hi}"
         if self.n is not None:
@@ -148,7 +173,7 @@ class SceneOptions:
     texture_contrast: float = opt(0.8, Spec(float, lo=0.0, hi=1.0))
     #: Typical feature size of the pattern on the surface.
     texture_scale_mm: float = opt(1.5, Spec(float, lo=0.05, hi=100.0))
-    texture_seed: int = opt(0, Spec(int, lo=0))
+    texture_seed: int = opt(0, Spec(int, lo=0, hi=MAX_SEED))
     #: Pattern on the turntable disc, which rotates with the subject.
     turntable_texture: str = opt("speckle", Spec(str, choices=("speckle", "noise", "plain")))
     #: Mean albedo of the subject's surface.
@@ -176,7 +201,7 @@ class CaptureOptions:
     #: Horizontal field of view of the lens, degrees.
     fov_deg: float = opt(30.0, Spec(float, lo=1.0, hi=120.0))
     #: Distance from the camera to the turntable axis at the subject's mid-height.
-    distance_mm: float = opt(230.0, Spec(float, lo=1.0, lo_open=True))
+    distance_mm: float = opt(230.0, Spec(float, lo=1.0, lo_open=True, hi=100000.0))
     #: Camera elevation above the turntable plane, degrees.
     elevation_deg: float = opt(25.0, Spec(float, lo=-80.0, hi=80.0))
     #: Monte Carlo samples per pixel of the Mitsuba render.
@@ -184,13 +209,13 @@ class CaptureOptions:
     #: Read noise: standard deviation as a fraction of full scale.
     noise: float = opt(0.01, Spec(float, lo=0.0, hi=0.5))
     #: Electrons at full scale, which sets the shot noise; 0 disables shot noise.
-    full_well: float = opt(20000.0, Spec(float, lo=0.0))
+    full_well: float = opt(20000.0, Spec(float, lo=0.0, hi=1e7))
     #: Exposure multiplier applied to scene radiance before the sensor clips at 1.
     exposure: float = opt(1.0, Spec(float, lo=0.0, lo_open=True, hi=100.0))
     #: Thin-lens aperture radius; 0 is a pinhole (everything in focus).
     aperture_mm: float = opt(0.0, Spec(float, lo=0.0, hi=100.0))
     #: Focus distance; null focuses on the turntable axis.
-    focus_mm: float | None = opt(None, Spec(float, lo=1.0, optional=True))
+    focus_mm: float | None = opt(None, Spec(float, lo=1.0, hi=100000.0, optional=True))
     #: Radial distortion of the lens, COLMAP's SIMPLE_RADIAL k1 (normalised coordinates).
     k1: float = opt(0.0, Spec(float, lo=-0.5, hi=0.5))
 
@@ -221,7 +246,7 @@ class ReconstructionOptions:
         "SIMPLE_RADIAL",
         Spec(str, choices=("SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV")),
     )
-    max_num_features: int = opt(8192, Spec(int, lo=16))
+    max_num_features: int = opt(8192, Spec(int, lo=16, hi=1_000_000))
     #: Threads per cell for extraction, matching and mapping. 1 makes RANSAC deterministic.
     num_threads: int = opt(1, Spec(int, lo=1, hi=256))
     sift: tuple = ()
@@ -356,7 +381,7 @@ class _Parser:
         )
         if is_axis:
             if not spec.sweep:
-                self.problem(path, f"{raw!r} cannot be swept; expected {spec.accepted()}")
+                self.problem(path, f"{_show(raw)} cannot be swept; expected {spec.accepted()}")
                 return None
             if not raw:
                 self.problem(path, "an empty list sweeps nothing; give at least one value")
@@ -365,7 +390,7 @@ class _Parser:
             for i, v in enumerate(raw):
                 c, why = spec.coerce(v)
                 if why:
-                    self.problem(f"{path}[{i}]", f"{v!r} is not accepted; {why}")
+                    self.problem(f"{path}[{i}]", f"{_show(v)} is not accepted; {why}")
                 values.append(c)
             if len(values) == 1:
                 return values[0]
@@ -373,14 +398,14 @@ class _Parser:
             return values[0]
         c, why = spec.coerce(raw)
         if why:
-            self.problem(path, f"{raw!r} is not accepted; {why}")
+            self.problem(path, f"{_show(raw)} is not accepted; {why}")
         return c
 
     def section(self, cls: type, raw: Any, path: str) -> dict:
         if raw is None:
             raw = {}
         if not isinstance(raw, dict):
-            self.problem(path, f"{raw!r} is not accepted; expected a mapping of options")
+            self.problem(path, f"{_show(raw)} is not accepted; expected a mapping of options")
             return {}
         fields = {f.name: f for f in dataclasses.fields(cls)}
         out: dict[str, Any] = {}
@@ -401,7 +426,7 @@ class _Parser:
     def pycolmap_section(self, path: str, raw: Any, class_name: str) -> dict:
         """Check free-form pycolmap options against the real pycolmap options object."""
         if not isinstance(raw, dict):
-            self.problem(path, f"{raw!r} is not accepted; expected a mapping of {class_name} options")
+            self.problem(path, f"{_show(raw)} is not accepted; expected a mapping of {class_name} options")
             return {}
         import pycolmap
 
@@ -419,13 +444,13 @@ class _Parser:
                 )
                 continue
             kind = type(getattr(probe, key))
-            spec = Spec(kind)
-            checked = self.value(f"{path}.{key}", v, spec)
-            if checked is not None:
-                try:
-                    setattr(probe, key, checked)
-                except (TypeError, ValueError) as exc:
-                    self.problem(f"{path}.{key}", f"{v!r} rejected by pycolmap: {exc}")
+            n_axes = len(self.axes)
+            checked = self.value(f"{path}.{key}", v, _PYCOLMAP_BOUNDS.get((class_name, key), Spec(kind)))
+            swept = self.axes[-1].values if len(self.axes) > n_axes else (checked,)
+            for value in swept:
+                why = None if value is None else _pycolmap_rejects(class_name, key, value)
+                if why:
+                    self.problem(f"{path}.{key}", f"{_show(value)} rejected by pycolmap: {why}")
             out[key] = checked
         return out
 
@@ -433,20 +458,20 @@ class _Parser:
         if raw is None:
             return []
         if not isinstance(raw, list):
-            self.problem("preprocess", f"{raw!r} is not accepted; expected a list of operations")
+            self.problem("preprocess", f"{_show(raw)} is not accepted; expected a list of operations")
             return []
         steps = []
         for i, item in enumerate(raw):
             path = f"preprocess[{i}]"
             if not isinstance(item, dict) or "op" not in item:
-                self.problem(path, f"{item!r} is not accepted; expected a mapping with an 'op' key")
+                self.problem(path, f"{_show(item)} is not accepted; expected a mapping with an 'op' key")
                 continue
             name = item["op"]
             op = _preprocess.OPS.get(name) if isinstance(name, str) else None
             if op is None:
                 self.problem(
                     f"{path}.op",
-                    f"unknown operation {name!r}; accepted: {', '.join(sorted(_preprocess.OPS))}",
+                    f"unknown operation {_show(name)}; accepted: {', '.join(sorted(_preprocess.OPS))}",
                 )
                 continue
             params: dict[str, Any] = {}
@@ -470,6 +495,49 @@ class _Parser:
         return steps
 
 
+#: Ranges for pycolmap options that have no ``check()`` of their own (TwoViewGeometryOptions).
+_PYCOLMAP_BOUNDS = {
+    ("TwoViewGeometryOptions", "min_num_inliers"): Spec(int, lo=0, hi=1_000_000),
+    ("TwoViewGeometryOptions", "min_inlier_ratio"): Spec(float, lo=0.0, hi=1.0),
+    ("TwoViewGeometryOptions", "min_E_F_inlier_ratio"): Spec(float, lo=0.0, hi=1.0),
+    ("TwoViewGeometryOptions", "max_H_inlier_ratio"): Spec(float, lo=0.0, hi=1.0),
+    ("TwoViewGeometryOptions", "watermark_min_inlier_ratio"): Spec(float, lo=0.0, hi=1.0),
+    ("TwoViewGeometryOptions", "watermark_border_size"): Spec(float, lo=0.0, hi=1.0),
+    ("TwoViewGeometryOptions", "watermark_detection_max_error"): Spec(float, lo=0.0, lo_open=True, hi=1e4),
+    ("TwoViewGeometryOptions", "stationary_matches_max_error"): Spec(float, lo=0.0, lo_open=True, hi=1e4),
+}
+
+
+def _pycolmap_rejects(class_name: str, key: str, value: Any) -> str | None:
+    """Why pycolmap refuses ``key = value`` on a fresh ``class_name`` (None when it accepts).
+
+    Setting the attribute checks its type; the object's own ``check()`` (COLMAP's option
+    validation, where it exists) checks its range, and its log line says what failed.
+    """
+    import pycolmap
+
+    probe = getattr(pycolmap, class_name)()
+    try:
+        setattr(probe, key, value)
+    except (TypeError, ValueError, OverflowError) as exc:
+        return str(exc).splitlines()[0][:200]
+    if not hasattr(probe, "check"):
+        return None
+    import tempfile
+
+    from .reconstruct import redirect_native_stderr
+
+    with tempfile.TemporaryDirectory(prefix="harness-check-") as tmp:
+        log = Path(tmp) / "check.log"
+        with redirect_native_stderr(log):
+            ok = probe.check()
+        text = log.read_text(errors="replace")
+    if ok:
+        return None
+    failed = re.findall(r"Check failed: (.*)", text)
+    return failed[0].strip() if failed else f"{class_name}.check() failed"
+
+
 def _op_spec(p: "_preprocess.Param") -> Spec:
     check = None
     if p.odd:
@@ -478,6 +546,61 @@ def _op_spec(p: "_preprocess.Param") -> Spec:
         check = lambda v: None if v % 2 == 1 or v % 2 == -1 else "expected an odd integer (negative: low pass, positive: high pass)"  # noqa: E731
     return Spec(p.kind, n=p.n, lo=p.lo, hi=p.hi, lo_open=p.lo_open, hi_open=p.hi_open,
                 choices=p.choices, check=check)
+
+
+class StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader (no Python objects), stricter where a sweep file needs it: a
+    repeated key is an error instead of the last one silently winning, and ``1e-3`` is a number
+    (YAML 1.2) instead of the string YAML 1.1 makes of it."""
+
+
+def _mapping_without_duplicates(loader: StrictLoader, node, deep: bool = False):
+    loader.flatten_mapping(node)
+    seen: dict = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            first = seen.setdefault(key, key_node.start_mark.line + 1)
+        except TypeError:  # an unhashable key; construct_mapping reports it
+            continue
+        if first != key_node.start_mark.line + 1:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {_show(key)} (first given on line {first})", key_node.start_mark)
+    return loader.construct_mapping(node, deep=deep)
+
+
+StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping_without_duplicates)
+StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
+def load_yaml(text: str) -> Any:
+    """Parse YAML text with :class:`StrictLoader`; raises ``yaml.YAMLError``."""
+    return yaml.load(text, Loader=StrictLoader)  # noqa: S506 - StrictLoader is a SafeLoader
+
+
+def check_size(document: Any, source: str, max_nodes: int = MAX_DOCUMENT_NODES,
+               max_depth: int = MAX_DOCUMENT_DEPTH) -> None:
+    """Refuse a document that expands (YAML aliases share nodes) past ``max_nodes`` values or
+    nests deeper than ``max_depth``, before anything walks it for real."""
+    count = 0
+    stack = [(document, 0)]
+    while stack:
+        node, depth = stack.pop()
+        count += 1
+        if count > max_nodes:
+            raise ConfigError([f"{source}: expands to more than {max_nodes} values (YAML anchors and "
+                               f"aliases are expanded); a sweep file is a few dozen options"])
+        if depth > max_depth:
+            raise ConfigError([f"{source}: nested deeper than {max_depth} levels"])
+        if isinstance(node, dict):
+            stack.extend((v, depth + 1) for kv in node.items() for v in kv)
+        elif isinstance(node, list):
+            stack.extend((v, depth + 1) for v in node)
+
+
+_KEY_PATH = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*|\[\d+\])*")
 
 
 def apply_overrides(document: Any, overrides: list[str], source: str = "--set") -> Any:
@@ -494,12 +617,18 @@ def apply_overrides(document: Any, overrides: list[str], source: str = "--set") 
     for item in overrides:
         key, sep, text = item.partition("=")
         if not sep or not key:
-            problems.append(f"{source} {item!r}: expected KEY.PATH=VALUE, e.g. capture.resolution=[640,480]")
+            problems.append(f"{source} {_show(item)}: expected KEY.PATH=VALUE, e.g. capture.resolution=[640,480]")
             continue
+        if not _KEY_PATH.fullmatch(key.strip()):
+            problems.append(f"{source} {_show(item)}: {_show(key)} is not a key path; expected names joined "
+                            f"by '.' with [N] for list items, e.g. capture.angle_step or preprocess[0].kernel")
+            continue
+        key = key.strip()
         try:
-            value = yaml.safe_load(text)
+            value = load_yaml(text)
+            check_size(value, f"{source} {_show(item)}")
         except yaml.YAMLError as exc:
-            problems.append(f"{source} {item!r}: value is not valid YAML: {exc}")
+            problems.append(f"{source} {_show(item)}: value is not valid YAML: {exc}")
             continue
         tokens = re.findall(r"[^.\[\]]+|\[\d+\]", key)
         node, ok = doc, True
@@ -509,13 +638,13 @@ def apply_overrides(document: Any, overrides: list[str], source: str = "--set") 
                 break
             if index is not None:
                 if not isinstance(node, list) or index >= len(node):
-                    problems.append(f"{source} {item!r}: {tok} is not in the sweep file")
+                    problems.append(f"{source} {_show(item)}: {tok} is not in the sweep file")
                     ok = False
                     break
                 node = node[index]
             else:
                 if not isinstance(node, dict):
-                    problems.append(f"{source} {item!r}: {tok} is not a section")
+                    problems.append(f"{source} {_show(item)}: {tok} is not a section")
                     ok = False
                     break
                 node = node.setdefault(tok, {} if not nxt.startswith("[") else [])
@@ -525,48 +654,73 @@ def apply_overrides(document: Any, overrides: list[str], source: str = "--set") 
         if last.startswith("["):
             i = int(last[1:-1])
             if not isinstance(node, list) or i >= len(node):
-                problems.append(f"{source} {item!r}: {last} is not in the sweep file")
+                problems.append(f"{source} {_show(item)}: {last} is not in the sweep file")
                 continue
             node[i] = value
         elif isinstance(node, dict):
             node[last] = value
         else:
-            problems.append(f"{source} {item!r}: {last} is not in a section")
+            problems.append(f"{source} {_show(item)}: {last} is not in a section")
     if problems:
         raise ConfigError(problems)
     return doc
 
 
-def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
+def load_sweep(path: str | Path, overrides: list[str] | None = None, limits: Limits | None = None) -> Sweep:
     """Read and validate a sweep file (with optional ``--set`` overrides, see
     :func:`apply_overrides`); raise :class:`ConfigError` listing every problem."""
     path = Path(path)
     try:
-        text = path.read_text()
+        if path.is_dir():
+            raise ConfigError([f"{path}: is a folder; expected a sweep file (YAML)"])
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ConfigError([f"{path}: {size} bytes; a sweep file is at most {MAX_FILE_BYTES} bytes"])
+        text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise ConfigError([f"{path}: cannot read: {exc.strerror}"]) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError([f"{path}: not UTF-8 text (byte {exc.start}); a sweep file is YAML"]) from None
     try:
-        document = yaml.safe_load(text)
+        document = load_yaml(text)
     except yaml.YAMLError as exc:
-        raise ConfigError([f"{path}: not valid YAML: {exc}"]) from None
+        raise ConfigError([f"{path}: not valid YAML: {' '.join(str(exc).split())}"]) from None
+    check_size(document, str(path))
     if overrides:
         document = apply_overrides(document, overrides)
-    return parse_sweep(document, source=str(path))
+    return parse_sweep(document, source=str(path), limits=limits)
 
 
-def parse_sweep(document: Any, source: str = "<sweep>") -> Sweep:
-    """Validate a sweep document (already loaded from YAML) and expand its grid."""
+def grid_size(axes: tuple[Axis, ...], groups: list[list[str]], n_seeds: int) -> int:
+    """Cells the grid expands to, counted without expanding it (a zip group is one factor)."""
+    grouped = {q: g[0] for g in groups for q in g}
+    n = n_seeds
+    for axis in axes:
+        if grouped.get(axis.path, axis.path) == axis.path:
+            n *= len(axis.values)
+    return n
+
+
+def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = None) -> Sweep:
+    """Validate a sweep document (already loaded from YAML) and expand its grid.
+
+    Refuses, before expanding, a grid of more than ``limits.max_cells`` cells or an angle step
+    of more than ``limits.max_views`` views.
+    """
+    limits = limits or Limits()
     p = _Parser(source)
     if not isinstance(document, dict):
         raise ConfigError([f"{source}: expected a mapping at the top level, got {type(document).__name__}"])
+    check_size(document, source)
     for key in document:
         if key not in _TOP_KEYS:
-            p.problem(key, f"unknown key {key!r}; accepted: {', '.join(_TOP_KEYS)}")
+            p.problem(str(key), f"unknown key {_show(key)}; accepted: {', '.join(_TOP_KEYS)}")
     name = document.get("name")
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", name or ""):
-        p.problem("name", f"{name!r} is not accepted; expected a name of letters, digits, '_', '.', '-'")
-    if "scene" not in document:
-        p.problem("scene", "missing; a sweep needs a scene, e.g. {type: cuboid}")
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}", name or ""):
+        p.problem("name", f"{_show(name)} is not accepted; expected a name of up to 100 letters, digits, "
+                          f"'_', '.', '-'")
+    if not isinstance(document.get("scene"), dict):
+        p.problem("scene", "missing or empty; a sweep needs a scene with a type, e.g. {type: cuboid}")
     tree: dict[str, Any] = {}
     for key, cls in _SECTION_CLASSES.items():
         tree[key] = p.section(cls, document.get(key), key)
@@ -579,20 +733,28 @@ def parse_sweep(document: Any, source: str = "<sweep>") -> Sweep:
         seeds_raw = [seeds_raw]
     seeds: list[int] = []
     if not isinstance(seeds_raw, list) or not seeds_raw:
-        p.problem("seeds", f"{seeds_raw!r} is not accepted; expected a non-empty list of integers >= 0")
+        p.problem("seeds", f"{_show(seeds_raw)} is not accepted; expected a non-empty list of integers "
+                           f"in [0, {MAX_SEED}]")
     else:
         for i, s in enumerate(seeds_raw):
-            c, why = Spec(int, lo=0).coerce(s)
+            c, why = Spec(int, lo=0, hi=MAX_SEED).coerce(s)
             if why:
-                p.problem(f"seeds[{i}]", f"{s!r} is not accepted; {why}")
+                p.problem(f"seeds[{i}]", f"{_show(s)} is not accepted; {why}")
             else:
                 seeds.append(c)
         if len(set(seeds)) != len(seeds):
-            p.problem("seeds", f"{seeds_raw!r} repeats a seed; each seed must be distinct")
+            p.problem("seeds", f"{_show(seeds_raw)} repeats a seed; each seed must be distinct")
 
     groups = _zip_groups(p, document.get("zip"))
+    _check_work(p, tree, limits)
     if p.problems:
         raise ConfigError(p.problems)
+    n_cells = grid_size(tuple(p.axes), groups, len(seeds))
+    if n_cells > limits.max_cells:
+        sizes = " x ".join(f"{len(a.values)} ({a.path})" for a in p.axes) or "1"
+        raise ConfigError([f"{source}: the grid has {n_cells} cells ({sizes} x {len(seeds)} seeds), over the "
+                           f"limit of {limits.max_cells}; make it smaller, zip axes that vary together, or "
+                           f"raise the limit with --max-cells {n_cells}"])
 
     cells = _expand(name, tree, tuple(p.axes), groups, seeds)
     for cell in cells:
@@ -605,11 +767,38 @@ def parse_sweep(document: Any, source: str = "<sweep>") -> Sweep:
                  seeds=tuple(seeds), cells=cells)
 
 
+def _values(p: _Parser, tree: dict, path: str, default: Any) -> list:
+    """Every value the option at ``path`` takes in the grid (its axis, or its one value)."""
+    for axis in p.axes:
+        if axis.path == path:
+            return list(axis.values)
+    section, key = path.split(".")
+    value = tree.get(section, {}).get(key, default)
+    return [default if value is None else value]
+
+
+def _check_work(p: _Parser, tree: dict, limits: Limits) -> None:
+    """Options that are each in range but together imply work no machine should start."""
+    defaults = CaptureOptions()
+    for step in _values(p, tree, "capture.angle_step", defaults.angle_step):
+        if isinstance(step, (int, float)) and step > 0:
+            views = CaptureOptions(angle_step=float(step)).n_views
+            if views > limits.max_views:
+                p.problem("capture.angle_step", f"{step:g} degrees gives {views} views per revolution, over the "
+                                                f"limit of {limits.max_views} (a {360 / limits.max_views:g}-degree "
+                                                f"step); raise it with --max-views {views}")
+    for res in _values(p, tree, "capture.resolution", defaults.resolution):
+        if isinstance(res, tuple) and len(res) == 2 and all(isinstance(v, int) for v in res) \
+                and res[0] * res[1] > MAX_PIXELS:
+            p.problem("capture.resolution", f"{list(res)} is {res[0] * res[1] / 1e6:.0f} Mpx per view, over the "
+                                            f"limit of {MAX_PIXELS / 1e6:.0f} Mpx")
+
+
 def _zip_groups(p: _Parser, raw: Any) -> list[list[str]]:
     if raw is None:
         return []
     if not isinstance(raw, list) or not all(isinstance(g, list) for g in raw):
-        p.problem("zip", f"{raw!r} is not accepted; expected a list of lists of key paths")
+        p.problem("zip", f"{_show(raw)} is not accepted; expected a list of lists of key paths")
         return []
     by_path = {a.path: a for a in p.axes}
     seen: set[str] = set()

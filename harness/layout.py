@@ -18,7 +18,6 @@ affect it), so different settings never overwrite each other and equal settings 
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,17 +60,81 @@ class Layout:
 
 def atomic_write_text(path: Path, text: str) -> None:
     """Write ``text`` so that readers see the old file or the new one, never a torn one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    from .integrity import atomic_write_bytes
+
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+# --------------------------------------------------------------------------------------------
+# Which folders are harness's: a marker file in each folder it made. Commands write into and
+# delete from marked folders only, so a mistyped --out or --cache never touches a user's files.
+
+MARKER = ".harness.json"
+#: Kinds of folder harness makes, with what each holds.
+FOLDER_KINDS = {"results": "a sweep's results", "cache": "a stage cache", "analysis": "an analysis",
+                "figures": "figures", "advice": "the advisor's output"}
+
+
+def folder_kind(folder: Path) -> str | None:
+    """The kind recorded in ``folder``'s marker, or None when harness did not make it."""
+    import json
+
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; results are meant to be shared
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        data = json.loads((Path(folder) / MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    kind = data.get("kind") if isinstance(data, dict) else None
+    return kind if kind in FOLDER_KINDS else None
+
+
+def claim(folder: Path, kind: str) -> Path:
+    """Make sure harness may write into ``folder`` as a ``kind`` folder, and return it.
+
+    A new or empty folder is created and marked; a folder harness marked with the same kind is
+    accepted. Anything else (a file, a user's folder with files in it, a harness folder of
+    another kind, a folder that cannot be written) raises ConfigError, before anything is written.
+    """
+    import json
+
+    from .errors import ConfigError
+    from . import __version__
+
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError([f"{folder}: is a file; expected a folder for {FOLDER_KINDS[kind]}"])
+    found = folder_kind(folder) if folder.is_dir() else None
+    if found is not None and found != kind:
+        raise ConfigError([f"{folder}: holds {FOLDER_KINDS[found]} (its {MARKER} says {found!r}), not "
+                           f"{FOLDER_KINDS[kind]}; choose another folder"])
+    if found is None and folder.is_dir() and any(folder.iterdir()):
+        raise ConfigError([f"{folder}: exists and was not made by harness (no {MARKER}); harness writes only "
+                           f"into folders it made. Give a new or empty folder, or, if harness did write "
+                           f"it, add a {MARKER} containing {{\"kind\": \"{kind}\"}}"])
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        if found is None:
+            atomic_write_text(folder / MARKER, json.dumps({"kind": kind, "harness": __version__}) + "\n")
+        elif not os.access(folder, os.W_OK | os.X_OK):
+            raise PermissionError(13, "Permission denied")
+    except PermissionError as exc:
+        raise ConfigError([f"{folder}: cannot write there ({exc.strerror}); choose a folder you can write"]) from None
+    except NotADirectoryError:
+        raise ConfigError([f"{folder}: a part of this path is a file, not a folder"]) from None
+    except OSError as exc:
+        raise ConfigError([f"{folder}: cannot create it ({exc.strerror})"]) from None
+    return folder
+
+
+def require(folder: Path, kind: str) -> Path:
+    """``folder`` when harness marked it as a ``kind`` folder; else ConfigError (for commands
+    that delete or read harness's own files)."""
+    from .errors import ConfigError
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ConfigError([f"{folder}: no such folder"])
+    found = folder_kind(folder)
+    if found != kind:
+        what = f"holds {FOLDER_KINDS[found]}" if found else f"was not made by harness (no {MARKER})"
+        raise ConfigError([f"{folder}: is not {FOLDER_KINDS[kind]}: it {what}; nothing was changed"])
+    return folder

@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 
 from .capture import load_truth
+from .errors import ConfigError
 from .config import LENGTH_NAMES
 from .geometry import camera_centre, robust_similarity, rotation_angle_deg
 from .scene import PART_IDS, PARTS
@@ -402,9 +403,119 @@ def measure_reconstruction(rec, truth: Truth, reference: str = "y1") -> dict:
     return row
 
 
-def main(model_dir: Path, scene_dir: Path, reference: str = "y1") -> dict:
-    """Measure the COLMAP model in ``model_dir`` against the render folder ``scene_dir``."""
+#: ``harness measure`` refuses a model whose points or cameras are this far from the render's
+#: ground truth: it was made from another scene. A real reconstruction is within a few tenths of
+#: a percent (docs/results); a 60 x 40 x 30 model against a 30 mm cube's render is 7-12 %.
+MISMATCH_POINT_PCT_DIAG = 5.0
+MISMATCH_CENTRE_PCT_DISTANCE = 5.0
+MODEL_FILES = ("cameras", "images", "points3D")
+
+
+def _probe_model(model_dir: Path) -> None:
+    """Read the model once in a child process: a damaged COLMAP file can abort the reader
+    natively, which must become a message, not the end of this process."""
+    import subprocess
+    import sys
+
+    code = "import sys, pycolmap; pycolmap.Reconstruction(sys.argv[1])"
+    try:
+        proc = subprocess.run([sys.executable, "-c", code, str(model_dir)], capture_output=True, text=True,
+                              timeout=600)
+    except subprocess.TimeoutExpired:
+        raise ConfigError([f"{model_dir}: reading the model did not finish in 10 minutes"]) from None
+    if proc.returncode != 0:
+        lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+        why = lines[-1] if lines else f"the reader died (exit {proc.returncode})"
+        raise ConfigError([f"{model_dir}: not a readable COLMAP model: {why[:200]}"])
+
+
+def load_model(model_dir: Path):
+    """A COLMAP model folder as a pycolmap Reconstruction; ConfigError when it is missing,
+    empty or damaged."""
     import pycolmap
 
-    rec = pycolmap.Reconstruction(str(model_dir))
-    return measure_reconstruction(rec, Truth(scene_dir), reference)
+    model_dir = Path(model_dir)
+    if not model_dir.is_dir():
+        raise ConfigError([f"{model_dir}: no such model folder"])
+    missing = [n for n in MODEL_FILES
+               if not (model_dir / f"{n}.bin").is_file() and not (model_dir / f"{n}.txt").is_file()]
+    if missing:
+        raise ConfigError([f"{model_dir}: not a COLMAP model (no {', '.join(m + '.bin' for m in missing)}); "
+                           f"a model folder is what the mapper writes, e.g. a cell's sparse/0"])
+    _probe_model(model_dir)
+    try:
+        rec = pycolmap.Reconstruction(str(model_dir))
+    except Exception as exc:  # pycolmap raises IndexError, MemoryError, ValueError on bad files
+        raise ConfigError([f"{model_dir}: not a readable COLMAP model: {type(exc).__name__}: {exc}"]) from None
+    if rec.num_reg_images() == 0 or rec.num_points3D() == 0:
+        raise ConfigError([f"{model_dir}: the model is empty ({rec.num_reg_images()} registered images, "
+                           f"{rec.num_points3D()} points)"])
+    return rec
+
+
+def provenance(model_dir: Path) -> dict | None:
+    """What a sweep recorded about where a model came from (its cell's provenance.json)."""
+    import json
+
+    from .sweep import PROVENANCE
+
+    model_dir = Path(model_dir)
+    for folder in (model_dir, model_dir.parent, model_dir.parent.parent):
+        try:
+            data = json.loads((folder / PROVENANCE).read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(data, dict):
+            return data
+    return None
+
+
+def check_belongs(rec, truth: Truth, model_dir: Path) -> str | None:
+    """Why the model cannot have been reconstructed from this render's images (None if it can):
+    its recorded render differs, its image names are not the render's, or its cameras' aspect
+    ratio or size are not the render's (downsampling is allowed)."""
+    origin = provenance(model_dir)
+    key = truth.data.get("capture_key")
+    if origin and key and origin.get("capture_key") != key:
+        return (f"it was reconstructed from render folder {origin.get('render_dir')} "
+                f"(capture {origin.get('capture_key')}), not {truth.folder} (capture {key})")
+    names = [im.name for im in rec.images.values()]
+    foreign = [n for n in names if n not in truth.views]
+    if foreign:
+        return f"{len(foreign)} of its {len(names)} images are not views of this render (e.g. {foreign[0]})"
+    for cam in rec.cameras.values():
+        if cam.width > truth.width or abs(cam.width / cam.height - truth.width / truth.height) > 0.01:
+            return (f"its camera is {cam.width} x {cam.height} px; the render is {truth.width} x "
+                    f"{truth.height} (a model may be downsampled, not larger or of another shape)")
+    return None
+
+
+def main(model_dir: Path, scene_dir: Path, reference: str = "y1", force: bool = False) -> dict:
+    """Measure the COLMAP model in ``model_dir`` against the render folder ``scene_dir``.
+
+    Refuses (ConfigError) a model that does not belong to the render, and an unknown reference
+    length. Without a sweep's record of where the model came from, a model whose points or
+    cameras are far from the render's ground truth (another scene's model) is refused too,
+    unless ``force``.
+    """
+    truth = Truth(scene_dir)
+    dragonfly = truth.data["scene"].get("type") == "dragonfly"
+    if not dragonfly and reference not in truth.known_lengths:
+        raise ConfigError([f"--reference {reference!r}: not a length of this scene; accepted: "
+                           f"{', '.join(sorted(truth.known_lengths))}"])
+    rec = load_model(model_dir)
+    why = check_belongs(rec, truth, Path(model_dir))
+    if why:
+        raise ConfigError([f"{model_dir}: does not belong to {scene_dir}: {why}"])
+    row = measure_reconstruction(rec, truth, reference)
+    origin = provenance(Path(model_dir))
+    if not force and not (origin and origin.get("capture_key") == truth.data.get("capture_key")):
+        point = row.get("median_point_error_pct_diag", math.nan)
+        centre = row.get("mean_centre_error_mm", math.nan) / truth.data["capture"]["distance_mm"] * 100
+        if (math.isfinite(point) and point > MISMATCH_POINT_PCT_DIAG) or \
+                (math.isfinite(centre) and centre > MISMATCH_CENTRE_PCT_DISTANCE):
+            raise ConfigError([f"{model_dir}: does not look like a reconstruction of {scene_dir}: its points are "
+                               f"{point:.1f} % of the diagonal and its cameras {centre:.1f} % of the camera "
+                               f"distance from the ground truth (a real reconstruction is within a few tenths); "
+                               f"--force measures it anyway"])
+    return row

@@ -198,8 +198,9 @@ def plot_heatmap(results: Results, a: AxisInfo, b: AxisInfo, out_dir: Path) -> l
 
 def plot_results(results: Results, out_dir: Path) -> list[Path]:
     """Every figure of a results folder into ``out_dir``; returns the files written."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from .layout import claim
+
+    out_dir = claim(Path(out_dir), "figures")
     written = []
     for axis in results.axes:
         written += plot_axis(results, axis, out_dir)

@@ -101,7 +101,7 @@ def _restore_shape(result: np.ndarray, like: np.ndarray) -> np.ndarray:
 
 @register(
     "resize",
-    factor=Param(float, required=True, lo=0.0, hi=1.0, lo_open=True, doc="a number in (0, 1]"),
+    factor=Param(float, required=True, lo=0.01, hi=1.0, doc="a number in [0.01, 1]"),
 )
 def resize(image: np.ndarray, *, factor: float) -> np.ndarray:
     """Downsample by ``factor`` in each dimension with area interpolation.
@@ -130,7 +130,7 @@ def _blur(x: np.ndarray, kernel: int) -> np.ndarray:
     return _restore_shape(cv2.GaussianBlur(x, (kernel, kernel), 0, borderType=cv2.BORDER_REFLECT_101), x)
 
 
-@register("gaussian_blur", kernel=Param(int, required=True, odd=True, doc="an odd integer >= 1"))
+@register("gaussian_blur", kernel=Param(int, required=True, odd=True, hi=255, doc="an odd integer in [1, 255]"))
 def gaussian_blur(image: np.ndarray, *, kernel: int) -> np.ndarray:
     """Low-pass filter: Gaussian blur with a ``kernel x kernel`` window (k = 1 is the identity).
 
@@ -144,7 +144,7 @@ def gaussian_blur(image: np.ndarray, *, kernel: int) -> np.ndarray:
     return _from_float(_blur(_to_float(image), kernel), image.dtype)
 
 
-@register("high_pass", kernel=Param(int, required=True, odd=True, doc="an odd integer >= 1"))
+@register("high_pass", kernel=Param(int, required=True, odd=True, hi=255, doc="an odd integer in [1, 255]"))
 def high_pass(image: np.ndarray, *, kernel: int) -> np.ndarray:
     """High-pass sharpening: ``I + (I - G_k * I) = 2 I - G_k * I``.
 
@@ -162,8 +162,8 @@ def high_pass(image: np.ndarray, *, kernel: int) -> np.ndarray:
 
 @register(
     "convolution",
-    kernel=Param(int, required=True, signed_odd=True,
-                 doc="an odd integer: -k blurs (low pass), +k sharpens (high pass), +-1 is the identity"),
+    kernel=Param(int, required=True, signed_odd=True, lo=-255, hi=255,
+                 doc="an odd integer in [-255, 255]: -k blurs (low pass), +k sharpens (high pass), +-1 is the identity"),
 )
 def convolution(image: np.ndarray, *, kernel: int) -> np.ndarray:
     """The paper's single low-pass-to-high-pass axis as one signed kernel size.
@@ -181,7 +181,7 @@ def convolution(image: np.ndarray, *, kernel: int) -> np.ndarray:
 
 @register(
     "clahe",
-    clip_limit=Param(float, required=True, lo=0.0, doc="a number >= 0 (0: no CLAHE)"),
+    clip_limit=Param(float, required=True, lo=0.0, hi=1000.0, doc="a number in [0, 1000] (0: no CLAHE)"),
     tile_grid=Param(int, default=8, lo=1, hi=256, doc="an integer >= 1"),
 )
 def clahe(image: np.ndarray, *, clip_limit: float, tile_grid: int = 8) -> np.ndarray:
@@ -245,8 +245,10 @@ def preprocess_file(src: Path, dst: Path, steps) -> Path:
     if bgr is None:
         raise ValueError(f"cannot read image {src}")
     rgb = apply_chain(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), steps)
+    from .integrity import write_image
+
     tmp = dst.with_suffix(".tmp.png")
-    cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    write_image(tmp, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     tmp.replace(dst)
     return dst
 

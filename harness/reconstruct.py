@@ -140,12 +140,17 @@ def cached_features(database: Path, image_dir: Path, names: list[str], options: 
     pycolmap.Database.open(str(database)).close()
     pycolmap.import_images(database, image_dir, camera_mode=pycolmap.CameraMode.SINGLE,
                            image_names=names, options=reader)
-    missing = [n for n in names if cache.get_features(keys[n]) is None]
+    # Features are held in memory once read or extracted: an entry that disappears or is
+    # damaged after it was checked cannot change what this cell sees.
+    have = {n: cache.get_features(keys[n]) for n in names}
+    missing = [n for n in names if have[n] is None]
     if missing:
         # Concurrent cells wanting the same images wait for whichever locked them first and
         # then read its features, instead of extracting them twice.
         with cache.locks("features", [keys[n] for n in missing]):
-            todo = [n for n in missing if cache.get_features(keys[n]) is None]
+            for n in missing:
+                have[n] = cache.get_features(keys[n])
+            todo = [n for n in missing if have[n] is None]
             if todo:
                 tmp = scratch / "extract.db"
                 tmp.unlink(missing_ok=True)
@@ -154,14 +159,15 @@ def cached_features(database: Path, image_dir: Path, names: list[str], options: 
                 try:
                     for im in db.read_all_images():
                         d = db.read_descriptors(im.image_id)
-                        cache.put_features(keys[im.name], db.read_keypoints(im.image_id), d.data, d.type.name)
+                        have[im.name] = (db.read_keypoints(im.image_id), d.data, d.type.name)
+                        cache.put_features(keys[im.name], *have[im.name])
                 finally:
                     db.close()
                 tmp.unlink(missing_ok=True)
     db = pycolmap.Database.open(str(database))
     try:
         for im in db.read_all_images():
-            kp, desc, kind = cache.get_features(keys[im.name])
+            kp, desc, kind = have[im.name]
             db.write_keypoints(im.image_id, kp)
             db.write_descriptors(im.image_id, pycolmap.FeatureDescriptors(
                 getattr(pycolmap.FeatureExtractorType, kind), desc))

@@ -25,19 +25,24 @@ A lock on the results folder refuses a second sweep into it while one runs.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import pandas as pd
 
 from .capture import capture_key, render_key, view_angles
 from .config import ConfigError, Sweep
+from .errors import EnvironmentFault
+from .integrity import is_complete
 from .layout import Layout
 
 #: A cell's own timeout stage and reason, as they appear in the table.
@@ -122,6 +127,58 @@ def _die_with_parent():  # pragma: no cover - runs in the child between fork and
         pass
 
 
+class _Children:
+    """The task processes this process started and still waits on, so an interrupt can stop
+    them all at once (they run in their own sessions, out of reach of the terminal's Ctrl-C)."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._procs: set[subprocess.Popen] = set()
+        self.stopping = threading.Event()
+
+    def add(self, proc: subprocess.Popen) -> None:
+        with self._lock:
+            self._procs.add(proc)
+        if self.stopping.is_set():  # started just as the sweep was being stopped
+            self.stop_all()
+
+    def discard(self, proc: subprocess.Popen) -> None:
+        with self._lock:
+            self._procs.discard(proc)
+
+    def stop_all(self, grace: float = 1.0) -> None:
+        """SIGTERM every child's process group, then SIGKILL what is left after ``grace`` s."""
+        self.stopping.set()
+        with self._lock:
+            procs = list(self._procs)
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            for proc in procs:
+                if proc.poll() is None:
+                    with contextlib.suppress(ProcessLookupError, PermissionError):
+                        os.killpg(proc.pid, sig)
+            deadline = time.monotonic() + grace
+            while any(p.poll() is None for p in procs) and time.monotonic() < deadline:
+                time.sleep(0.02)
+
+
+CHILDREN = _Children()
+
+
+class _Stopped(Exception):
+    """A task whose process was stopped by an interrupt: it has no outcome to record."""
+
+
+def _fault_message(log: Path) -> str:
+    from .worker import FAULT_PREFIX
+
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except OSError:
+        lines = []
+    found = [ln[len(FAULT_PREFIX):] for ln in lines if ln.startswith(FAULT_PREFIX)]
+    return found[-1] if found else f"environment fault (see {log})"
+
+
 def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache: bool = True) -> dict:
     """Run ``task`` (for ``cell``, the sweep's cell it names) in a child process; return what
     it returned, or a failure row for the cell.
@@ -140,10 +197,13 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
     log = layout.results / "logs" / f"{task.name}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    if CHILDREN.stopping.is_set():
+        raise _Stopped(task.name)
     with open(log, "ab") as out:
         proc = subprocess.Popen(task.argv(layout), stdout=out, stderr=subprocess.STDOUT, env=env,
                                 preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
                                 start_new_session=True)
+        CHILDREN.add(proc)
         try:
             proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -153,7 +213,15 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
             raise
+        finally:
+            CHILDREN.discard(proc)
     seconds = time.perf_counter() - t0
+    if CHILDREN.stopping.is_set() and proc.returncode != 0:
+        raise _Stopped(task.name)  # killed by the interrupt: neither a crash nor a result
+    from .worker import FAULT_EXIT
+
+    if proc.returncode == FAULT_EXIT:
+        raise EnvironmentFault(_fault_message(log))
     result_file = layout.results / "logs" / f"{task.name}.json"
     if task.kind != "cell":
         if proc.returncode != 0:
@@ -193,7 +261,7 @@ def capture_tasks(sweep: Sweep, todo: list[int], layout: Layout, jobs: int) -> t
     for i in todo:
         c = sweep.cells[i].config
         key = capture_key(c.scene, c.capture, c.seed)
-        if key in captures or (layout.capture_dir(key) / "ground_truth.json").exists():
+        if key in captures or is_complete(layout.capture_dir(key)):
             continue
         captures[key] = i
         rkey = render_key(c.scene, c.capture)
@@ -248,21 +316,30 @@ class _Runner:
                                           self.opts.cache,
                                           pure=False, key=f"harness-{self.sweep.name}-{t.name}-{time.time_ns()}"): t
                        for t in tasks}
-            for fut in as_completed(futures):
-                on_done(futures[fut], fut.result())
-            return
-        with ThreadPoolExecutor(max_workers=self.opts.jobs) as pool:
-            futures = {pool.submit(run_isolated, t, self.sweep.cells[t.index], self.layout, timeout(t),
-                                   self.opts.cache): t for t in tasks}
             try:
-                while futures:
-                    finished, _ = wait(futures, return_when=FIRST_COMPLETED)
-                    for fut in finished:
-                        on_done(futures.pop(fut), fut.result())
+                for fut in as_completed(futures):
+                    on_done(futures[fut], fut.result())
             except BaseException:
-                for fut in futures:
-                    fut.cancel()
+                self.client.cancel(list(futures))
                 raise
+            return
+        pool = ThreadPoolExecutor(max_workers=self.opts.jobs)
+        futures = {pool.submit(run_isolated, t, self.sweep.cells[t.index], self.layout, timeout(t),
+                               self.opts.cache): t for t in tasks}
+        try:
+            while futures:
+                finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    on_done(futures.pop(fut), fut.result())
+        except BaseException:
+            # Ctrl-C, or a fault that makes the rest pointless: stop every child now. Finished
+            # cells are already recorded; the stopped ones record nothing and rerun next time.
+            CHILDREN.stop_all()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        finally:
+            pool.shutdown(wait=True)
+            CHILDREN.stopping.clear()
 
 
 def _clear(sweep: Sweep, layout: Layout, failed_only: bool) -> None:
@@ -290,8 +367,11 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
     from .cache import lock
     from .sweep import _guard, write_table
 
+    from .layout import claim
+
     opts = opts or Options(**kw)
-    layout.results.mkdir(parents=True, exist_ok=True)
+    claim(layout.results, "results")
+    claim(layout.cache, "cache")
     t_start = time.perf_counter()
     try:
         with lock(layout.results / ".lock", blocking=False):

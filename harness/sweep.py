@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import shutil
 import time
 import traceback
 from dataclasses import dataclass
@@ -22,6 +23,7 @@ import pandas as pd
 from . import __version__, logger
 from .capture import capture_key, make_capture, render_key, view_angles
 from .config import Cell, ConfigError, Sweep, config_hash, stable_hash, to_jsonable
+from .errors import CacheCorrupt, EnvironmentFault, is_environment_error
 from .layout import Layout, atomic_write_text
 from .measure import Truth, measure_reconstruction
 from .preprocess import describe_steps, preprocess_folder
@@ -39,6 +41,11 @@ def _versions() -> dict:
     return {"harness_version": __version__, "pycolmap_version": pycolmap.__version__,
             "mitsuba_version": mitsuba.__version__, "mitsuba_variant": choose_variant(),
             "python_version": platform.python_version()}
+
+
+#: Written into a cell folder beside its model: which render folder the model was made from,
+#: so ``harness measure`` can refuse to measure it against another scene.
+PROVENANCE = "provenance.json"
 
 
 def axis_column(path: str) -> str:
@@ -60,48 +67,75 @@ def base_row(cell: Cell) -> dict:
     row.update({"angle_step": c.capture.angle_step, "n_views": c.capture.n_views,
                 "preprocess": describe_steps(c.preprocess), "matcher": c.reconstruction.matcher,
                 "num_threads": c.reconstruction.num_threads,
-                "status": "ok", "failure_stage": "", "failure_reason": ""})
+                "status": "ok", "failure_stage": "", "failure_reason": "", "failure_kind": ""})
     return row
 
 
+#: Keys a record must have to be taken as a cell's finished outcome.
+RECORD_KEYS = ("cell_id", "config_hash", "seed", "status", "failure_stage", "failure_reason")
+#: How often a cell whose cached inputs were found damaged is rerun after healing them.
+MAX_HEALS = 2
+
+
 def saved_record(cell: Cell, layout: Layout) -> dict | None:
-    """The cell's record when it exists for the same configuration, else None."""
+    """The cell's record when it exists, is whole and is for the same configuration, else None
+    (a damaged or foreign record is set aside with a warning and the cell runs again)."""
+    from .integrity import read_sealed_json
+
     record = layout.cell_dir(cell.cell_id) / "record.json"
-    if not record.exists():
-        return None
     try:
-        saved = json.loads(record.read_text())
-    except json.JSONDecodeError:  # cannot happen with atomic writes; treat as missing
+        saved = read_sealed_json(record)
+    except FileNotFoundError:
+        return None
+    except (CacheCorrupt, OSError) as exc:
+        logger.warning("cell %s: its record is damaged and the cell will run again (%s)", cell.cell_id, exc)
+        return None
+    if any(k not in saved for k in RECORD_KEYS) or saved.get("status") not in ("ok", "failed"):
+        logger.warning("cell %s: its record lacks %s; the cell will run again", cell.cell_id,
+                       ", ".join(k for k in RECORD_KEYS if k not in saved) or "a valid status")
         return None
     return saved if saved.get("config_hash") == config_hash(cell.config) else None
 
 
 def write_record(cell: Cell, layout: Layout, row: dict) -> dict:
+    from .integrity import write_sealed_json
+
     # Key order is kept (not sorted) so a resumed sweep writes the table with the same columns.
     row = _clean(row)
-    atomic_write_text(layout.cell_dir(cell.cell_id) / "record.json", json.dumps(row, indent=1))
+    write_sealed_json(layout.cell_dir(cell.cell_id) / "record.json", row)
     return row
 
 
 def _preprocess(cell: Cell, layout: Layout, capture_dir: Path) -> Path:
+    """The cell's preprocessed image set, made (or remade, when damaged) under its lock."""
     from .cache import artifact_lock
+    from .integrity import is_complete, verify_manifest, write_manifest
 
     key = preprocess_key(cell)
     pre = layout.preprocessed_dir(key)
-    if not (pre / "done").exists():
-        with artifact_lock(layout.cache, "preprocessed", key):
-            if not (pre / "done").exists():
-                preprocess_folder(capture_dir / "images", pre / "images", cell.config.preprocess)
-                (pre / "done").write_text("")
+    if is_complete(pre) and not verify_manifest(pre):
+        return pre
+    with artifact_lock(layout.cache, "preprocessed", key):
+        if is_complete(pre):
+            problems = verify_manifest(pre)
+            if not problems:
+                return pre
+            logger.warning("remaking a damaged preprocessed image set: %s", "; ".join(problems[:3]))
+        shutil.rmtree(pre, ignore_errors=True)
+        preprocess_folder(capture_dir / "images", pre / "images", cell.config.preprocess)
+        write_manifest(pre, {"preprocess_key": key})
     return pre
 
 
 def run_cell(cell: Cell, layout: Layout, cache: bool = True) -> dict:
     """Run one cell end to end, write its ``record.json`` and return its row.
 
-    Never raises for a scientific failure: that is a row with status ``failed``. Holds the cell
-    folder's lock, so two processes never work on one cell; a cell another process finished
-    meanwhile is returned as it recorded it. ``cache=False`` recomputes features and matches.
+    Never raises for a scientific failure: that is a row with status ``failed``. A damaged
+    cache entry is recomputed and the cell rerun; a fault of the machine (disk full, a refused
+    permission, an entry that stays damaged) raises :class:`EnvironmentFault` and records
+    nothing, so the next run retries the cell. Holds the cell folder's lock, so two processes
+    never work on one cell; a cell another process finished meanwhile is returned as recorded.
+    ``cache=False`` recomputes features and matches.
     """
     from .cache import StageCache, lock
 
@@ -111,8 +145,25 @@ def run_cell(cell: Cell, layout: Layout, cache: bool = True) -> dict:
         done = saved_record(cell, layout)
         if done is not None:
             return done
-        row = _run_stages(cell, layout, StageCache(layout.cache) if cache else None)
-        return write_record(cell, layout, row)
+        for attempt in range(MAX_HEALS + 1):
+            try:
+                row = _run_stages(cell, layout, StageCache(layout.cache) if cache else None)
+                break
+            except CacheCorrupt as exc:
+                if attempt == MAX_HEALS:
+                    raise EnvironmentFault(f"cell {cell.cell_id}: a cache entry is still damaged after being "
+                                           f"recomputed {MAX_HEALS} times ({exc}); is the disk failing?") from exc
+                logger.warning("cell %s: damaged input, recomputed and rerun: %s", cell.cell_id, exc)
+        try:
+            return write_record(cell, layout, row)
+        except OSError as exc:
+            raise EnvironmentFault(f"cell {cell.cell_id}: cannot write its record: {exc}") from exc
+
+
+def _damaged(*folders: Path | None) -> list[str]:
+    from .integrity import verify_manifest
+
+    return [p for f in folders if f is not None for p in verify_manifest(f)]
 
 
 def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
@@ -121,12 +172,15 @@ def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
     row = base_row(cell)
     stage = "capture"
     t_cell = time.perf_counter()
+    cap_dir = pre = None
     try:
         t0 = time.perf_counter()
         cap = make_capture(layout, c.scene, c.capture, c.seed)
+        cap_dir = cap.path
         row["seconds_render"] = cap.seconds_render
         row["seconds_capture"] = time.perf_counter() - t0
         row["render_dir"] = str(cap.path)
+        row["capture_key"] = cap.path.name
 
         stage = "preprocess"
         t0 = time.perf_counter()
@@ -150,6 +204,9 @@ def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
         row["n_models"] = result.n_models
         row["initial_pair"] = " ".join(result.initial_pair) if result.initial_pair else ""
         row["model_dir"] = str(result.model_dir)
+        atomic_write_text(cell_dir / PROVENANCE, json.dumps(
+            {"capture_key": cap.path.name, "render_dir": str(cap.path), "cell_id": cell.cell_id,
+             "config_hash": row["config_hash"]}, indent=1, sort_keys=True))
         import pycolmap
 
         rec = pycolmap.Reconstruction(str(result.model_dir))
@@ -164,15 +221,25 @@ def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
                 f"split reconstruction: {result.n_models} models, the largest measured"
         if not math.isfinite(row.get("mean_abs_pct_error") if row.get("mean_abs_pct_error") is not None else math.nan):
             # A model too partial to measure is a failed cell, not an ok row with a blank error.
-            row.update(status="failed", failure_stage="measurement",
+            row.update(status="failed", failure_stage="measurement", failure_kind="scientific",
                        failure_reason=f"lengths unmeasurable, {row.get('registered', 0)} of "
                                       f"{c.capture.n_views} views registered: {row.get('measure_notes', '')}"[:400])
-    except StageError as exc:
-        row.update(status="failed", failure_stage=exc.stage, failure_reason=exc.reason)
-    except Exception as exc:  # failure is data: record it, keep the traceback, go on
-        row.update(status="failed", failure_stage=stage, failure_reason=f"{type(exc).__name__}: {exc}")
-        (cell_dir / "traceback.txt").write_text(traceback.format_exc())
-        logger.warning("cell %s failed in %s: %s", cell.cell_id, stage, exc)
+    except Exception as exc:  # failure is data, unless the machine or a cache entry is at fault
+        if isinstance(exc, CacheCorrupt):
+            raise
+        if is_environment_error(exc, cell_dir, layout.cache):
+            raise EnvironmentFault(f"cell {cell.cell_id}, stage {stage}: {type(exc).__name__}: {exc}") from exc
+        damaged = _damaged(cap_dir, pre)
+        if damaged:  # an input changed under the cell (deleted or edited mid-run): heal, rerun
+            raise CacheCorrupt(damaged[0].split(":")[0], "; ".join(damaged[:3])) from exc
+        if isinstance(exc, StageError):
+            row.update(status="failed", failure_stage=exc.stage, failure_reason=exc.reason,
+                       failure_kind="scientific")
+        else:
+            row.update(status="failed", failure_stage=stage, failure_reason=f"{type(exc).__name__}: {exc}",
+                       failure_kind="scientific")
+            (cell_dir / "traceback.txt").write_text(traceback.format_exc())
+            logger.warning("cell %s failed in %s: %s", cell.cell_id, stage, exc)
     if row["status"] == "failed" and "registered" not in row:
         row.update(model_statistics(None))
     row["seconds_cell"] = time.perf_counter() - t_cell
@@ -183,7 +250,7 @@ def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
 def failed_row(cell: Cell, stage: str, reason: str, seconds: float | None = None) -> dict:
     """The row of a cell that never returned one of its own (timed out, or its process died)."""
     row = base_row(cell)
-    row.update(status="failed", failure_stage=stage, failure_reason=reason)
+    row.update(status="failed", failure_stage=stage, failure_reason=reason, failure_kind="process")
     row.update(model_statistics(None))
     row["seconds_cell"] = seconds
     row.update(_versions())
@@ -235,7 +302,7 @@ def _guard(sweep: Sweep, layout: Layout, overwrite: bool) -> None:
     atomic_write_text(layout.sweep_file, yaml.safe_dump(sweep.document, sort_keys=False))
 
 
-FIRST_COLUMNS = ["cell_id", "seed", "status", "failure_stage", "failure_reason", "angle_step",
+FIRST_COLUMNS = ["cell_id", "seed", "status", "failure_stage", "failure_kind", "failure_reason", "angle_step",
                  "n_views", "registered", "mean_abs_pct_error"]
 
 

@@ -14,18 +14,32 @@ import sys
 from pathlib import Path
 
 
+#: Exit status and stderr prefix of a task that hit an environment fault (EX_TEMPFAIL).
+FAULT_EXIT = 75
+FAULT_PREFIX = "harness-environment-fault: "
+
+
 def main(argv: list[str]) -> int:
     from .config import load_sweep
     from .layout import Layout, atomic_write_text
     from .schedule import Task, run_task
 
+    from .errors import EnvironmentFault, is_environment_error
+
     results, cache, kind, index, *angles = argv
     layout = Layout(Path(results), Path(cache))
-    sweep = load_sweep(layout.sweep_file)
-    task = Task(kind, int(index), tuple(float(a) for a in angles))
-    result = run_task(task, sweep, layout, cache=os.environ.get("HARNESS_NO_STAGE_CACHE") != "1")
-    if kind != "cell":
-        atomic_write_text(layout.results / "logs" / f"{task.name}.json", json.dumps(result))
+    try:
+        sweep = load_sweep(layout.sweep_file)
+        task = Task(kind, int(index), tuple(float(a) for a in angles))
+        result = run_task(task, sweep, layout, cache=os.environ.get("HARNESS_NO_STAGE_CACHE") != "1")
+        if kind != "cell":
+            atomic_write_text(layout.results / "logs" / f"{task.name}.json", json.dumps(result))
+    except Exception as exc:
+        if not is_environment_error(exc, layout.results, layout.cache):
+            raise
+        # The parent reads this line back: a fault of the machine is not the cell's outcome.
+        print(f"{FAULT_PREFIX}{exc}", file=sys.stderr, flush=True)
+        return FAULT_EXIT
     return 0
 
 

@@ -171,7 +171,7 @@ def test_two_axes_give_panels_and_a_heat_map(tmp_path):
         for clip in (0.0, 1.0, 2.0, 3.0, 4.0):
             for seed in (0, 1):
                 ok = not (step == 45.0 and clip == 4.0)
-                rows.append({"seed": seed, "status": "ok" if ok else "failed",
+                rows.append({"cell_id": f"{len(rows):04d}-x", "seed": seed, "status": "ok" if ok else "failed",
                              "failure_stage": "" if ok else "mapping", "failure_reason": "",
                              "capture_angle_step": step, "preprocess_0_clip_limit": clip,
                              "mean_abs_pct_error": (0.1 * clip + step / 100) if ok else NAN,
@@ -190,7 +190,7 @@ def test_two_axes_give_panels_and_a_heat_map(tmp_path):
 
 def test_plot_on_a_folder_that_is_not_results_is_a_clear_error(tmp_path, capsys):
     assert main(["plot", str(tmp_path)]) == 2
-    assert "results.csv not found" in capsys.readouterr().err
+    assert "results.csv: not found" in capsys.readouterr().err
 
 
 def test_a_zip_group_is_one_axis_of_combinations(tmp_path):
@@ -205,7 +205,7 @@ def test_a_zip_group_is_one_axis_of_combinations(tmp_path):
           - {op: clahe, clip_limit: [0, 0, 1.5]}
         zip: [["preprocess[0].kernel", "preprocess[1].factor", "preprocess[2].clip_limit"]]
     """))
-    pd.DataFrame({"status": ["ok"] * 3, "failure_stage": [""] * 3, "failure_reason": [""] * 3,
+    pd.DataFrame({"cell_id": ["0000-a", "0001-b", "0002-c"], "seed": [0] * 3, "status": ["ok"] * 3, "failure_stage": [""] * 3, "failure_reason": [""] * 3,
                   "preprocess_0_kernel": [1, 3, 3], "preprocess_1_factor": [1.0, 0.7, 0.7],
                   "preprocess_2_clip_limit": [0.0, 0.0, 1.5], "mean_abs_pct_error": [3.0, 2.0, 1.0],
                   "first3_pct_inliers": [90, 91, 92], "first3_pct_matched": [30, 31, 32],

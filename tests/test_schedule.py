@@ -177,7 +177,9 @@ def test_cache_info_and_clear(reference, tmp_path, capsys):
     assert main(["cache", "info", "--cache", str(layout.cache)]) == 0
     text = capsys.readouterr().out
     assert "features" in text and "matches" in text and "renders" in text
-    scratch = tmp_path / "c"
+    from harness.layout import claim
+
+    scratch = claim(tmp_path / "c", "cache")
     (scratch / "features" / "ab").mkdir(parents=True)
     (scratch / "features" / "ab" / "abc.npz").write_bytes(b"x" * 100)
     (scratch / "renders" / "k").mkdir(parents=True)
