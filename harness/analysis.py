@@ -192,7 +192,7 @@ def value_label(v) -> str:
 
 
 #: Columns every results table has; a file without them was not written by `harness sweep`.
-TABLE_COLUMNS = ("cell_id", "seed", "status")
+TABLE_COLUMNS = ("cell_id", "seed", "status", "failure_stage", "failure_reason")
 
 
 def read_table(table_file: Path) -> pd.DataFrame:

@@ -23,7 +23,6 @@ import io
 import json
 import os
 import tempfile
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -97,7 +96,7 @@ def load_npz(path: Path) -> dict[str, np.ndarray]:
             arrays = {k: z[k] for k in z.files}
     except FileNotFoundError:
         raise
-    except (zipfile.BadZipFile, ValueError, EOFError, OSError, KeyError) as exc:
+    except Exception as exc:  # zipfile and numpy raise a dozen types on damaged bytes (fuzz-tested)
         raise CacheCorrupt(path, f"unreadable archive ({type(exc).__name__}: {exc})") from None
     stored = arrays.pop(CHECKSUM_KEY, None)
     if stored is None:
@@ -171,8 +170,8 @@ def read_sealed_json(path: Path) -> dict:
     raw = path.read_bytes()  # FileNotFoundError passes through: absent is not corrupt
     try:
         obj = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CacheCorrupt(path, f"not JSON ({exc})") from None
+    except Exception as exc:  # bad UTF-8, bad JSON, JSON nested past the recursion limit
+        raise CacheCorrupt(path, f"not JSON ({type(exc).__name__}: {str(exc)[:80]})") from None
     if not isinstance(obj, dict) or not isinstance(obj.get("sha256"), str):
         raise CacheCorrupt(path, "no checksum")
     stored = obj.pop("sha256")

@@ -224,6 +224,11 @@ def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
             row.update(status="failed", failure_stage="measurement", failure_kind="scientific",
                        failure_reason=f"lengths unmeasurable, {row.get('registered', 0)} of "
                                       f"{c.capture.n_views} views registered: {row.get('measure_notes', '')}"[:400])
+        # COLMAP and the measurement read these files after they were checked: one that changed
+        # meanwhile (deleted, rewritten) would make a plausible row from the wrong images.
+        damaged = _damaged(cap_dir, pre)
+        if damaged:
+            raise CacheCorrupt(damaged[0].split(":")[0], "; ".join(damaged[:3]))
     except Exception as exc:  # failure is data, unless the machine or a cache entry is at fault
         if isinstance(exc, CacheCorrupt):
             raise

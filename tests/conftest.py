@@ -33,3 +33,46 @@ def tiny_render(cache_layout, tiny_scene, tiny_capture):
 def pytest_configure(config):
     # One thread per library keeps numbers reproducible and the 2-core machine responsive.
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def snapshot(root):
+    """Every file under ``root`` with its size and content hash: what a command must not touch."""
+    import hashlib
+    from pathlib import Path
+
+    out = {}
+    for p in sorted(Path(root).rglob("*")):
+        if p.is_file():
+            out[p.relative_to(root).as_posix()] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
+
+
+@pytest.fixture
+def user_folder(tmp_path):
+    """A researcher's folder with files of their own, named like harness's stage folders."""
+    home = tmp_path / "thesis"
+    for rel, text in {"chapter1.tex": "\\section{Intro}", "features/notes.txt": "my features",
+                      "captures/photo_list.txt": "IMG_0001.JPG", "results.csv": "a,b\n1,2\n",
+                      "sweep.yaml": "# mine"}.items():
+        (home / rel).parent.mkdir(parents=True, exist_ok=True)
+        (home / rel).write_text(text)
+    return home
+
+
+TINY_SWEEP = """
+name: tiny
+scene: {type: cuboid, size_mm: [60, 40, 30]}
+capture: {angle_step: 15, resolution: [320, 240], spp: 2, noise: 0.005}
+seeds: [0]
+"""
+
+
+def comparable_table(table_file):
+    """A results table without what legitimately differs between runs of the same sweep:
+    timings, the folders it was written to, and how much work the cache saved."""
+    import pandas as pd
+
+    df = pd.read_csv(table_file)
+    drop = [c for c in df.columns if c.startswith("seconds_") or c in (
+        "render_dir", "model_dir", "images_extracted", "pairs_matched")]
+    return df.drop(columns=drop)
