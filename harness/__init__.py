@@ -25,7 +25,9 @@ __version__ = "0.2.0"
 logger = logging.getLogger("harness")
 logger.addHandler(logging.NullHandler())
 
-__all__ = ["__version__", "load_results", "run_sweep"]
+from .errors import ConfigError, EnvironmentFault  # noqa: E402 (light: no heavy imports)
+
+__all__ = ["__version__", "ConfigError", "EnvironmentFault", "load_results", "run_sweep"]
 
 
 def load_results(directory: str | Path):

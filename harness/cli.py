@@ -24,6 +24,10 @@ SWEEP_FILE_HELP = "sweep file (YAML): scene, capture, preprocess, reconstruction
 
 
 def parse_args(argv=None) -> argparse.Namespace:
+    return build_parser().parse_args(argv)
+
+
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="harness", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
@@ -87,7 +91,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ca.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
     ca.add_argument("--kind", action="append", help="with clear: only this folder (renders, captures, "
                     "preprocessed, features, matches, locks); repeatable")
-    return p.parse_args(argv)
+    return p
 
 
 def _set_option(p) -> None:
@@ -108,7 +112,8 @@ def _run_options(p) -> None:
     _set_option(p)
     _limit_options(p)
     p.add_argument("--jobs", "-j", type=int, default=1, help="cells in parallel processes (default 1)")
-    p.add_argument("--backend", choices=("local", "dask"), default="local")
+    p.add_argument("--backend", choices=("local", "dask"), default="local",
+                   help="local: this machine (default); dask: an existing distributed cluster")
     p.add_argument("--scheduler", help="Dask scheduler address for --backend dask, e.g. tcp://host:8786")
     p.add_argument("--cell-timeout", type=float, metavar="SECONDS",
                    help="kill a cell that runs longer and record it as failed at stage 'timeout'")

@@ -560,12 +560,12 @@ def _mapping_without_duplicates(loader: StrictLoader, node, deep: bool = False):
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=True)
         try:
-            first = seen.setdefault(key, key_node.start_mark.line + 1)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {_show(key)} (first given on line {seen[key]})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line + 1
         except TypeError:  # an unhashable key; construct_mapping reports it
             continue
-        if first != key_node.start_mark.line + 1:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {_show(key)} (first given on line {first})", key_node.start_mark)
     return loader.construct_mapping(node, deep=deep)
 
 

@@ -63,55 +63,67 @@ def one(folder, pattern):
     return sorted(folder.rglob(pattern))[3 if "view" in pattern or "a0" in pattern else 0]
 
 
-@pytest.mark.parametrize("kind, damage", [
-    ("render", truncate), ("capture-image", flip), ("capture-positions", truncate),
-    ("preprocessed", "delete"), ("features", truncate), ("matches", flip), ("ground-truth", flip),
-])
-def test_a_damaged_cache_entry_is_recomputed_and_the_table_is_unchanged(copy, kind, damage, caplog):
-    sweep, out, cache, table = copy
-    target = {
-        "render": lambda: one(cache / "renders", "a0*.npz"),
-        "capture-image": lambda: one(cache / "captures", "view_*.png"),
-        "capture-positions": lambda: one(cache / "captures", "positions/view_*.npz"),
-        "preprocessed": lambda: one(cache / "preprocessed", "view_*.png"),
-        "features": lambda: one(cache / "features", "*.npz"),
-        "matches": lambda: one(cache / "matches", "*.npz"),
-        "ground-truth": lambda: next((cache / "captures").rglob("ground_truth.json")),
-    }[kind]()
-    if damage == "delete":
-        target.unlink()
+KINDS = {
+    "render": lambda cache: one(cache / "renders", "a0*.npz"),
+    "capture-image": lambda cache: one(cache / "captures", "view_*.png"),
+    "capture-positions": lambda cache: one(cache / "captures", "positions/view_*.npz"),
+    "ground-truth": lambda cache: next((cache / "captures").rglob("ground_truth.json")),
+    "preprocessed": lambda cache: one(cache / "preprocessed", "view_*.png"),
+    "features": lambda cache: one(cache / "features", "*.npz"),
+    "matches": lambda cache: one(cache / "matches", "*.npz"),
+}
+
+
+def _damage(target, how):
+    if how == "corrupt":
+        flip(target)
+    elif how == "truncate":
+        truncate(target)
     else:
-        damage(target)
+        target.unlink()
+
+
+@pytest.mark.parametrize("how", ["corrupt", "truncate", "delete"])
+@pytest.mark.parametrize("kind", sorted(KINDS))
+def test_a_damaged_cache_entry_is_recomputed_and_the_table_is_unchanged(copy, kind, how, caplog):
+    sweep, out, cache, table = copy
+    _damage(KINDS[kind](cache), how)
     if kind == "render":  # renders are read only to make a capture: make the capture needed
         shutil.rmtree(next((cache / "captures").iterdir()))
     record_of(out).unlink()
     assert rerun(sweep, out, cache) == 0
     pd.testing.assert_frame_equal(comparable_table(out / "results.csv"), table, check_exact=True)
-    assert any(w in caplog.text for w in ("damaged", "discarding")) or damage == "delete"
+    if how != "delete":
+        assert "damaged" in caplog.text or "discarding" in caplog.text
     for folder in [*(cache / "captures").iterdir(), *(cache / "preprocessed").iterdir()]:
         assert verify_manifest(folder) == []  # healed
 
 
-def test_an_input_deleted_while_the_cell_runs_is_recomputed(copy, monkeypatch, caplog):
-    """A preprocessed image disappears between its check and COLMAP reading it."""
+@pytest.mark.parametrize("kind", sorted(KINDS))
+def test_an_entry_deleted_while_the_cell_runs(copy, kind, monkeypatch):
+    """Deleted after the cell checked its inputs, just before COLMAP starts: an entry read later
+    (features, matches) is recomputed, one already read changes nothing, and one the cell reads
+    again (images, labels, positions, ground truth) is found by the check after the cell and the
+    cell reruns on the remade inputs."""
     import harness.sweep as sweep_module
 
     sweep, out, cache, table = copy
     real = sweep_module.reconstruct
+    target = KINDS[kind](cache)
     calls = []
 
-    def vanishing(image_dir, *a, **kw):
+    def deleting(*a, **kw):
         if not calls:
-            sorted(image_dir.glob("*.png"))[5].unlink()
+            target.unlink()
         calls.append(1)
-        return real(image_dir, *a, **kw)
+        return real(*a, **kw)
 
-    monkeypatch.setattr(sweep_module, "reconstruct", vanishing)
+    monkeypatch.setattr(sweep_module, "reconstruct", deleting)
     record_of(out).unlink()
     assert rerun(sweep, out, cache) == 0
-    assert len(calls) == 2  # the cell ran again after the set was remade
-    assert "damaged input" in caplog.text
     pd.testing.assert_frame_equal(comparable_table(out / "results.csv"), table, check_exact=True)
+    in_a_manifest = kind.startswith("capture") or kind in ("ground-truth", "preprocessed")
+    assert len(calls) == (2 if in_a_manifest else 1)  # rerun exactly when its inputs changed
 
 
 def test_a_record_missing_keys_reruns_its_cell(copy, capsys):
@@ -124,6 +136,26 @@ def test_a_record_missing_keys_reruns_its_cell(copy, capsys):
     record.write_text(json.dumps(data))
     assert rerun(sweep, out, cache) == 0
     pd.testing.assert_frame_equal(comparable_table(out / "results.csv"), table, check_exact=True)
+
+
+def test_an_input_that_keeps_changing_is_exit_1_and_records_nothing(copy, monkeypatch, capsys):
+    """Something deletes a preprocessed image every time the cell runs: after two heals the
+    sweep gives up with exit 1 rather than write a row from images it cannot trust."""
+    import harness.sweep as sweep_module
+
+    sweep, out, cache, _ = copy
+    real = sweep_module.reconstruct
+
+    def vanishing(image_dir, *a, **kw):
+        sorted(image_dir.glob("*.png"))[5].unlink(missing_ok=True)
+        return real(image_dir, *a, **kw)
+
+    monkeypatch.setattr(sweep_module, "reconstruct", vanishing)
+    record_of(out).unlink()
+    assert rerun(sweep, out, cache) == 1
+    err = capsys.readouterr().err
+    assert "still damaged after being recomputed 2 times" in err and "Traceback" not in err
+    assert not record_of(out).exists()
 
 
 def test_a_fault_that_cannot_be_healed_is_exit_1_and_records_nothing(copy, monkeypatch, capsys):

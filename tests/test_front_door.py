@@ -1,0 +1,82 @@
+"""Class 9 of the reliability issue: the rough edges a new user meets first.
+
+`harness advise photos/` works on a bare folder, `harness render` takes --set, every argument
+has help, `harness --help` says what the tool is for, and a notebook has a documented front
+door: ``harness.run_sweep`` and ``harness.load_results``."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+import harness
+from conftest import TINY_SWEEP
+from harness.advise import DEFAULT_SETTINGS
+from harness.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_default_advice_grid_is_the_shipped_clahe_sweeps():
+    shipped = yaml.safe_load((ROOT / "sweeps" / "clahe.yaml").read_text())["preprocess"]
+    assert DEFAULT_SETTINGS["preprocess"] == shipped
+
+
+def test_advise_on_a_bare_folder_of_photographs(tiny_render, tmp_path, monkeypatch, capsys):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for i, src in enumerate(sorted((tiny_render.path / "images").glob("*.png"))[:5]):
+        shutil.copy(src, photos / f"DSC_{i:04d}.PNG")
+    monkeypatch.chdir(tmp_path)
+    assert main(["advise", "photos", "--threads", "1", "--overlap-views", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "recommended:" in out
+    advice = json.loads((tmp_path / "results" / "clahe" / "advice-photos" / "advice.json").read_text())
+    labels = [s["setting"] for s in advice["settings"]]
+    assert len(labels) == 8 and labels[0] == "clahe(clip_limit=0.0, tile_grid=8)"
+    assert advice["pick"] in labels
+
+
+def test_render_takes_set(tmp_path, capsys):
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text(TINY_SWEEP)
+    args = ["render", str(sweep), "--out", str(tmp_path / "cache"), "--set", "capture.angle_step=90",
+            "--set", "capture.resolution=[64, 48]", "--set", "capture.spp=1"]
+    assert main(args) == 0
+    assert "(4 views, 4 rendered" in capsys.readouterr().out
+    assert main(args[:-2] + ["--set", "capture.angle_step=0"]) == 2
+    assert "capture.angle_step" in capsys.readouterr().err
+
+
+def test_help_says_what_the_tool_is_for_and_every_argument_has_help():
+    top = subprocess.run([sys.executable, "-m", "harness.cli", "--help"], capture_output=True, text=True).stdout
+    assert "image-preprocessing study for photogrammetry" in top and "no logic of its own" not in top
+    assert "Exit status" in top
+    from harness.cli import build_parser
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if a.dest == "command"]
+    assert set(sub.choices) >= {"sweep", "study", "render", "advise", "measure", "analyze", "plot", "cache"}
+    for name, command in sub.choices.items():
+        for action in command._actions:
+            if action.dest != "help":
+                assert action.help, (name, action.dest)
+
+
+@pytest.mark.slow
+def test_the_python_front_door(tmp_path):
+    sweep = tmp_path / "tiny.yaml"
+    sweep.write_text(TINY_SWEEP)
+    outcome = harness.run_sweep(sweep, out=tmp_path / "out", cache=tmp_path / "cache",
+                                set=["capture.resolution=[320, 240]"])
+    assert outcome.ran == 1 and outcome.table["status"].tolist() == ["ok"]
+    r = harness.load_results(tmp_path / "out")
+    assert r.table["cell_id"].tolist() == outcome.table["cell_id"].tolist()
+    assert r.table.loc[0, "mean_abs_pct_error"] == pytest.approx(outcome.table.loc[0, "mean_abs_pct_error"])
+    assert r.sweep.name == "tiny" and r.axes == ()
+    with pytest.raises(harness.ConfigError, match="not found"):
+        harness.load_results(tmp_path)

@@ -1,0 +1,74 @@
+"""Class 4 of the reliability issue: Ctrl-C with --jobs N stops every child within a second or
+two, records nothing for the stopped work, and a rerun resumes to the uninterrupted table."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pandas as pd
+import pytest
+
+from conftest import comparable_table
+from harness.cli import main
+
+pytestmark = pytest.mark.slow
+
+SWEEP = textwrap.dedent("""
+    name: interrupt
+    scene: {type: cuboid, size_mm: [60, 40, 30]}
+    capture: {angle_step: 15, resolution: [320, 240], spp: 4, noise: 0.005}
+    preprocess:
+      - {op: clahe, clip_limit: [0, 1.0, 2.0]}
+    seeds: [0]
+""")
+
+
+def workers(results) -> list[int]:
+    """Pids of harness task processes working for the results folder ``results``."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                argv = f.read().split(b"\0")
+        except OSError:
+            continue
+        if b"harness.worker" in argv and str(results).encode() in argv:
+            pids.append(int(entry))
+    return pids
+
+
+def test_ctrl_c_with_two_jobs_stops_the_children_and_the_rerun_resumes(tmp_path):
+    sweep = tmp_path / "interrupt.yaml"
+    sweep.write_text(SWEEP)
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "ref"), "--cache", str(tmp_path / "ref-cache"),
+                 "--no-progress"]) == 0
+    reference = comparable_table(tmp_path / "ref" / "results.csv")
+
+    out, cache = tmp_path / "out", tmp_path / "cache"
+    cmd = [sys.executable, "-m", "harness.cli", "sweep", str(sweep), "--out", str(out), "--cache", str(cache),
+           "--jobs", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not workers(out) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert workers(out), "no task process started"
+    time.sleep(1.0)  # let them get into real work (rendering)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    stopped_in = time.monotonic() - t0
+    assert proc.returncode == 130, err.decode()
+    assert b"interrupted" in err and b"Traceback" not in err
+    assert stopped_in < 5, stopped_in
+    time.sleep(2.0)
+    assert workers(out) == []  # no child is still running two seconds later
+    for record in out.rglob("record.json"):  # whatever finished is a real outcome, not a crash
+        assert b'"crash"' not in record.read_bytes()
+
+    assert main(["sweep", str(sweep), "--out", str(out), "--cache", str(cache), "--jobs", "2", "--no-progress"]) == 0
+    pd.testing.assert_frame_equal(comparable_table(out / "results.csv"), reference, check_exact=True)
