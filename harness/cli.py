@@ -13,6 +13,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -252,21 +253,23 @@ def cmd_advise(args) -> int:
         sweep = parse_sweep(DEFAULT_SETTINGS, source="the default CLAHE grid")
     else:
         sweep = _load(args, args.settings)
+    from .layout import claim
+
     first = sweep.cells[0].config
     seed = first.seed if args.seed is None else args.seed
     if args.images:
         images = list_images(args.images)
         angle_step = args.angle_step
-        out = args.out or DEFAULT_RESULTS / sweep.name / f"advice-{args.images.resolve().name}"
+        out = claim(args.out or DEFAULT_RESULTS / sweep.name / f"advice-{args.images.resolve().name}", "advice",
+                    create=False)
     else:
         from .capture import make_capture
-        from .layout import claim
 
+        out = claim(args.out or DEFAULT_RESULTS / sweep.name / "advice", "advice", create=False)
         layout = Layout(DEFAULT_RESULTS / sweep.name, claim(args.cache or default_cache(), "cache"))
         cap = make_capture(layout, first.scene, first.capture, seed)
         images = list_images(cap.path / "images")
         angle_step = args.angle_step or first.capture.angle_step
-        out = args.out or DEFAULT_RESULTS / sweep.name / "advice"
     advice = advise(images, candidates(sweep), first.reconstruction, out, n_first=args.first,
                     overlap_views=args.overlap_views, angle_step=angle_step, seed=seed, threads=args.threads)
     print(format_advice(advice, angle_step))
@@ -292,8 +295,9 @@ def cmd_cache(args) -> int:
     root = args.cache or default_cache()
     if args.action == "info":
         total = 0
+        rows = info(root)
         print(f"stage cache {root}")
-        for row in info(root):
+        for row in rows:
             total += row["bytes"]
             print(f"  {row['kind']:13s} {row['entries']:7d} entries {row['bytes'] / 2**20:10.1f} MiB")
         print(f"  {'total':13s} {'':7s}         {total / 2**20:10.1f} MiB")
@@ -323,6 +327,9 @@ def main(argv=None) -> int:
     except SweepBusy as exc:
         print(exc, file=sys.stderr)
         return 3
+    except BrokenPipeError:  # `harness sweep --dry-run | head`: the reader left, nothing is wrong
+        sys.stdout = open(os.devnull, "w")
+        return 0
     except KeyboardInterrupt:
         print("harness: interrupted; finished cells are saved, rerun the same command to resume", file=sys.stderr)
         return 130

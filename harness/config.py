@@ -628,7 +628,7 @@ def apply_overrides(document: Any, overrides: list[str], source: str = "--set") 
             value = load_yaml(text)
             check_size(value, f"{source} {_show(item)}")
         except yaml.YAMLError as exc:
-            problems.append(f"{source} {_show(item)}: value is not valid YAML: {exc}")
+            problems.append(f"{source} {_show(item)}: value is not valid YAML: {' '.join(str(exc).split())}")
             continue
         tokens = re.findall(r"[^.\[\]]+|\[\d+\]", key)
         node, ok = doc, True

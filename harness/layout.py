@@ -87,12 +87,13 @@ def folder_kind(folder: Path) -> str | None:
     return kind if kind in FOLDER_KINDS else None
 
 
-def claim(folder: Path, kind: str) -> Path:
+def claim(folder: Path, kind: str, create: bool = True) -> Path:
     """Make sure harness may write into ``folder`` as a ``kind`` folder, and return it.
 
     A new or empty folder is created and marked; a folder harness marked with the same kind is
     accepted. Anything else (a file, a user's folder with files in it, a harness folder of
     another kind, a folder that cannot be written) raises ConfigError, before anything is written.
+    ``create=False`` only checks (to check several folders before making any of them).
     """
     import json
 
@@ -110,6 +111,14 @@ def claim(folder: Path, kind: str) -> Path:
         raise ConfigError([f"{folder}: exists and was not made by harness (no {MARKER}); harness writes only "
                            f"into folders it made. Give a new or empty folder, or, if harness did write "
                            f"it, add a {MARKER} containing {{\"kind\": \"{kind}\"}}"])
+    if not create:
+        parent = next((p for p in [folder, *folder.parents] if p.exists()), None)
+        if parent is not None and not parent.is_dir():
+            raise ConfigError([f"{folder}: a part of this path ({parent}) is a file, not a folder"])
+        if parent is not None and not os.access(parent, os.W_OK | os.X_OK):
+            why = "Read-only file system" if os.statvfs(parent).f_flag & os.ST_RDONLY else "Permission denied"
+            raise ConfigError([f"{folder}: cannot write there ({why} at {parent}); choose a folder you can write"])
+        return folder
     try:
         folder.mkdir(parents=True, exist_ok=True)
         if found is None:

@@ -370,6 +370,8 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
     from .layout import claim
 
     opts = opts or Options(**kw)
+    for folder, kind in ((layout.results, "results"), (layout.cache, "cache")):
+        claim(folder, kind, create=False)  # both checked before either is made
     claim(layout.results, "results")
     claim(layout.cache, "cache")
     t_start = time.perf_counter()

@@ -48,6 +48,7 @@ def test_sweep_refuses_to_write_into_a_users_folder(user_folder, sweep_file, tmp
     err = capsys.readouterr().err
     assert str(user_folder) in err and "not made by harness" in err and "Traceback" not in err
     assert snapshot(user_folder) == before  # results.csv and sweep.yaml untouched
+    assert not (tmp_path / "h").exists()  # and the other folder was not made either
 
 
 def test_out_naming_a_file_or_a_folder_of_another_kind(tmp_path, sweep_file, capsys):
