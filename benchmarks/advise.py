@@ -4,11 +4,12 @@ Target (issue 4): under a minute on this 2-core machine. The three views (9 degr
 cuboid are rendered once into a temporary folder (not timed); the advisor is then timed with
 pycolmap on every core and on one thread. Prints seconds in total and per setting.
 
-    .venv/bin/python benchmarks/advise.py
+    .venv/bin/python benchmarks/advise.py [--resolution 1024 768] [--settings 10]
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import tempfile
@@ -34,7 +35,7 @@ def render(folder: Path, capture: CaptureOptions) -> list[Path]:
     paths = []
     try:
         for i in range(3):
-            rgb, _ = renderer.render(i * capture.angle_step)
+            rgb, _, _ = renderer.render(i * capture.angle_step)  # radiance, positions, labels
             img = sensor(rgb, capture, np.random.default_rng(i))
             p = folder / f"view_{i:03d}.png"
             cv2.imwrite(str(p), img[..., ::-1])
@@ -45,14 +46,19 @@ def render(folder: Path, capture: CaptureOptions) -> list[Path]:
 
 
 def main() -> None:
-    capture = CaptureOptions(angle_step=9.0, resolution=(1024, 768), spp=16, noise=0.01)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--resolution", type=int, nargs=2, default=(1024, 768))
+    ap.add_argument("--settings", type=int, default=len(CLIPS), help=f"how many of the {len(CLIPS)} clip limits")
+    args = ap.parse_args()
+    w, h = args.resolution
+    capture = CaptureOptions(angle_step=9.0, resolution=(w, h), spp=16, noise=0.01)
     cands = [Candidate(f"clahe {c}", c, (PreprocessStep("clahe", (("clip_limit", c), ("tile_grid", 8))),))
-             for c in CLIPS]
+             for c in CLIPS[: args.settings]]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         t0 = time.perf_counter()
         images = render(tmp, capture)
-        print(f"rendered 3 views at 1024x768 in {time.perf_counter() - t0:.1f} s (not part of the target)")
+        print(f"rendered 3 views at {w}x{h} in {time.perf_counter() - t0:.1f} s (not part of the target)")
         for threads in (os.cpu_count() or 1, 1):
             t0 = time.perf_counter()
             a = advise(images, cands, ReconstructionOptions(), tmp / f"out{threads}", overlap_views=0,

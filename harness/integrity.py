@@ -64,6 +64,10 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; caches are meant to be shared
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        # The errno stays (a full disk is still told from a bad path); the message gains the file.
+        raise OSError(exc.errno, f"{exc.strerror} (writing {path})") from exc
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

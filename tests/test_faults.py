@@ -184,12 +184,13 @@ def _mount_tmpfs(path, size):
         pytest.skip("cannot mount a tmpfs here (needs root and mount rights)")
 
 
-def test_a_full_disk_is_exit_1_not_a_failed_row_and_the_rerun_heals(baseline, tmp_path, capsys):
+@pytest.mark.parametrize("jobs", ["1", "2"])  # in this process, and in task processes
+def test_a_full_disk_is_exit_1_not_a_failed_row_and_the_rerun_heals(baseline, tmp_path, capsys, jobs):
     sweep, _, _, table = baseline
     disk = tmp_path / "disk"
     _mount_tmpfs(disk, "6m")  # the sweep needs about 25 MB: it fills up mid-stage
     try:
-        code = rerun(sweep, disk / "out", disk / "cache")
+        code = rerun(sweep, disk / "out", disk / "cache", "--jobs", jobs)
         err = capsys.readouterr().err
         assert code == 1, err
         assert "No space left" in err or "disk" in err
