@@ -787,9 +787,22 @@ def _check_work(p: _Parser, tree: dict, limits: Limits) -> None:
                 p.problem("capture.angle_step", f"{step:g} degrees gives {views} views per revolution, over the "
                                                 f"limit of {limits.max_views} (a {360 / limits.max_views:g}-degree "
                                                 f"step); raise it with --max-views {views}")
-    for res in _values(p, tree, "capture.resolution", defaults.resolution):
-        if isinstance(res, tuple) and len(res) == 2 and all(isinstance(v, int) for v in res) \
-                and res[0] * res[1] > MAX_PIXELS:
+    resolutions = [r for r in _values(p, tree, "capture.resolution", defaults.resolution)
+                   if isinstance(r, tuple) and len(r) == 2 and all(isinstance(v, int) for v in r)]
+    shrink = 1.0  # the smallest size the chain's resize steps can give
+    for i, step in enumerate(tree.get("preprocess", [])):
+        if step.get("op") == "resize":
+            path = f"preprocess[{i}].factor"
+            factors = next((list(a.values) for a in p.axes if a.path == path), [step.get("factor")])
+            factors = [f for f in factors if isinstance(f, (int, float))]
+            if factors:
+                shrink *= min(factors)
+                if resolutions and min(min(r) for r in resolutions) * shrink < 16:
+                    p.problem(path, f"{min(factors):g} shrinks a {min(min(r) for r in resolutions)}-pixel side below "
+                                    f"16 pixels (where no feature can be found); raise the factor or the resolution")
+                    break
+    for res in resolutions:
+        if res[0] * res[1] > MAX_PIXELS:
             p.problem("capture.resolution", f"{list(res)} is {res[0] * res[1] / 1e6:.0f} Mpx per view, over the "
                                             f"limit of {MAX_PIXELS / 1e6:.0f} Mpx")
 

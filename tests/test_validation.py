@@ -51,6 +51,8 @@ def refused(sandbox, capsys, text, *extra, binary=False):
     (BASE + "preprocess:\n  - {op: gaussian_blur, kernel: 100001}\n", ["preprocess[0].kernel", "255"]),
     (BASE + "preprocess:\n  - {op: resize, factor: 1e-9}\n", ["preprocess[0].factor", "[0.01, 1]"]),
     ("name: " + "x" * 300 + "\nscene: {type: cuboid}\n", ["name:", "up to 100"]),
+    (BASE + "capture: {resolution: [160, 120]}\npreprocess:\n  - {op: resize, factor: [1.0, 0.1]}\n",
+     ["preprocess[0].factor: 0.1 shrinks a 120-pixel side below 16 pixels"]),
 ])
 def test_values_that_would_fail_every_cell(sandbox, capsys, text, fragments):
     err = refused(sandbox, capsys, text)
