@@ -23,6 +23,7 @@ import io
 import json
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,8 @@ import numpy as np
 from .errors import CacheCorrupt
 
 CHECKSUM_KEY = "__sha256__"
+#: No entry harness writes inflates to more (an 8192 x 8192 view's positions are 0.8 GB).
+MAX_ARCHIVE_BYTES = 4 << 30
 MANIFEST = "manifest.json"
 
 
@@ -96,9 +99,13 @@ def load_npz(path: Path) -> dict[str, np.ndarray]:
     """Read an archive written by :func:`save_npz`; raise CacheCorrupt unless it is whole."""
     path = Path(path)
     try:
+        with zipfile.ZipFile(path) as zf:  # a zip bomb is refused before it is inflated
+            declared = sum(i.file_size for i in zf.infolist())
+        if declared > MAX_ARCHIVE_BYTES:
+            raise CacheCorrupt(path, f"declares {declared} bytes of arrays, over {MAX_ARCHIVE_BYTES}")
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except FileNotFoundError:
+    except (FileNotFoundError, CacheCorrupt):
         raise
     except Exception as exc:  # zipfile and numpy raise a dozen types on damaged bytes (fuzz-tested)
         raise CacheCorrupt(path, f"unreadable archive ({type(exc).__name__}: {exc})") from None

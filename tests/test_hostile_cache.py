@@ -139,6 +139,17 @@ def test_a_feature_entry_naming_an_unknown_descriptor_type_is_discarded(tmp_path
     assert c.get_features("k2") is None
 
 
+def test_a_zip_bomb_is_refused_before_it_is_inflated(tmp_path, monkeypatch):
+    import harness.integrity as integrity
+
+    p = tmp_path / "bomb.npz"
+    save_npz(p, compress=True, zeros=np.zeros(10_000_000, np.uint8))  # 10 MB of zeros, ~10 kB on disk
+    assert p.stat().st_size < 100_000
+    monkeypatch.setattr(integrity, "MAX_ARCHIVE_BYTES", 1_000_000)
+    with pytest.raises(CacheCorrupt, match="declares 10000"):
+        load_npz(p)
+
+
 def test_two_view_geometry_round_trips_field_by_field():
     import pycolmap
 
