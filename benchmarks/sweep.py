@@ -11,7 +11,7 @@ default 480 x 360) four ways, each into fresh folders under a temporary director
 
 Prints every figure with its goal. Timings depend on the machine; run it on an idle one:
 
-    .venv/bin/python benchmarks/sweep.py [--resolution 480 360] [--keep DIR]
+    .venv/bin/python benchmarks/sweep.py [--resolution 480 360] [--angles 3 6 ...] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -37,9 +37,12 @@ from harness.sweep import _guard, run_cell  # noqa: E402
 STAGES = ("render", "capture", "preprocess", "extract", "match", "map", "measure")
 
 
-def sweep_doc(width: int, height: int) -> dict:
+ANGLES = (3, 6, 9, 12, 15, 18, 21, 24)
+
+
+def sweep_doc(width: int, height: int, angles=ANGLES) -> dict:
     return {"name": "bench", "scene": {"type": "cuboid", "size_mm": [60, 40, 30], "texture_seed": 0},
-            "capture": {"angle_step": [3, 6, 9, 12, 15, 18, 21, 24], "resolution": [width, height],
+            "capture": {"angle_step": list(angles), "resolution": [width, height],
                         "spp": 8, "noise": 0.01},
             "reconstruction": {"matcher": "sequential", "overlap": 3}, "seeds": [0]}
 
@@ -63,12 +66,14 @@ def naive(sweep, root: Path) -> tuple[float, pd.DataFrame]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--resolution", type=int, nargs=2, default=(480, 360))
+    ap.add_argument("--angles", type=float, nargs="+", default=ANGLES,
+                    help="angle steps (default the 8-step sweep; the smoke test runs one)")
     ap.add_argument("--keep", type=Path, help="work here and keep the folders (default: a temp dir)")
     args = ap.parse_args()
-    sweep = parse_sweep(sweep_doc(*args.resolution), "benchmark")
+    sweep = parse_sweep(sweep_doc(*args.resolution, args.angles), "benchmark")
     root = args.keep or Path(tempfile.mkdtemp(prefix="harness-bench-"))
     root.mkdir(parents=True, exist_ok=True)
-    print(f"8-step angle sweep, {len(sweep.cells)} cells at {args.resolution[0]}x{args.resolution[1]}, "
+    print(f"{len(args.angles)}-step angle sweep, {len(sweep.cells)} cells at {args.resolution[0]}x{args.resolution[1]}, "
           f"views {[c.config.capture.n_views for c in sweep.cells]}; work in {root}")
 
     serial = Layout(root / "serial", root / "serial-cache")

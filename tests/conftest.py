@@ -30,6 +30,16 @@ def tiny_render(cache_layout, tiny_scene, tiny_capture):
     return make_capture(cache_layout, tiny_scene, tiny_capture, seed=0)
 
 
+#: Fixtures that render with Mitsuba: a test that uses one (directly or through another) is slow.
+RENDERING_FIXTURES = {"tiny_render", "render", "two_scenes"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if RENDERING_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
+
+
 def pytest_configure(config):
     # One thread per library keeps numbers reproducible and the 2-core machine responsive.
     os.environ.setdefault("OMP_NUM_THREADS", "1")

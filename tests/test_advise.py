@@ -31,8 +31,9 @@ def bare_folder(tiny_render, tmp_path):
     return photos, settings
 
 
-def test_candidates_follow_the_sweep_order(bare_folder):
-    _, settings = bare_folder
+def test_candidates_follow_the_sweep_order(tmp_path):
+    settings = tmp_path / "settings.yaml"
+    settings.write_text(SETTINGS)
     c = candidates(load_sweep(settings))
     assert [x.value for x in c] == [0.0, 2.0, 4.0]
     assert c[0].label == "clahe(clip_limit=0.0, tile_grid=8)"
@@ -45,7 +46,7 @@ def test_advise_on_plain_images(bare_folder, tmp_path, capsys):
     assert main(["advise", str(settings), "--images", str(photos), "--angle-step", "30",
                  "--overlap-views", "3", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "recommended:" in printed and ("capture app" in printed or "larger step" in printed)
+    assert "recommended:" in printed
     table = pd.read_csv(out / "advice.csv")
     assert list(table["value"]) == [0.0, 2.0, 4.0]
     assert (table["features"] > 50).all()
@@ -59,8 +60,14 @@ def test_advise_on_plain_images(bare_folder, tmp_path, capsys):
     assert list(ov["k"]) == [1, 2, 3] and list(ov["angle_deg"]) == [30, 60, 90]
     assert ov["ratio"].iloc[0] == 1.0
     assert ov["ratio"].iloc[-1] < ov["ratio"].iloc[0]  # 90 degrees apart shares less
+    # The prompt is at the first view whose ratio falls to the band's upper edge, and said so.
     k = advice["overlap"]["prompt_k"]
-    assert k is None or ov.set_index("k").loc[k, "ratio"] <= PROMPT_BAND[1]
+    below = [int(r.k) for r in ov.itertuples() if r.ratio <= PROMPT_BAND[1]]
+    assert k == (below[0] if below else None)
+    if k is None:
+        assert "a larger step is likely safe" in printed and "capture app" not in printed
+    else:
+        assert f"the capture app would have prompted for the next photo at {k} x input step" in printed
     assert (out / "advice.png").stat().st_size > 1000 and (out / "advice.pdf").exists()
     assert not (out / "work").exists()  # scratch images are removed
 
@@ -71,3 +78,39 @@ def test_advise_on_an_empty_folder_is_a_clear_error(bare_folder, tmp_path, capsy
     empty.mkdir()
     assert main(["advise", str(settings), "--images", str(empty)]) == 2
     assert "no images" in capsys.readouterr().err
+
+
+def _advice(ratios, consecutive_ok=True):
+    from harness.advise import Advice, Candidate, Overlap
+
+    table = pd.DataFrame([{"setting": "none", "value": 0.0, "features": 1000.0, "putative": 400.0,
+                           "inliers": 380.0, "pct_matched": 40.0, "pct_inliers": 95.0, "inlier_peak": True}])
+    ov = pd.DataFrame({"k": range(1, len(ratios) + 1), "ratio": ratios})
+    prompt = next((k for k, r in zip(ov["k"], ratios) if r <= PROMPT_BAND[1]), None)
+    safe = None
+    for k, r in zip(ov["k"], ratios):
+        if r < PROMPT_BAND[0]:
+            break
+        safe = k
+    pick = Candidate("none", 0.0, ())
+    return Advice(table, pick, pick, Overlap(ov, prompt, safe, consecutive_ok), 3, 1.0)
+
+
+def test_format_advice_says_where_the_app_would_prompt():
+    from harness.advise import format_advice
+
+    text = format_advice(_advice([1.0, 0.62, 0.41, 0.22]), angle_step=15)
+    assert "k=1 100%, k=2 62%, k=3 41%, k=4 22%" in text
+    assert "prompted for the next photo at 3 x input step = 45 deg" in text
+    assert "largest step with matches >= 30 % of the reference: 3 x input step = 45 deg" in text
+    assert "consecutive views overlap enough" in text
+    assert next(ln for ln in text.splitlines() if ln.startswith("none ")).endswith(" <- recommended")
+
+
+def test_format_advice_with_no_prompt_and_too_little_overlap():
+    from harness.advise import format_advice
+
+    text = format_advice(_advice([1.0, 0.9, 0.8], consecutive_ok=False))
+    assert "matches stayed above 50 % up to 3 x input step: a larger step is likely safe" in text
+    assert "WARNING: consecutive views overlap too little" in text
+    assert "prompted" not in text

@@ -4,6 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -14,8 +16,19 @@ def test_integrity_benchmark_runs_at_tiny_size():
     assert "| one verification |" in proc.stdout and "capture of 3 views" in proc.stdout
 
 
+@pytest.mark.slow
 def test_advise_benchmark_runs_at_tiny_size():
     proc = subprocess.run([sys.executable, "benchmarks/advise.py", "--resolution", "160", "120", "--settings", "2"],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.count("advise, 2 settings x 3 images") == 2
+
+
+@pytest.mark.slow
+def test_sweep_benchmark_runs_at_tiny_size():
+    proc = subprocess.run([sys.executable, "benchmarks/sweep.py", "--resolution", "320", "240", "--angles", "15"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    for line in ("1. cached, 1 job", "2. naive per-cell pipeline", "same numbers as the cached sweep: True",
+                 "3. cached, 2 jobs", "4. rerun of the finished sweep", "0 cells run"):
+        assert line in proc.stdout, (line, proc.stdout)

@@ -64,8 +64,10 @@ def reference(sweep_file):
     t = outcome.table.set_index("capture_angle_step")
     assert (t.loc[15.0, "status"] == "ok").all()
     # At 30 degrees and 320 x 240 the mapper stops after a few views: lengths unmeasurable,
-    # which is a failed row at stage measurement (a row either way).
-    assert set(t.loc[30.0, "status"]) <= {"ok", "failed"}
+    # which is a failed row at stage measurement, of the scientific kind.
+    thirty = t.loc[30.0]
+    assert (thirty["status"] == "failed").all() and (thirty["failure_stage"] == "measurement").all()
+    assert (thirty["failure_kind"] == "scientific").all() and (thirty["registered"] < thirty["n_views"]).all()
     return layout, wall
 
 
