@@ -426,7 +426,7 @@ def analyze(directory: Path, out: Path | None = None) -> Analysis:
     from .layout import atomic_write_text
     from .plot import plot_results
 
-    from .layout import claim
+    from .layout import claim, figure_name
 
     results = load_results(directory)
     out = claim(Path(out or results.directory / "analysis"), "analysis")
@@ -463,7 +463,7 @@ def analyze(directory: Path, out: Path | None = None) -> Analysis:
                   + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
                   ""]
         for kind in ("errors", "matching", "features"):
-            fig = out / "figures" / f"{kind}_{f.column}.png"
+            fig = out / "figures" / f"{figure_name(kind, f.column)}.png"
             if fig in figures and f"figures/{fig.name}" not in "\n".join(lines):
                 lines.append(f"![{kind} against {f.axis}](figures/{fig.name})")
         lines.append("")

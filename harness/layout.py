@@ -58,6 +58,14 @@ class Layout:
         return self.results / "resolved.json"
 
 
+def figure_name(kind: str, *columns: str) -> str:
+    """A figure's file stem: its kind and the table columns it plots, in letters, digits and
+    ``_.+-`` only (a zip group's ``a | b`` becomes ``a+b``), so no name has spaces or ``|``."""
+    import re
+
+    return "_".join([kind] + [re.sub(r"[^A-Za-z0-9_.-]+", "+", c.replace(" | ", "+")) for c in columns])
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     """Write ``text`` so that readers see the old file or the new one, never a torn one."""
     from .integrity import atomic_write_bytes

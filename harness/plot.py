@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import EARLY, ERROR, AxisInfo, Results, error_columns, groups, summarise, value_label
+from .layout import figure_name
 
 COLUMN_WIDTH_IN = 3.5  # one column of a two-column paper
 PANEL_HEIGHT_IN = 2.6
@@ -135,7 +136,7 @@ def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
             _mark_failures(ax, x, s)
             ax.set_title(_panel_title(group))
         axes[0].set_ylabel(ylabel)
-        files = _finish(fig, axes, axis, ticks, out_dir / f"{name}_{axis.column}")
+        files = _finish(fig, axes, axis, ticks, out_dir / figure_name(name, axis.column))
         plt.close(fig)
         return files
 
@@ -189,7 +190,7 @@ def plot_heatmap(results: Results, a: AxisInfo, b: AxisInfo, out_dir: Path) -> l
     fig.tight_layout()
     out = []
     for ext in (".png", ".pdf"):
-        p = out_dir / f"heatmap_{a.column}_{b.column}{ext}"
+        p = out_dir / f"{figure_name('heatmap', a.column, b.column)}{ext}"
         fig.savefig(p, bbox_inches="tight")
         out.append(p)
     plt.close(fig)

@@ -216,3 +216,8 @@ def test_a_zip_group_is_one_axis_of_combinations(tmp_path):
     (axis_summary,) = json.loads(analyze(tmp_path).summary.read_text())["axes"]
     assert axis_summary["lowest_error_value"] == "3 | 0.7 | 1.5"
     assert [s["n_cells"] for s in axis_summary["settings"]] == [1, 1, 1]
+    names = {p.name for p in (tmp_path / "analysis" / "figures").iterdir() if p.suffix == ".png"}
+    assert "errors_preprocess_0_kernel+preprocess_1_factor+preprocess_2_clip_limit.png" in names
+    assert all(" " not in n and "|" not in n for n in names)
+    report = (tmp_path / "analysis" / "report.md").read_text()
+    assert "(figures/errors_preprocess_0_kernel+preprocess_1_factor+preprocess_2_clip_limit.png)" in report
