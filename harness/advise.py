@@ -31,7 +31,7 @@ import pandas as pd
 from . import logger
 from .analysis import compromise, highest_inliers, value_label
 from .config import ConfigError, PreprocessStep, ReconstructionOptions, Sweep
-from .layout import atomic_write_text
+from .layout import atomic_write_text, view_name
 from .reconstruct import extract, match_pairs, redirect_native_stderr
 from .preprocess import describe_steps
 from .stats import database_counts, summarise_pairs
@@ -113,7 +113,7 @@ def _prepare(images: list[Path], steps, folder: Path) -> list[str]:
 
     shutil.rmtree(folder, ignore_errors=True)
     folder.mkdir(parents=True)
-    names = [f"view_{k:03d}.png" for k in range(len(images))]
+    names = [view_name(k) for k in range(len(images))]
     for src, name in zip(images, names):
         preprocess_file(src, folder / name, steps)
     return names

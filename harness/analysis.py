@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from .config import ConfigError, Sweep
+from .layout import SWEEP_FILE, TABLE_FILE
 
 #: Early statistics of the first three images, as the paper's Figs 5, 6, 8, 9, 12 and 13 plot.
 EARLY = ("first3_features", "first3_putative", "first3_inliers", "first3_pct_matched", "first3_pct_inliers")
@@ -225,8 +226,8 @@ def load_results(directory: Path) -> Results:
     from .sweep import axis_column
 
     directory = Path(directory)
-    table_file = directory / "results.csv"
-    sweep_file = directory / "sweep.yaml"
+    table_file = directory / TABLE_FILE
+    sweep_file = directory / SWEEP_FILE
     if not directory.is_dir():
         raise ConfigError([f"{directory}: no such results folder"])
     for f in (table_file, sweep_file):

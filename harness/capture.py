@@ -35,7 +35,7 @@ from .errors import CacheCorrupt, ConfigError
 from .geometry import Camera, camera_centre, project, undistort
 from .integrity import (atomic_write_bytes, is_complete, load_npz, save_npz, verify_manifest, write_image,
                         write_manifest)
-from .layout import Layout, atomic_write_text
+from .layout import Layout, atomic_write_text, render_file, view_name
 from .scene import PART_IDS, PARTS, Renderer, camera_pose, cuboid_faces, intrinsics, turntable_radius
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
@@ -64,10 +64,6 @@ def view_angles(capture: CaptureOptions) -> list[float]:
     return [round(i * capture.angle_step, 6) for i in range(capture.n_views)]
 
 
-def view_name(i: int) -> str:
-    return f"view_{i:03d}.png"
-
-
 @dataclass(frozen=True)
 class CaptureResult:
     path: Path
@@ -94,7 +90,7 @@ def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions,
     angles = view_angles(capture) if angles is None else angles
 
     def done(angle):
-        return (folder / f"a{angle:010.5f}.npz").exists()
+        return render_file(folder, angle, ".npz").exists()
 
     if all(done(a) for a in angles):
         return folder, 0, 0.0
@@ -105,7 +101,7 @@ def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions,
         for angle in angles:
             if done(angle):
                 continue
-            with artifact_lock(layout.cache, "renders", f"{key}-{angle:010.5f}"):
+            with artifact_lock(layout.cache, "renders", f"{key}-{render_file(folder, angle, '').name}"):
                 if done(angle):
                     continue
                 if renderer is None:
@@ -115,9 +111,9 @@ def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions,
                 ok, png = cv2.imencode(".png", code[..., ::-1])
                 if not ok:
                     raise OSError(f"cannot encode the render of {angle} degrees")
-                atomic_write_bytes(folder / f"a{angle:010.5f}.png", png.tobytes())
+                atomic_write_bytes(render_file(folder, angle, ".png"), png.tobytes())
                 # The npz (with the PNG's checksum) is written last: it marks the angle complete.
-                save_npz(folder / f"a{angle:010.5f}.npz", compress=True, position=pos, labels=labels,
+                save_npz(render_file(folder, angle, ".npz"), compress=True, position=pos, labels=labels,
                          png_sha256=np.array(hashlib.sha256(png.tobytes()).hexdigest()))
                 rendered += 1
     finally:
@@ -128,7 +124,7 @@ def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions,
 
 def load_render(folder: Path, angle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(radiance float32, position, labels)`` of one rendered angle; CacheCorrupt unless whole."""
-    npz, png = folder / f"a{angle:010.5f}.npz", folder / f"a{angle:010.5f}.png"
+    npz, png = render_file(folder, angle, ".npz"), render_file(folder, angle, ".png")
     try:
         z = load_npz(npz)
         data = png.read_bytes()
@@ -149,7 +145,7 @@ def _render_or_heal(layout: Layout, scene: SceneOptions, capture: CaptureOptions
     except CacheCorrupt as exc:
         logger.warning("re-rendering a damaged render: %s", exc)
         for suffix in (".npz", ".png"):
-            (folder / f"a{angle:010.5f}{suffix}").unlink(missing_ok=True)
+            render_file(folder, angle, suffix).unlink(missing_ok=True)
     render_views(layout, scene, capture, [angle])
     return load_render(folder, angle)  # still damaged: the disk is at fault, and that is raised
 

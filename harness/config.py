@@ -308,8 +308,30 @@ class Cell:
 
     @property
     def cell_id(self) -> str:
-        """Stable folder name: position in the grid plus a hash of the full configuration."""
-        return f"{self.index:04d}-{config_hash(self.config)}"
+        """Stable folder name a person can read: position in the grid, the swept values, the
+        seed and a hash of the full configuration, e.g. ``0003-angle9-clip1.5-s0-a732ee8d``."""
+        values = "-".join(f"{_short_name(path)}{_short_value(v)}" for path, v in self.axis_values)
+        values = re.sub(r"[^A-Za-z0-9.+x-]", "", values)[:60]
+        return "-".join(p for p in (f"{self.index:04d}", values, f"s{self.config.seed}",
+                                    config_hash(self.config)[:8]) if p)
+
+
+#: Short names of swept options in cell folder names (others use their own name, without '_').
+_SHORT_NAMES = {"angle_step": "angle", "clip_limit": "clip", "resolution": "res", "texture_contrast": "contrast",
+                "body_contrast": "contrast", "max_num_features": "features", "distance_mm": "dist"}
+
+
+def _short_name(path: str) -> str:
+    last = re.split(r"[.\[\]]+", path.strip("]"))[-1]
+    return _SHORT_NAMES.get(last, last.replace("_", ""))
+
+
+def _short_value(v: Any) -> str:
+    if isinstance(v, (tuple, list)):
+        return "x".join(_short_value(x) for x in v)
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
 
 
 @dataclass(frozen=True)

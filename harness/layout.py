@@ -28,6 +28,21 @@ def default_cache() -> Path:
     return Path(os.environ.get("HARNESS_CACHE", DEFAULT_RESULTS / ".cache"))
 
 
+def render_file(folder: Path, angle: float, suffix: str) -> Path:
+    """One rendered angle's file in a render folder: ``a0009.00000.png`` (radiance) or
+    ``.npz`` (positions, labels and the PNG's checksum; written last, it marks the angle done)."""
+    return Path(folder) / f"a{angle:010.5f}{suffix}"
+
+
+def view_name(i: int) -> str:
+    """The file name of view ``i`` in a capture, a preprocessed set and the advisor's work."""
+    return f"view_{i:03d}.png"
+
+
+TABLE_FILE = "results.csv"
+SWEEP_FILE = "sweep.yaml"
+
+
 @dataclass(frozen=True)
 class Layout:
     results: Path
@@ -47,11 +62,11 @@ class Layout:
 
     @property
     def table(self) -> Path:
-        return self.results / "results.csv"
+        return self.results / TABLE_FILE
 
     @property
     def sweep_file(self) -> Path:
-        return self.results / "sweep.yaml"
+        return self.results / SWEEP_FILE
 
     @property
     def resolved(self) -> Path:

@@ -43,7 +43,7 @@ from .capture import capture_key, render_key, view_angles
 from .config import ConfigError, Sweep
 from .errors import EnvironmentFault
 from .integrity import is_complete
-from .layout import Layout
+from .layout import Layout, render_file
 
 #: A cell's own timeout stage and reason, as they appear in the table.
 TIMEOUT_STAGE, CRASH_STAGE = "timeout", "crash"
@@ -266,7 +266,7 @@ def capture_tasks(sweep: Sweep, todo: list[int], layout: Layout, jobs: int) -> t
         captures[key] = i
         rkey = render_key(c.scene, c.capture)
         folder = layout.render_dir(rkey)
-        missing = {a for a in view_angles(c.capture) if not (folder / f"a{a:010.5f}.npz").exists()}
+        missing = {a for a in view_angles(c.capture) if not render_file(folder, a, ".npz").exists()}
         first, have = angles.get(rkey, (i, set()))
         angles[rkey] = (first, have | missing)
     renders = []
