@@ -62,7 +62,7 @@ def main() -> None:
         t_fread = (time.perf_counter() - t0) / args.views
         mib = total / 2**20
         print(f"capture of {args.views} views, {mib:.0f} MiB")
-        print(f"| figure | measured |\n| --- | --- |")
+        print("| figure | measured |\n| --- | --- |")
         print(f"| manifest written once per capture | {t_write:.2f} s ({mib / t_write:.0f} MiB/s) |")
         print(f"| one verification | {t_verify:.2f} s ({mib / t_verify:.0f} MiB/s) |")
         print(f"| per cell (capture checked twice; preprocessed set, about a fifth of it, twice) | "

@@ -231,7 +231,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_analyze(args) -> int:
-    from .analysis import analyze
+    from .report import analyze
 
     result = analyze(args.results, args.out)
     print(result.report.read_text())

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import EARLY, ERROR, AxisInfo, Results, error_columns, groups, summarise, value_label
+from .analysis import EARLY, ERROR, AxisInfo, Results, error_columns, groups, summarise, value_key, value_label
 from .layout import figure_name
 
 COLUMN_WIDTH_IN = 3.5  # one column of a two-column paper
@@ -163,8 +163,6 @@ def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
 
 def plot_heatmap(results: Results, a: AxisInfo, b: AxisInfo, out_dir: Path) -> list[Path]:
     """Mean |%E| over two axes; failed combinations are left blank and marked."""
-    from .analysis import value_key
-
     plt = _style()
     t = results.table
     grid = np.full((len(b.values), len(a.values)), math.nan)

@@ -17,10 +17,11 @@ from pathlib import Path
 import pandas as pd
 
 from .advise import advise, candidates, list_images
-from .analysis import ERROR, _jsonable, analyze, findings, load_results, lowest_error, value_label
+from .analysis import ERROR, _jsonable, findings, load_results, lowest_error, value_label
 from .capture import make_capture
 from .config import ConfigError, Sweep
 from .layout import Layout, atomic_write_text
+from .report import analyze
 from .schedule import Options, run_sweep
 
 

@@ -24,7 +24,7 @@ def main(argv: list[str]) -> int:
     from .layout import Layout, atomic_write_text
     from .schedule import Task, run_task
 
-    from .errors import EnvironmentFault, is_environment_error
+    from .errors import is_environment_error
 
     results, cache, kind, index, *angles = argv
     layout = Layout(Path(results), Path(cache))

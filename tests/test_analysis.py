@@ -10,7 +10,6 @@ import pytest
 
 from harness.analysis import (
     AxisInfo,
-    analyze,
     compromise,
     highest_inliers,
     load_results,
@@ -20,6 +19,7 @@ from harness.analysis import (
     summarise,
 )
 from harness.cli import main
+from harness.report import analyze
 
 NAN = math.nan
 
