@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import re
 import shutil
 import sys
 import time
@@ -270,10 +269,9 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
             counts["matched_pairs"] = cached_matches(database, pairs, keys, options, seed, cache, cell_dir)
         seconds["match"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        models = pycolmap.incremental_mapping(database, image_dir, sparse, options=mapping)
+        models, initial = incremental_mapping(database, image_dir, sparse, mapping)
         seconds["map"] = time.perf_counter() - t0
 
-    initial = parse_initial_pair(log.read_text(errors="replace"), database)
     if not models:
         raise StageError("mapping", "the mapper made no model (no initial pair with enough "
                          "inliers and triangulation angle)")
@@ -282,29 +280,38 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
                                 initial_pair=initial, seconds=seconds, counts=counts)
 
 
-def parse_initial_pair(log_text: str, database: Path) -> tuple[str, str] | None:
-    """Names of the initial pair of the first model the mapper kept, read from its log.
+def incremental_mapping(database: Path, image_dir: Path, sparse: Path, options) -> tuple[dict, tuple | None]:
+    """COLMAP's incremental mapper on ``database``; every model written to ``sparse/<k>/``.
 
-    The mapper may try (and discard) several initial pairs; the one that counts is the last
-    one registered before "Keeping successful reconstruction".
+    Returns the models by index and the initial image pair of model 0 (the first the mapper
+    kept), as pycolmap's initial-pair callback reports it: the mapper may try and discard
+    several initial pairs, and each attempt reuses the index of the model it would become, so
+    the last pair recorded for index 0 is the one that model grew from. (The geometry is that of
+    ``pycolmap.incremental_mapping``; point colours are averaged over all observations.)
     """
-    current = kept = None
-    for line in log_text.splitlines():
-        m = re.search(r"[Ii]nitial image pair #(\d+) and #(\d+)", line)
-        if m:
-            current = int(m.group(1)), int(m.group(2))
-        elif "Keeping successful reconstruction" in line and current is not None:
-            kept = current
-            break
-    if kept is None:
-        return None
     import pycolmap
 
+    manager = pycolmap.ReconstructionManager()
+    initial: dict[int, tuple[str, ...]] = {}
     db = pycolmap.Database.open(str(database))
     try:
-        ids = {im.image_id: im.name for im in db.read_all_images()}
+        pipeline = pycolmap.IncrementalPipeline(options, db, manager)
+
+        def on_initial_pair() -> None:
+            k = manager.size() - 1
+            rec = manager.get(k)
+            initial[k] = tuple(rec.images[i].name for i in rec.reg_image_ids())
+
+        pipeline.add_callback(pycolmap.IncrementalPipelineCallback.INITIAL_IMAGE_PAIR_REG_CALLBACK, on_initial_pair)
+        pipeline.run()
     finally:
         db.close()
-    if kept[0] in ids and kept[1] in ids:
-        return ids[kept[0]], ids[kept[1]]
-    return None
+    models = {}
+    for k in range(manager.size()):
+        rec = manager.get(k)
+        rec.extract_colors_for_all_images(str(image_dir))
+        (sparse / str(k)).mkdir(parents=True, exist_ok=True)
+        rec.write(str(sparse / str(k)))
+        models[k] = rec
+    pair = initial.get(0)
+    return models, (pair if pair is not None and len(pair) == 2 else None)
