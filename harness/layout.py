@@ -2,14 +2,19 @@
 
 ::
 
+    <cache>/.harness.json                            marker: harness made this folder (a cache)
     <cache>/renders/<render key>/a<angle>.png|.npz   Mitsuba output per turntable angle
     <cache>/captures/<capture key>/                  a render folder: images/, labels/,
-                                                     positions/, ground_truth.json, gt_model/
-    <cache>/preprocessed/<key>/images/               a capture after the preprocessing chain
+                                                     positions/, ground_truth.json, gt_model/,
+                                                     manifest.json (checksums; written last)
+    <cache>/preprocessed/<key>/images/, manifest.json  a capture after the preprocessing chain
+    <cache>/features|matches/<k[:2]>/<key>.npz       sealed SIFT features / matches (harness.cache)
+    <results>/.harness.json                          marker: harness made this folder (results)
     <results>/sweep.yaml                             the sweep file as given
     <results>/resolved.json                          every cell's resolved configuration
     <results>/results.csv                            the tidy table, one row per cell and seed
-    <results>/cells/<cell id>/                       database.db, sparse/, colmap.log, record.json
+    <results>/cells/<cell id>/                       database.db, sparse/, colmap.log,
+                                                     provenance.json, record.json (sealed)
 
 Cache keys are hashes of the options that produced an artifact (and the library versions that
 affect it), so different settings never overwrite each other and equal settings share work.

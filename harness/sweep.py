@@ -166,6 +166,14 @@ def _damaged(*folders: Path | None) -> list[str]:
     return [p for f in folders if f is not None for p in verify_manifest(f)]
 
 
+def _check_inputs(*folders: Path | None) -> None:
+    """Raise CacheCorrupt for the first of ``folders`` that no longer matches its manifest."""
+    for folder in folders:
+        problems = _damaged(folder) if folder is not None else []
+        if problems:
+            raise CacheCorrupt(folder, "; ".join(problems[:3]))
+
+
 def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
     c = cell.config
     cell_dir = layout.cell_dir(cell.cell_id)
@@ -226,17 +234,16 @@ def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
                                       f"{c.capture.n_views} views registered: {row.get('measure_notes', '')}"[:400])
         # COLMAP and the measurement read these files after they were checked: one that changed
         # meanwhile (deleted, rewritten) would make a plausible row from the wrong images.
-        damaged = _damaged(cap_dir, pre)
-        if damaged:
-            raise CacheCorrupt(damaged[0].split(":")[0], "; ".join(damaged[:3]))
+        _check_inputs(cap_dir, pre)
     except Exception as exc:  # failure is data, unless the machine or a cache entry is at fault
         if isinstance(exc, CacheCorrupt):
             raise
         if is_environment_error(exc, cell_dir, layout.cache):
             raise EnvironmentFault(f"cell {cell.cell_id}, stage {stage}: {type(exc).__name__}: {exc}") from exc
-        damaged = _damaged(cap_dir, pre)
-        if damaged:  # an input changed under the cell (deleted or edited mid-run): heal, rerun
-            raise CacheCorrupt(damaged[0].split(":")[0], "; ".join(damaged[:3])) from exc
+        try:  # an input changed under the cell (deleted or edited mid-run): heal, rerun
+            _check_inputs(cap_dir, pre)
+        except CacheCorrupt as damaged:
+            raise damaged from exc
         if isinstance(exc, StageError):
             row.update(status="failed", failure_stage=exc.stage, failure_reason=exc.reason,
                        failure_kind="scientific")
