@@ -215,6 +215,29 @@ def artifact_lock(cache: Path, kind: str, key: str):
     return lock(Path(cache) / "locks" / kind / key[:2] / f"{key}.lock")
 
 
+def ensure_folder(cache: Path, kind: str, key: str, folder: Path, build):
+    """Make sure the cached folder ``kind/key`` is whole; return None when it already was.
+
+    A folder is whole when it matches its manifest (:func:`harness.integrity.verify_manifest`).
+    Otherwise, under the artifact's lock, a damaged or half-written folder is deleted and
+    ``build()`` (which must end by writing the manifest) remakes it; its value is returned. A
+    folder another process finished while this one waited for the lock is returned as whole.
+    """
+    from .integrity import is_complete, verify_manifest
+
+    folder = Path(folder)
+    if is_complete(folder) and not verify_manifest(folder):
+        return None
+    with artifact_lock(cache, kind, key):
+        if is_complete(folder):
+            problems = verify_manifest(folder)
+            if not problems:
+                return None
+            logger.warning("remaking a damaged %s entry: %s", kind, "; ".join(problems[:3]))
+        shutil.rmtree(folder, ignore_errors=True)
+        return build()
+
+
 def info(cache: Path) -> list[dict]:
     """Entries and bytes per cache folder. Raises ConfigError unless harness made ``cache``."""
     from .layout import require

@@ -22,7 +22,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -178,21 +177,13 @@ def sensor(radiance: np.ndarray, capture: CaptureOptions, rng: np.random.Generat
 
 def make_capture(layout: Layout, scene: SceneOptions, capture: CaptureOptions, seed: int) -> CaptureResult:
     """Ensure the render folder for (scene, capture, seed) exists; return where it is."""
-    from .cache import artifact_lock
+    from .cache import ensure_folder
 
     key = capture_key(scene, capture, seed)
     folder = layout.capture_dir(key)
-    n = capture.n_views
-    if is_complete(folder) and not verify_manifest(folder):
-        return CaptureResult(folder, n, 0, 0.0)
-    with artifact_lock(layout.cache, "captures", key):
-        if is_complete(folder):  # another process made it while we waited, or it is damaged
-            problems = verify_manifest(folder)
-            if not problems:
-                return CaptureResult(folder, n, 0, 0.0)
-            logger.warning("remaking a damaged capture: %s", "; ".join(problems[:3]))
-            shutil.rmtree(folder)
-        return _make_capture(folder, layout, scene, capture, seed, key)
+    made = ensure_folder(layout.cache, "captures", key, folder,
+                         lambda: _make_capture(folder, layout, scene, capture, seed, key))
+    return made or CaptureResult(folder, capture.n_views, 0, 0.0)
 
 
 def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: CaptureOptions,
@@ -368,13 +359,14 @@ def write_points_model(path: Path, X: np.ndarray, parts: np.ndarray, cam: Camera
     _write_exact_model(path, X, cam, views, observed)
 
 
-def load_truth(folder: Path) -> dict:
-    """A render folder's ``ground_truth.json``; ConfigError when it is not one or is damaged."""
+def load_truth(folder: Path, verify: bool = True) -> dict:
+    """A render folder's ``ground_truth.json``; ConfigError when it is not one or is damaged
+    (``verify=False`` skips the checksums, for a folder the caller has just verified)."""
     folder = Path(folder)
     path = folder / "ground_truth.json"
     if not path.is_file():
         raise ConfigError([f"{folder}: not a render folder (no ground_truth.json)"])
-    problems = verify_manifest(folder) if is_complete(folder) else []
+    problems = verify_manifest(folder) if verify and is_complete(folder) else []
     if problems:
         raise ConfigError([f"{folder}: damaged render folder: {'; '.join(problems[:3])}"])
     try:

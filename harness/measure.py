@@ -133,9 +133,9 @@ def cuboid_lengths(planes: dict[str, tuple[np.ndarray, float]]) -> tuple[dict[st
 class Truth:
     """A render folder's ground truth, with lazily loaded label and position maps."""
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, verify: bool = True):
         self.folder = Path(folder)
-        self.data = load_truth(self.folder)
+        self.data = load_truth(self.folder, verify)
         self.views = {v["name"]: v for v in self.data["views"]}
         self.width = self.data["camera"]["width"]
         self.height = self.data["camera"]["height"]
@@ -470,11 +470,10 @@ def provenance(model_dir: Path) -> dict | None:
     return None
 
 
-def check_belongs(rec, truth: Truth, model_dir: Path) -> str | None:
+def check_belongs(rec, truth: Truth, origin: dict | None) -> str | None:
     """Why the model cannot have been reconstructed from this render's images (None if it can):
-    its recorded render differs, its image names are not the render's, or its cameras' aspect
-    ratio or size are not the render's (downsampling is allowed)."""
-    origin = provenance(model_dir)
+    its recorded render (``origin``, see :func:`provenance`) differs, its image names are not the
+    render's, or its cameras' aspect ratio or size are not the render's (downsampling is allowed)."""
     key = truth.data.get("capture_key")
     if origin and key and origin.get("capture_key") != key:
         return (f"it was reconstructed from render folder {origin.get('render_dir')} "
@@ -504,11 +503,11 @@ def main(model_dir: Path, scene_dir: Path, reference: str = "y1", force: bool = 
         raise ConfigError([f"--reference {reference!r}: not a length of this scene; accepted: "
                            f"{', '.join(sorted(truth.known_lengths))}"])
     rec = load_model(model_dir)
-    why = check_belongs(rec, truth, Path(model_dir))
+    origin = provenance(Path(model_dir))
+    why = check_belongs(rec, truth, origin)
     if why:
         raise ConfigError([f"{model_dir}: does not belong to {scene_dir}: {why}"])
     row = measure_reconstruction(rec, truth, reference)
-    origin = provenance(Path(model_dir))
     if not force and not (origin and origin.get("capture_key") == truth.data.get("capture_key")):
         point = row.get("median_point_error_pct_diag", math.nan)
         centre = row.get("mean_centre_error_mm", math.nan) / truth.data["capture"]["distance_mm"] * 100

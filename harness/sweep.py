@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import math
 import platform
-import shutil
 import time
 import traceback
 from dataclasses import dataclass
@@ -108,22 +107,17 @@ def write_record(cell: Cell, layout: Layout, row: dict) -> dict:
 
 def _preprocess(cell: Cell, layout: Layout, capture_dir: Path) -> Path:
     """The cell's preprocessed image set, made (or remade, when damaged) under its lock."""
-    from .cache import artifact_lock
-    from .integrity import is_complete, verify_manifest, write_manifest
+    from .cache import ensure_folder
+    from .integrity import write_manifest
 
     key = preprocess_key(cell)
     pre = layout.preprocessed_dir(key)
-    if is_complete(pre) and not verify_manifest(pre):
-        return pre
-    with artifact_lock(layout.cache, "preprocessed", key):
-        if is_complete(pre):
-            problems = verify_manifest(pre)
-            if not problems:
-                return pre
-            logger.warning("remaking a damaged preprocessed image set: %s", "; ".join(problems[:3]))
-        shutil.rmtree(pre, ignore_errors=True)
+
+    def build():
         preprocess_folder(capture_dir / "images", pre / "images", cell.config.preprocess)
         write_manifest(pre, {"preprocess_key": key})
+
+    ensure_folder(layout.cache, "preprocessed", key, pre, build)
     return pre
 
 
@@ -222,7 +216,8 @@ def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
 
         stage = "measurement"
         t0 = time.perf_counter()
-        row.update(measure_reconstruction(rec, Truth(cap.path), c.measurement.reference))
+        # The capture was verified when the cell started and is verified again when it ends.
+        row.update(measure_reconstruction(rec, Truth(cap.path, verify=False), c.measurement.reference))
         row["seconds_measure"] = time.perf_counter() - t0
         if result.n_models > 1:
             row["measure_notes"] = (row.get("measure_notes", "") + "; " if row.get("measure_notes") else "") + \
