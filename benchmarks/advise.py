@@ -23,15 +23,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from harness.advise import Candidate, advise  # noqa: E402
 from harness.capture import sensor  # noqa: E402
-from harness.config import CaptureOptions, PreprocessStep, ReconstructionOptions, SceneOptions  # noqa: E402
-from harness.scene import Renderer  # noqa: E402
+from harness.options import CaptureOptions, PreprocessStep, ReconstructionOptions  # noqa: E402
+from harness.rig import Renderer  # noqa: E402
+from harness.subjects.cuboid import Cuboid, CuboidOptions  # noqa: E402
 
 CLIPS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0)
 
 
 def render(folder: Path, capture: CaptureOptions) -> list[Path]:
-    scene = SceneOptions(size_mm=(60.0, 40.0, 30.0), texture="noise", texture_contrast=0.3)
-    renderer = Renderer(scene, capture)
+    scene = CuboidOptions(size_mm=(60.0, 40.0, 30.0), texture="noise", texture_contrast=0.3)
+    renderer = Renderer(Cuboid(scene), capture)
     paths = []
     try:
         for i in range(3):

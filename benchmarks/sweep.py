@@ -32,7 +32,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from harness.config import parse_sweep  # noqa: E402
 from harness.layout import Layout  # noqa: E402
 from harness.schedule import Options, run_sweep  # noqa: E402
-from harness.sweep import _guard, run_cell  # noqa: E402
+from harness.cell import run_cell  # noqa: E402
+from harness.results import prepare  # noqa: E402
 
 STAGES = ("render", "capture", "preprocess", "extract", "match", "map", "measure")
 
@@ -57,7 +58,7 @@ def naive(sweep, root: Path) -> tuple[float, pd.DataFrame]:
     t0 = time.perf_counter()
     for i, cell in enumerate(sweep.cells):
         layout = Layout(root / "naive", root / f"naive-cache-{i}")
-        _guard(sweep, layout, overwrite=True)
+        prepare(sweep, layout, overwrite=True)
         rows.append(run_cell(cell, layout, cache=False))
         shutil.rmtree(root / f"naive-cache-{i}", ignore_errors=True)
     return time.perf_counter() - t0, pd.DataFrame(rows)

@@ -1,10 +1,11 @@
 """harness: photogrammetry image-preprocessing studies as reproducible experiments.
 
-The stages (one module each) are chained by :mod:`harness.sweep`:
+A cell's stages (one module each) are run in order by :mod:`harness.cell`:
 
-``config`` (sweep files) -> ``scene`` (Mitsuba renders and ground truth) -> ``capture``
-(sensor model) -> ``preprocess`` (image ops) -> ``reconstruct`` (pycolmap) -> ``stats``
-(feature / match statistics) -> ``measure`` (percent length error and accuracy).
+``config`` (sweep files, into ``options``) -> ``capture`` (a ``subjects`` subject on the ``rig``,
+rendered, with the sensor model and ground truth) -> ``preprocess`` (image ops) -> ``reconstruct``
+(pycolmap) -> ``stats`` (feature / match statistics) -> ``measure`` (the subject's lengths,
+percent length error and accuracy). ``schedule`` runs the cells, ``results`` writes the table.
 
 From Python (a notebook), the front door is two functions::
 

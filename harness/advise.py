@@ -30,7 +30,8 @@ import pandas as pd
 
 from . import logger
 from .analysis import compromise, highest_inliers, value_label
-from .config import ConfigError, PreprocessStep, ReconstructionOptions, Sweep
+from .config import ConfigError, Sweep
+from .options import PreprocessStep, ReconstructionOptions
 from .layout import atomic_write_text, view_name
 from .reconstruct import extract, match_pairs, redirect_native_stderr
 from .preprocess import describe_steps

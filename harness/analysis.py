@@ -224,7 +224,7 @@ def load_results(directory: Path) -> Results:
     """Read ``results.csv`` and the sweep saved beside it (ConfigError when either is missing
     or is not what `harness sweep` writes)."""
     from .config import Limits, load_sweep
-    from .sweep import axis_column
+    from .results import axis_column
 
     directory = Path(directory)
     table_file = directory / TABLE_FILE

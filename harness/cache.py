@@ -33,15 +33,16 @@ from pathlib import Path
 import numpy as np
 
 from . import logger
-from .config import stable_hash
+from .options import stable_hash
 from .errors import CacheCorrupt, ConfigError
 from .integrity import load_npz, save_npz
+from .layout import CACHE_KINDS, cache_entry
 
 # 2: sealed npz entries (checksummed, no pickle).
 FEATURES_VERSION = 2
 MATCHES_VERSION = 2
 #: Cache folders, in pipeline order, as ``harness cache info`` lists them.
-KINDS = ("renders", "captures", "preprocessed", "features", "matches", "locks")
+KINDS = CACHE_KINDS
 
 
 _MATRICES = ("E", "F", "H")
@@ -128,10 +129,10 @@ class StageCache:
         self.root = Path(root)
 
     def feature_path(self, key: str) -> Path:
-        return self.root / "features" / key[:2] / f"{key}.npz"
+        return cache_entry(self.root, "features", key)
 
     def match_path(self, key: str) -> Path:
-        return self.root / "matches" / key[:2] / f"{key}.npz"
+        return cache_entry(self.root, "matches", key)
 
     def _read(self, path: Path) -> dict | None:
         """The entry's arrays, or None when absent or damaged (a damaged one is deleted, so

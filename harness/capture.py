@@ -3,7 +3,7 @@
 A *render folder* (what ``harness measure --scene`` takes) holds::
 
     images/view_000.png ...     8-bit sRGB images as the camera recorded them
-    labels/view_000.png ...     per-pixel part label (values in harness.scene.PARTS)
+    labels/view_000.png ...     per-pixel part label (ground_truth.json's "parts" names them)
     positions/view_000.npz ...  per-pixel object-frame position in mm (float32, 0 = no hit)
     ground_truth.json           scene and capture options, seed, intrinsics, every pose, lengths
     gt_model/                   the ground-truth reconstruction as a COLMAP model
@@ -29,34 +29,40 @@ import cv2
 import numpy as np
 
 from . import logger
-from .config import CaptureOptions, SceneOptions, stable_hash
 from .errors import CacheCorrupt, ConfigError
 from .geometry import Camera, camera_centre, project, undistort
 from .integrity import (atomic_write_bytes, is_complete, load_npz, save_npz, verify_manifest, write_image,
                         write_manifest)
 from .layout import Layout, atomic_write_text, render_file, view_name
-from .scene import PART_IDS, PARTS, Renderer, camera_pose, cuboid_faces, intrinsics, turntable_radius
+from .options import CaptureOptions, stable_hash
+from .rig import Renderer, camera_pose, intrinsics
+from .subjects import Subject, SubjectOptions, TruthPoints, subject_for
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
 SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1")
 RADIANCE_SCALE = 16384.0  # 16-bit PNG code per unit radiance: headroom for 4x over white
 
 
-def render_key(scene: SceneOptions, capture: CaptureOptions) -> str:
+def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
+    """Hash of everything a Mitsuba render depends on: the subject's options and VERSION (bumped
+    with any change to what it generates), the optics and Mitsuba's version."""
     import mitsuba
 
     optics = {k: v for k, v in dataclasses.asdict(capture).items() if k not in SENSOR_ONLY}
-    key = {"scene": scene, "optics": optics, "mitsuba": mitsuba.__version__, "renderer": 3}
-    if scene.type == "dragonfly":
-        from .dragonfly import VERSION
-
-        key["dragonfly"] = VERSION  # bumped whenever the generated specimen or markers change
+    key = {"scene": scene, "subject_version": subject_for(scene).VERSION, "optics": optics,
+           "mitsuba": mitsuba.__version__, "renderer": 4}
     return stable_hash(key)
 
 
-def capture_key(scene: SceneOptions, capture: CaptureOptions, seed: int) -> str:
+def capture_key(scene: SubjectOptions, capture: CaptureOptions, seed: int) -> str:
     return stable_hash({"render": render_key(scene, capture), "capture": capture, "seed": seed,
                         "sensor_model": 2})
+
+
+def preprocess_key(config) -> str:
+    """Key of a capture after a cell's preprocessing chain (``config``: a CellConfig)."""
+    return stable_hash({"capture": capture_key(config.scene, config.capture, config.seed),
+                        "steps": config.preprocess})
 
 
 def view_angles(capture: CaptureOptions) -> list[float]:
@@ -71,7 +77,7 @@ class CaptureResult:
     seconds_render: float
 
 
-def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions,
+def render_views(layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
                  angles: list[float] | None = None) -> tuple[Path, int, float]:
     """Render every missing angle of ``capture`` (or of ``angles``); return the render folder,
     how many views this call rendered and the seconds it took.
@@ -104,7 +110,7 @@ def render_views(layout: Layout, scene: SceneOptions, capture: CaptureOptions,
                 if done(angle):
                     continue
                 if renderer is None:
-                    renderer = Renderer(scene, capture)
+                    renderer = Renderer(subject_for(scene), capture)
                 rgb, pos, labels = renderer.render(angle)
                 code = np.clip(np.rint(rgb * RADIANCE_SCALE), 0, 65535).astype(np.uint16)
                 ok, png = cv2.imencode(".png", code[..., ::-1])
@@ -137,7 +143,7 @@ def load_render(folder: Path, angle: float) -> tuple[np.ndarray, np.ndarray, np.
     return code[..., ::-1].astype(np.float32) / RADIANCE_SCALE, z["position"], z["labels"]
 
 
-def _render_or_heal(layout: Layout, scene: SceneOptions, capture: CaptureOptions, folder: Path, angle: float):
+def _render_or_heal(layout: Layout, scene: SubjectOptions, capture: CaptureOptions, folder: Path, angle: float):
     """The render of ``angle``; a damaged one is deleted and rendered again (once)."""
     try:
         return load_render(folder, angle)
@@ -175,7 +181,7 @@ def sensor(radiance: np.ndarray, capture: CaptureOptions, rng: np.random.Generat
     return np.rint(srgb_encode(np.clip(x, 0.0, 1.0)) * 255.0).astype(np.uint8)
 
 
-def make_capture(layout: Layout, scene: SceneOptions, capture: CaptureOptions, seed: int) -> CaptureResult:
+def make_capture(layout: Layout, scene: SubjectOptions, capture: CaptureOptions, seed: int) -> CaptureResult:
     """Ensure the render folder for (scene, capture, seed) exists; return where it is."""
     from .cache import ensure_folder
 
@@ -186,9 +192,10 @@ def make_capture(layout: Layout, scene: SceneOptions, capture: CaptureOptions, s
     return made or CaptureResult(folder, capture.n_views, 0, 0.0)
 
 
-def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: CaptureOptions,
+def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
                   seed: int, key: str) -> CaptureResult:
     n = capture.n_views
+    subject = subject_for(scene)
     renders, rendered, seconds = render_views(layout, scene, capture)
     for sub in ("images", "labels", "positions"):
         (folder / sub).mkdir(parents=True, exist_ok=True)
@@ -211,24 +218,9 @@ def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: Ca
         write_image(folder / "images" / name, image[..., ::-1])
         write_image(folder / "labels" / name, labels)
         np.savez_compressed(folder / "positions" / name.replace(".png", ".npz"), position=position)
-        R, t = camera_pose(scene, capture, angle)
+        R, t = camera_pose(subject, capture, angle)
         views.append({"name": name, "angle_deg": angle, "R": R.tolist(), "t": t.tolist()})
-    if scene.type == "dragonfly":
-        from . import dragonfly
-
-        X, parts = dragonfly.ground_truth_points(scene)
-        r0 = math.hypot(dragonfly.base_length(scene) / 2, dragonfly.BASE_DEPTH_MM / 2) + 3.0
-        T, tparts = _turntable_points(r0, turntable_radius(scene) * 0.95)
-        write_points_model(folder / "gt_model", np.concatenate([X, T]),
-                           np.array([PART_IDS[p] for p in parts] + list(tparts)), cam, views, folder)
-        lay = dragonfly.markers(scene)
-        lengths = {"outer": lay.outer_mm, "inner": lay.inner_mm}
-        diagonal = dragonfly.diagonal_mm(scene)
-    else:
-        write_gt_model(folder / "gt_model", scene, cam, views, folder / "labels")
-        sx, sy, sz = scene.size_mm
-        lengths = {"x1": sx, "x2": sx, "y1": sy, "y2": sy, "z1": sz, "z2": sz}
-        diagonal = float(np.linalg.norm(scene.size_mm))
+    write_gt_model(folder / "gt_model", subject, cam, views, folder)
     import mitsuba
 
     from .variant import choose_variant
@@ -239,9 +231,9 @@ def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: Ca
         "seed": seed,
         "camera": dataclasses.asdict(cam),
         "views": views,
-        "parts": {str(k): v for k, v in PARTS.items()},
-        "lengths_mm": lengths,
-        "diagonal_mm": diagonal,
+        "parts": {str(i): name for name, i in subject.part_ids().items()},
+        "lengths_mm": subject.known_lengths(),
+        "diagonal_mm": subject.diagonal_mm(),
         "mitsuba": {"version": mitsuba.__version__, "variant": choose_variant()},
         "capture_key": key,
     }
@@ -256,34 +248,14 @@ def _make_capture(folder: Path, layout: Layout, scene: SceneOptions, capture: Ca
 # Ground-truth reconstruction
 
 
-def sample_surface_points(scene: SceneOptions, per_face: int = 24) -> tuple[np.ndarray, np.ndarray]:
-    """Object-frame points on a grid over each visible face and the turntable, with part ids."""
-    pts, parts = [], []
-    g = (np.arange(per_face) + 0.5) / per_face * 1.9 - 0.95  # inside the face, off its edges
-    a, b = np.meshgrid(g, g)
-    for face in cuboid_faces(scene):
-        p = face.centre + a.reshape(-1, 1) * face.u + b.reshape(-1, 1) * face.v
-        pts.append(p)
-        parts += [PART_IDS[face.name]] * len(p)
-    sx, sy, _ = scene.size_mm
-    T, tparts = _turntable_points(0.5 * math.hypot(sx, sy) * 1.05, turntable_radius(scene) * 0.95,
-                                  rings=max(2, per_face // 6), per_ring=6 * per_face)
-    return np.concatenate(pts + [T]), np.array(parts + list(tparts))
-
-
 def _turntable_points(r0: float, r1: float, rings: int = 4, per_ring: int = 144):
+    """Rings of points on the turntable top between radii ``r0`` and ``r1``."""
     pts = []
     for k in range(rings):
         r = r0 + (r1 - r0) * (k + 0.5) / rings
         phi = 2 * math.pi * (np.arange(per_ring) + 0.5 * k) / per_ring
         pts.append(np.stack([r * np.cos(phi), r * np.sin(phi), np.zeros(per_ring)], axis=1))
-    return np.concatenate(pts), np.full(rings * per_ring, PART_IDS["turntable"])
-
-
-def _normals(parts: np.ndarray) -> np.ndarray:
-    lookup = {PART_IDS["+x"]: (1, 0, 0), PART_IDS["-x"]: (-1, 0, 0), PART_IDS["+y"]: (0, 1, 0),
-              PART_IDS["-y"]: (0, -1, 0), PART_IDS["top"]: (0, 0, 1), PART_IDS["turntable"]: (0, 0, 1)}
-    return np.array([lookup[int(p)] for p in parts], float)
+    return np.concatenate(pts)
 
 
 def _write_exact_model(path: Path, X: np.ndarray, cam: Camera, views: list[dict], observed) -> None:
@@ -321,40 +293,42 @@ def _pixels(cam: Camera, uv: np.ndarray) -> np.ndarray:
     return np.clip(uv.astype(int), 0, [cam.width - 1, cam.height - 1])
 
 
-def write_gt_model(path: Path, scene: SceneOptions, cam: Camera, views: list[dict],
-                   labels_dir: Path) -> None:
-    """Write the exact reconstruction: true cameras, poses and surface points with the
-    observations the camera would make of them (visible, in frame, label map agreeing)."""
-    X, parts = sample_surface_points(scene)
-    normals = _normals(parts)
-
-    def observed(view, uv, depth):
-        C = camera_centre(np.array(view["R"]), np.array(view["t"]))
-        facing = np.einsum("ij,ij->i", normals, C - X) > 0
-        idx = np.nonzero(facing & _in_frame(cam, uv, depth))[0]
-        px = _pixels(cam, uv[idx])
-        labels = cv2.imread(str(labels_dir / view["name"]), cv2.IMREAD_UNCHANGED)
-        return idx[labels[px[:, 1], px[:, 0]] == parts[idx]]  # drops occluded points
-
-    _write_exact_model(path, X, cam, views, observed)
+def truth_points(subject: Subject) -> TruthPoints:
+    """The subject's ground-truth points and rings of points on the free turntable around it."""
+    own = subject.truth_points()
+    T = _turntable_points(subject.footprint_radius_mm(), subject.turntable_radius_mm() * 0.95)
+    normals = None
+    if own.normals is not None:
+        normals = np.concatenate([own.normals, np.tile([0.0, 0.0, 1.0], (len(T), 1))])
+    return TruthPoints(np.concatenate([own.points, T]), own.parts + ("turntable",) * len(T), normals,
+                       own.tolerance_mm)
 
 
-def write_points_model(path: Path, X: np.ndarray, parts: np.ndarray, cam: Camera, views: list[dict],
-                       folder: Path, tol_mm: float = 0.05) -> None:
-    """Write the exact reconstruction of ``X``: a point is observed in a view where it projects
-    into the frame onto a pixel whose rendered position is within ``tol_mm`` of it (plus the
-    pixel's footprint) and whose label is its part, so occluded points are left out."""
+def write_gt_model(path: Path, subject: Subject, cam: Camera, views: list[dict], folder: Path) -> None:
+    """Write the exact reconstruction: true cameras, poses and the subject's and turntable's
+    points with the observations the camera would make of them (in frame, on a pixel labelled
+    with their part, and facing the camera or, without normals, where the pixel's rendered
+    position is within the tolerance plus the pixel's footprint), so occluded points are left out."""
+    truth = truth_points(subject)
+    X = truth.points
+    ids = subject.part_ids()
+    parts = np.array([ids[p] for p in truth.parts])
 
     def observed(view, uv, depth):
         idx = np.nonzero(_in_frame(cam, uv, depth))[0]
+        if truth.normals is not None:
+            C = camera_centre(np.array(view["R"]), np.array(view["t"]))
+            facing = np.einsum("ij,ij->i", truth.normals[idx], C - X[idx]) > 0
+            idx = idx[facing]
         px = _pixels(cam, uv[idx])
         labels = cv2.imread(str(folder / "labels" / view["name"]), cv2.IMREAD_UNCHANGED)
-        with np.load(folder / "positions" / view["name"].replace(".png", ".npz")) as z:
-            pos = z["position"]
-        seen = pos[px[:, 1], px[:, 0]]
-        footprint = 2.0 * depth[idx] / cam.f  # mm per pixel at that depth, twice for margin
-        near = np.linalg.norm(seen - X[idx], axis=1) <= tol_mm + footprint
-        return idx[near & (labels[px[:, 1], px[:, 0]] == parts[idx])]
+        keep = labels[px[:, 1], px[:, 0]] == parts[idx]
+        if truth.normals is None:
+            with np.load(folder / "positions" / view["name"].replace(".png", ".npz")) as z:
+                seen = z["position"][px[:, 1], px[:, 0]]
+            footprint = 2.0 * depth[idx] / cam.f  # mm per pixel at that depth, twice for margin
+            keep &= np.linalg.norm(seen - X[idx], axis=1) <= truth.tolerance_mm + footprint
+        return idx[keep]
 
     _write_exact_model(path, X, cam, views, observed)
 

@@ -51,7 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("measure", help="measure a COLMAP model against a render folder's ground truth")
     m.add_argument("model", type=Path, help="COLMAP model folder (cameras, images, points3D)")
     m.add_argument("--scene", type=Path, required=True, help="render folder with ground_truth.json")
-    m.add_argument("--reference", default="y1", help="length the model is scaled to (default y1)")
+    m.add_argument("--reference", default=None,
+                   help="length the model is scaled to (default: the subject's own, the cuboid's y1)")
     m.add_argument("--json", action="store_true", help="print one JSON object keyed by table column")
     m.add_argument("--force", action="store_true",
                    help="measure even a model whose points and cameras are far from this render's (another scene's)")
@@ -155,7 +156,7 @@ def _load(args, path: Path):
 
 def cmd_sweep(args) -> int:
     from .schedule import run_sweep, summary
-    from .sweep import axis_column, plan
+    from .results import axis_column, plan
 
     sweep = _load(args, args.file)
     opts = _options(args)  # checked before a dry run too

@@ -1,35 +1,36 @@
 """Sweep files: strict parsing into frozen option dataclasses and grid expansion.
 
-A sweep file is YAML. Any parameter given as a list where one value is expected is a grid axis;
-the grid is the Cartesian product of all axes (and of ``seeds``), except that axes named together
-in one ``zip`` group vary together. Every problem in a file is collected and reported at once,
-each naming the file, the key path (``preprocess[1].clip_limit``), the value and what is accepted;
-nothing runs when any is found.
+A sweep file is YAML. Its ``scene:`` is a subject's options inline (``{type: cuboid, ...}``), a
+scene file (``scenes/cuboid-paper.yaml``, a preset), or a preset with overrides
+(``{preset: scenes/dragonfly-paper.yaml, body_contrast: [0.5, 1.0]}``); the subject named by
+``type`` (see :mod:`harness.subjects`) checks its own options. Any parameter given as a list
+where one value is expected is a grid axis; the grid is the Cartesian product of all axes (and
+of ``seeds``), except that axes named together in one ``zip`` group vary together. Every problem
+in a file is collected and reported at once, each naming the file, the key path
+(``preprocess[1].clip_limit``), the value and what is accepted; nothing runs when any is found.
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
-import hashlib
 import itertools
-import json
-import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import yaml
 
 from . import preprocess as _preprocess
 from .errors import ConfigError
+from .options import (_PYCOLMAP_SECTIONS, MAX_SEED, CaptureOptions, CellConfig, MeasurementOptions, PreprocessStep,
+                      ReconstructionOptions, Spec, _odd_positive, config_hash)
+from .subjects import SubjectError, get_subject, other_subjects_with
+from .subjects import accepted as accepted_subjects
 
 __all__ = ["ConfigError", "load_sweep", "parse_sweep", "Limits"]
 
-LENGTH_NAMES = ("x1", "x2", "y1", "y2", "z1", "z2")
-#: Seeds are 32-bit for COLMAP's random generator.
-MAX_SEED = 2**31 - 1
 #: A sweep file larger than this is refused before it is parsed.
 MAX_FILE_BYTES = 1 << 20
 #: Values (scalars, lists and mappings) a sweep document may hold once YAML aliases are expanded.
@@ -37,6 +38,8 @@ MAX_DOCUMENT_NODES = 100_000
 MAX_DOCUMENT_DEPTH = 32
 #: Pixels of one view: 8192 x 8192 is already 0.8 GB of ground-truth positions.
 MAX_PIXELS = 8192 * 8192
+#: The shipped scene presets (the project's top-level scenes/ folder).
+SCENES_DIR = Path(__file__).resolve().parents[1] / "scenes"
 
 
 @dataclass(frozen=True)
@@ -49,245 +52,11 @@ class Limits:
     max_views: int = 720
 
 
-def _num(x: float) -> str:
-    """A bound as a person writes it: 2147483647 and 1000000, not 2.14748e+09 and 1e+06."""
-    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
-
 
 def _show(value: Any, width: int = 60) -> str:
     """``repr`` cut to ``width`` characters, so a message never quotes a megabyte back."""
     text = repr(value)
     return text if len(text) <= width else text[: width - 5] + " ...]"
-
-
-# --------------------------------------------------------------------------------------------
-# Field specifications: the dataclasses are the single source of defaults, types and ranges.
-
-
-@dataclass(frozen=True)
-class Spec:
-    """How one option is checked. ``n`` is the length of a vector option (None for scalars)."""
-
-    kind: type
-    n: int | None = None
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False
-    hi_open: bool = False
-    choices: tuple | None = None
-    sweep: bool = True
-    optional: bool = False
-    check: Callable[[Any], str | None] | None = None
-
-    def accepted(self) -> str:
-        if self.choices is not None:
-            what = "one of " + ", ".join(repr(c) for c in self.choices)
-        else:
-            what = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}[
-                self.kind
-            ]
-            if self.lo is not None or self.hi is not None:
-                lo = "" if self.lo is None else ("(" if self.lo_open else "[") + _num(self.lo)
-                hi = "" if self.hi is None else _num(self.hi) + (")" if self.hi_open else "]")
-                if self.lo is None:
-                    what += f" {'<' if self.hi_open else '<='} {_num(self.hi)}"
-                elif self.hi is None:
-                    what += f" {'>' if self.lo_open else '>='} {_num(self.lo)}"
-                else:
-                    what += f" in {lo}, {hi}"
-        if self.n is not None:
-            what = f"a list of {self.n} values, each {what}"
-        if self.optional:
-            what += ", or null"
-        return what
-
-    def coerce(self, value: Any) -> tuple[Any, str | None]:
-        """Return ``(value, None)`` converted to the option's type, or ``(None, why)``."""
-        if value is None and self.optional:
-            return None, None
-        if self.n is not None:
-            if not isinstance(value, (list, tuple)) or len(value) != self.n:
-                return None, f"expected {self.accepted()}"
-            items = []
-            for v in value:
-                c, why = self._coerce_scalar(v)
-                if why:
-                    return None, why
-                items.append(c)
-            return tuple(items), None
-        return self._coerce_scalar(value)
-
-    def _coerce_scalar(self, v: Any) -> tuple[Any, str | None]:
-        bad = None, f"expected {self.accepted()}"
-        if self.kind is bool:
-            return (v, None) if isinstance(v, bool) else bad
-        if self.kind in (int, float):
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                return bad
-            if self.kind is int:
-                if isinstance(v, float) and not v.is_integer():
-                    return bad
-                v = int(v)
-            else:
-                v = float(v)
-                if not math.isfinite(v):
-                    return bad
-            if self.lo is not None and (v < self.lo or (self.lo_open and v == self.lo)):
-                return bad
-            if self.hi is not None and (v > self.hi or (self.hi_open and v == self.hi)):
-                return bad
-        elif self.kind is str:
-            if not isinstance(v, str):
-                return bad
-        if self.choices is not None and v not in self.choices:
-            return bad
-        if self.check is not None:
-            why = self.check(v)
-            if why:
-                return None, why
-        return v, None
-
-
-def opt(default: Any, spec: Spec) -> Any:
-    return field(default=default, metadata={"spec": spec})
-
-
-def _odd_positive(v: int) -> str | None:
-    return None if v >= 1 and v % 2 == 1 else "expected an odd integer >= 1"
-
-
-@dataclass(frozen=True, kw_only=True)
-class SceneOptions:
-    """The subject on the turntable. Lengths are in millimetres, in the object frame."""
-
-    #: ``cuboid``: the calibration cuboid; ``dragonfly``: a pinned dragonfly specimen with two
-    #: printed markers on its mount (size_mm does not apply to it).
-    type: str = opt("cuboid", Spec(str, choices=("cuboid", "dragonfly"), sweep=False))
-    #: Cuboid edge lengths along the object's x, y and z axes (z is up, the turntable axis).
-    size_mm: tuple[float, float, float] = opt(
-        (60.0, 40.0, 30.0), Spec(float, n=3, lo=1.0, hi=1000.0)
-    )
-    #: Surface pattern printed on the cuboid's faces: random speckles or band-limited noise.
-    texture: str = opt("speckle", Spec(str, choices=("speckle", "noise", "plain")))
-    #: Peak-to-peak albedo variation of the pattern, 0 (invisible) to 1 (black on white).
-    texture_contrast: float = opt(0.8, Spec(float, lo=0.0, hi=1.0))
-    #: Typical feature size of the pattern on the surface.
-    texture_scale_mm: float = opt(1.5, Spec(float, lo=0.05, hi=100.0))
-    texture_seed: int = opt(0, Spec(int, lo=0, hi=MAX_SEED))
-    #: Pattern on the turntable disc, which rotates with the subject.
-    turntable_texture: str = opt("speckle", Spec(str, choices=("speckle", "noise", "plain")))
-    #: Mean albedo of the subject's surface.
-    albedo: float = opt(0.6, Spec(float, lo=0.02, hi=0.98))
-    #: Dragonfly: linear RGB albedo of the body (an Aeshna-like dark green by default).
-    body_color: tuple[float, float, float] = opt((0.10, 0.26, 0.16), Spec(float, n=3, lo=0.0, hi=0.98))
-    #: Dragonfly: 1 keeps body_color; towards 0 the body fades into the white backdrop's albedo,
-    #: making the subject harder to separate from it.
-    body_contrast: float = opt(1.0, Spec(float, lo=0.0, hi=1.0))
-    #: Dragonfly: opacity of the wing membrane between the veins (veins are opaque).
-    wing_opacity: float = opt(0.25, Spec(float, lo=0.0, hi=1.0))
-    #: Dragonfly: distance between the two markers' centres, and each marker's side.
-    marker_distance_mm: float = opt(42.0, Spec(float, lo=5.0, hi=200.0))
-    marker_size_mm: float = opt(14.0, Spec(float, lo=2.0, hi=50.0))
-
-
-@dataclass(frozen=True, kw_only=True)
-class CaptureOptions:
-    """The fixed camera and sensor. Views cover one revolution: ``floor(360 / angle_step)``."""
-
-    #: Turntable rotation between consecutive views, in degrees.
-    angle_step: float = opt(9.0, Spec(float, lo=0.0, hi=180.0, lo_open=True))
-    #: Image width and height in pixels (the paper's sensor is 2048 x 1536).
-    resolution: tuple[int, int] = opt((2048, 1536), Spec(int, n=2, lo=16, hi=16384))
-    #: Horizontal field of view of the lens, degrees.
-    fov_deg: float = opt(30.0, Spec(float, lo=1.0, hi=120.0))
-    #: Distance from the camera to the turntable axis at the subject's mid-height.
-    distance_mm: float = opt(230.0, Spec(float, lo=1.0, lo_open=True, hi=100000.0))
-    #: Camera elevation above the turntable plane, degrees.
-    elevation_deg: float = opt(25.0, Spec(float, lo=-80.0, hi=80.0))
-    #: Monte Carlo samples per pixel of the Mitsuba render.
-    spp: int = opt(16, Spec(int, lo=1, hi=4096))
-    #: Read noise: standard deviation as a fraction of full scale.
-    noise: float = opt(0.01, Spec(float, lo=0.0, hi=0.5))
-    #: Electrons at full scale, which sets the shot noise; 0 disables shot noise.
-    full_well: float = opt(20000.0, Spec(float, lo=0.0, hi=1e7))
-    #: Exposure multiplier applied to scene radiance before the sensor clips at 1.
-    exposure: float = opt(1.0, Spec(float, lo=0.0, lo_open=True, hi=100.0))
-    #: Thin-lens aperture radius; 0 is a pinhole (everything in focus).
-    aperture_mm: float = opt(0.0, Spec(float, lo=0.0, hi=100.0))
-    #: Focus distance; null focuses on the turntable axis.
-    focus_mm: float | None = opt(None, Spec(float, lo=1.0, hi=100000.0, optional=True))
-    #: Radial distortion of the lens, COLMAP's SIMPLE_RADIAL k1 (normalised coordinates).
-    k1: float = opt(0.0, Spec(float, lo=-0.5, hi=0.5))
-
-    @property
-    def n_views(self) -> int:
-        # The tolerance keeps 360 / 7.2 = 50 views exact despite binary floating point.
-        return int(math.floor(360.0 / self.angle_step + 1e-9))
-
-
-_PYCOLMAP_SECTIONS = {
-    # sweep-file section -> name of the pycolmap options class its keys are checked against
-    "sift": "SiftExtractionOptions",
-    "matching": "SiftMatchingOptions",
-    "verification": "TwoViewGeometryOptions",
-    "mapper": "IncrementalPipelineOptions",
-}
-
-
-@dataclass(frozen=True, kw_only=True)
-class ReconstructionOptions:
-    """Structure-from-motion with pycolmap. The four dict sections pass straight to pycolmap."""
-
-    #: ``sequential``: each view with its ``overlap`` successors around the ring, including
-    #: the wrap-around from the last view to the first; ``exhaustive``: every pair.
-    matcher: str = opt("sequential", Spec(str, choices=("sequential", "exhaustive")))
-    overlap: int = opt(3, Spec(int, lo=1, hi=1000))
-    camera_model: str = opt(
-        "SIMPLE_RADIAL",
-        Spec(str, choices=("SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV")),
-    )
-    max_num_features: int = opt(8192, Spec(int, lo=16, hi=1_000_000))
-    #: Threads per cell for extraction, matching and mapping. 1 makes RANSAC deterministic.
-    num_threads: int = opt(1, Spec(int, lo=1, hi=256))
-    sift: tuple = ()
-    matching: tuple = ()
-    verification: tuple = ()
-    mapper: tuple = ()
-
-
-@dataclass(frozen=True, kw_only=True)
-class MeasurementOptions:
-    """How lengths are measured on the reconstruction."""
-
-    #: The length the model is scaled to (SfM has no scale); it gets no error of its own.
-    reference: str = opt("y1", Spec(str, choices=LENGTH_NAMES))
-
-
-@dataclass(frozen=True)
-class PreprocessStep:
-    """One image operation of the chain, by registered name, with its parameters."""
-
-    op: str
-    params: tuple[tuple[str, Any], ...]
-
-    def kwargs(self) -> dict[str, Any]:
-        return dict(self.params)
-
-
-@dataclass(frozen=True, kw_only=True)
-class CellConfig:
-    """Everything that determines one grid cell's result, seed included."""
-
-    name: str
-    scene: SceneOptions
-    capture: CaptureOptions
-    preprocess: tuple[PreprocessStep, ...]
-    reconstruction: ReconstructionOptions
-    measurement: MeasurementOptions
-    seed: int
-
-    def to_dict(self) -> dict:
-        return to_jsonable(self)
 
 
 @dataclass(frozen=True)
@@ -346,40 +115,12 @@ class Sweep:
     cells: tuple[Cell, ...]
 
 
-# --------------------------------------------------------------------------------------------
-# Hashing
-
-
-def to_jsonable(obj: Any) -> Any:
-    if dataclasses.is_dataclass(obj):
-        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, PreprocessStep):
-        return {"op": obj.op, **{k: to_jsonable(v) for k, v in obj.params}}
-    if isinstance(obj, tuple) and obj and all(
-        isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], str) for p in obj
-    ):
-        return {k: to_jsonable(v) for k, v in obj}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    return obj
-
-
-def stable_hash(obj: Any, length: int = 12) -> str:
-    """Hash of a JSON-able value that depends only on its content (sorted keys)."""
-    text = json.dumps(to_jsonable(obj), sort_keys=True, separators=(",", ":"), default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:length]
-
-
-def config_hash(config: CellConfig) -> str:
-    return stable_hash(config)
-
 
 # --------------------------------------------------------------------------------------------
 # Parsing
 
 
 _SECTION_CLASSES = {
-    "scene": SceneOptions,
     "capture": CaptureOptions,
     "reconstruction": ReconstructionOptions,
     "measurement": MeasurementOptions,
@@ -423,7 +164,10 @@ class _Parser:
             self.problem(path, f"{_show(raw)} is not accepted; {why}")
         return c
 
-    def section(self, cls: type, raw: Any, path: str) -> dict:
+    def section(self, cls: type, raw: Any, path: str, origin: dict[str, str] | None = None,
+                subject: str | None = None) -> dict:
+        """Check a section's keys and values against option dataclass ``cls``. ``origin`` names
+        the file a key came from (a scene preset); ``subject`` the scene's, for hints."""
         if raw is None:
             raw = {}
         if not isinstance(raw, dict):
@@ -431,11 +175,14 @@ class _Parser:
             return {}
         fields = {f.name: f for f in dataclasses.fields(cls)}
         out: dict[str, Any] = {}
+        problems = len(self.problems)
         for key, v in raw.items():
             if key not in fields:
+                others = other_subjects_with(str(key), subject) if subject else []
+                hint = f" ({key} is an option of the {' and the '.join(others)}, not of this {subject})" if others else ""
                 self.problem(
                     f"{path}.{key}",
-                    f"unknown key {key!r}; accepted: {', '.join(sorted(fields))}",
+                    f"unknown key {_show(key)}{hint}; accepted: {', '.join(sorted(fields))}",
                 )
                 continue
             f = fields[key]
@@ -443,7 +190,77 @@ class _Parser:
                 out[key] = self.value(f"{path}.{key}", v, f.metadata["spec"])
             elif cls is ReconstructionOptions and key in _PYCOLMAP_SECTIONS:
                 out[key] = self.pycolmap_section(f"{path}.{key}", v, _PYCOLMAP_SECTIONS[key])
+        if origin:  # say where a preset's key was set
+            for i in range(problems, len(self.problems)):
+                m = re.match(re.escape(f"{self.source}: {path}.") + r"([A-Za-z_0-9]+)", self.problems[i])
+                if m and m.group(1) in origin:
+                    self.problems[i] += f" (set in {origin[m.group(1)]})"
         return out
+
+    def scene(self, raw: Any, base: Path | None) -> tuple[dict, dict | None]:
+        """The scene section: ``(checked options with their type, the section with any preset
+        expanded)``; the subject named by ``type`` checks its own options."""
+        if raw is None or raw == {} or raw == [] or raw == "":
+            self.problem("scene", "missing or empty; a sweep needs a scene: a subject's options with a type "
+                                  "(e.g. {type: cuboid}) or a preset (e.g. scenes/cuboid-paper.yaml)")
+            return {}, None
+        if isinstance(raw, str):
+            raw = {"preset": raw}
+        if not isinstance(raw, dict):
+            self.problem("scene", f"{_show(raw)} is not accepted; expected a mapping of a subject's options "
+                                  f"or the path of a scene file")
+            return {}, None
+        merged, origin = dict(raw), {}
+        if "preset" in merged:
+            preset = self.preset(merged.pop("preset"), base)
+            if preset is None:
+                return {}, None
+            doc, where = preset
+            origin = {k: where for k in doc if k not in merged}
+            merged = {**doc, **merged}
+        kind = merged.get("type")
+        if kind is None:
+            self.problem("scene.type", f"missing; accepted: {accepted_subjects()}")
+            return {}, merged
+        if not isinstance(kind, (str, list)):
+            self.problem("scene.type", f"{_show(kind)} is not accepted; accepted: {accepted_subjects()}")
+            return {}, merged
+        if isinstance(kind, list):
+            self.problem("scene.type", f"{_show(kind)} cannot be swept; a sweep studies one subject "
+                                       f"(run one sweep per subject)")
+            return {}, merged
+        try:
+            cls = get_subject(kind)
+        except SubjectError as exc:
+            self.problem("scene.type", str(exc) + (f" (set in {origin['type']})" if "type" in origin else ""))
+            return {}, merged
+        return self.section(cls.Options, merged, "scene", origin, subject=cls.name or str(kind)), merged
+
+    def preset(self, ref: Any, base: Path | None) -> tuple[dict, str] | None:
+        """A scene file's options and the path it was read from; None (a problem) if it fails."""
+        if not isinstance(ref, str) or not ref.strip():
+            self.problem("scene.preset", f"{_show(ref)} is not accepted; expected the path of a scene file "
+                                         f"(YAML), e.g. scenes/cuboid-paper.yaml")
+            return None
+        path = find_preset(ref, base)
+        if path is None:
+            shipped = sorted(p.stem for p in SCENES_DIR.glob("*.yaml")) if SCENES_DIR.is_dir() else []
+            self.problem("scene.preset", f"{_show(ref)}: no such scene file (looked beside the sweep file, in the "
+                                         f"current folder and in {SCENES_DIR}); shipped presets: "
+                                         f"{', '.join(shipped) or 'none'}")
+            return None
+        try:
+            doc = read_yaml_file(path, "a scene file")
+        except ConfigError as exc:
+            self.problems.extend(f"{self.source}: scene.preset: {m}" for m in exc.problems)
+            return None
+        if not isinstance(doc, dict) or not doc:
+            self.problem("scene.preset", f"{path}: expected a mapping of a subject's options (type: ...)")
+            return None
+        if "preset" in doc:
+            self.problem("scene.preset", f"{path}: a scene file cannot name another preset")
+            return None
+        return doc, str(path)
 
     def pycolmap_section(self, path: str, raw: Any, class_name: str) -> dict:
         """Check free-form pycolmap options against the real pycolmap options object."""
@@ -635,6 +452,8 @@ def apply_overrides(document: Any, overrides: list[str], source: str = "--set") 
     import copy
 
     doc = copy.deepcopy(document) if isinstance(document, dict) else {}
+    if isinstance(doc.get("scene"), str):  # a preset's path: overrides go beside it
+        doc["scene"] = {"preset": doc["scene"]}
     problems = []
     for item in overrides:
         key, sep, text = item.partition("=")
@@ -688,29 +507,51 @@ def apply_overrides(document: Any, overrides: list[str], source: str = "--set") 
     return doc
 
 
-def load_sweep(path: str | Path, overrides: list[str] | None = None, limits: Limits | None = None) -> Sweep:
-    """Read and validate a sweep file (with optional ``--set`` overrides, see
-    :func:`apply_overrides`); raise :class:`ConfigError` listing every problem."""
+def read_yaml_file(path: Path, what: str = "a sweep file") -> Any:
+    """A YAML file's document, read with every guard of a sweep file (size, encoding, strict
+    safe loading, expanded size); ConfigError naming the file otherwise."""
     path = Path(path)
     try:
         if path.is_dir():
-            raise ConfigError([f"{path}: is a folder; expected a sweep file (YAML)"])
+            raise ConfigError([f"{path}: is a folder; expected {what} (YAML)"])
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
-            raise ConfigError([f"{path}: {size} bytes; a sweep file is at most {MAX_FILE_BYTES} bytes"])
+            raise ConfigError([f"{path}: {size} bytes; {what} is at most {MAX_FILE_BYTES} bytes"])
         text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise ConfigError([f"{path}: cannot read: {exc.strerror}"]) from None
     except UnicodeDecodeError as exc:
-        raise ConfigError([f"{path}: not UTF-8 text (byte {exc.start}); a sweep file is YAML"]) from None
+        raise ConfigError([f"{path}: not UTF-8 text (byte {exc.start}); {what} is YAML"]) from None
     try:
         document = load_yaml(text)
     except yaml.YAMLError as exc:
         raise ConfigError([f"{path}: not valid YAML: {' '.join(str(exc).split())}"]) from None
     check_size(document, str(path))
+    return document
+
+
+def find_preset(ref: str, base: Path | None) -> Path | None:
+    """The scene file ``ref`` names: a path beside the sweep file (``base``), from the current
+    folder, from the project (``scenes/x.yaml``), or a shipped preset's name (``cuboid-paper``)."""
+    ref_path = Path(ref).expanduser()
+    if ref_path.is_absolute():
+        candidates = [ref_path]
+    else:
+        candidates = [Path(base) / ref_path] if base is not None else []
+        candidates += [Path.cwd() / ref_path, SCENES_DIR.parent / ref_path, SCENES_DIR / ref_path,
+                       SCENES_DIR / f"{ref}.yaml"]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def load_sweep(path: str | Path, overrides: list[str] | None = None, limits: Limits | None = None) -> Sweep:
+    """Read and validate a sweep file (with optional ``--set`` overrides, see
+    :func:`apply_overrides`); raise :class:`ConfigError` listing every problem. A scene preset's
+    relative path is looked up beside the sweep file first."""
+    path = Path(path)
+    document = read_yaml_file(path)
     if overrides:
         document = apply_overrides(document, overrides)
-    return parse_sweep(document, source=str(path), limits=limits)
+    return parse_sweep(document, source=str(path), limits=limits, base=path.parent)
 
 
 def grid_size(axes: tuple[Axis, ...], groups: list[list[str]], n_seeds: int) -> int:
@@ -723,11 +564,14 @@ def grid_size(axes: tuple[Axis, ...], groups: list[list[str]], n_seeds: int) -> 
     return n
 
 
-def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = None) -> Sweep:
+def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = None,
+                base: Path | None = None) -> Sweep:
     """Validate a sweep document (already loaded from YAML) and expand its grid.
 
     Refuses, before expanding, a grid of more than ``limits.max_cells`` cells or an angle step
-    of more than ``limits.max_views`` views.
+    of more than ``limits.max_views`` views. ``base`` is the folder a scene preset's relative
+    path is looked up in first (the sweep file's). The returned sweep's ``document`` has the
+    preset expanded, so it stands on its own.
     """
     limits = limits or Limits()
     p = _Parser(source)
@@ -741,14 +585,12 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}", name or ""):
         p.problem("name", f"{_show(name)} is not accepted; expected a name of up to 100 letters, digits, "
                           f"'_', '.', '-'")
-    if not isinstance(document.get("scene"), dict):
-        p.problem("scene", "missing or empty; a sweep needs a scene with a type, e.g. {type: cuboid}")
     tree: dict[str, Any] = {}
+    tree["scene"], expanded = p.scene(document.get("scene"), base)
     for key, cls in _SECTION_CLASSES.items():
         tree[key] = p.section(cls, document.get(key), key)
-    if isinstance(document.get("scene"), dict) and "type" not in document["scene"]:
-        p.problem("scene.type", "missing; accepted: 'cuboid', 'dragonfly'")
     tree["preprocess"] = p.preprocess(document.get("preprocess"))
+    _check_reference(p, tree)
 
     seeds_raw = document.get("seeds", [0])
     if isinstance(seeds_raw, int) and not isinstance(seeds_raw, bool):
@@ -779,14 +621,28 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
                            f"raise the limit with --max-cells {n_cells}"])
 
     cells = _expand(name, tree, tuple(p.axes), groups, seeds)
-    for cell in cells:
-        sc = cell.config.scene
-        if sc.type == "dragonfly" and sc.marker_size_mm >= 0.8 * sc.marker_distance_mm:
-            raise ConfigError([f"{source}: scene.marker_size_mm {sc.marker_size_mm:g} must be under 0.8 x "
-                               f"marker_distance_mm ({sc.marker_distance_mm:g}) so the markers' inner "
-                               f"edges stay apart"])
+    cls = get_subject(tree["scene"]["type"])
+    for scene in dict.fromkeys(c.config.scene for c in cells):  # combinations only the subject knows
+        for key, message in cls.check(scene):
+            p.problem(key, message)
+    if p.problems:
+        raise ConfigError(sorted(set(p.problems), key=p.problems.index))
+    if expanded is not None and isinstance(document.get("scene"), (str, dict)):
+        document = {**document, "scene": expanded}
     return Sweep(name=name, source=source, document=document, axes=tuple(p.axes),
                  seeds=tuple(seeds), cells=cells)
+
+
+def _check_reference(p: _Parser, tree: dict) -> None:
+    """``measurement.reference`` must be one of the subject's reference lengths."""
+    if "type" not in tree["scene"]:
+        return
+    cls = get_subject(tree["scene"]["type"])
+    for value in _values(p, tree, "measurement.reference", None):
+        if value is not None and value not in cls.references:
+            p.problem("measurement.reference", f"{_show(value)} is not a reference length of the {cls.name}; "
+                                               f"accepted: {', '.join(repr(r) for r in cls.references)}, or null "
+                                               f"(the {cls.name}'s own: {cls.references[0]!r})")
 
 
 def _values(p: _Parser, tree: dict, path: str, default: Any) -> list:
@@ -873,7 +729,7 @@ def _build(name: str, tree: dict, seed: int) -> CellConfig:
         rec[key] = tuple(sorted(rec.get(key, {}).items()))
     return CellConfig(
         name=name,
-        scene=SceneOptions(**tree["scene"]),
+        scene=get_subject(tree["scene"]["type"]).Options(**tree["scene"]),
         capture=CaptureOptions(**tree["capture"]),
         preprocess=tuple(
             PreprocessStep(op=s["op"], params=tuple((k, v) for k, v in s.items() if k != "op"))

@@ -10,7 +10,7 @@
     <cache>/preprocessed/<key>/images/, manifest.json  a capture after the preprocessing chain
     <cache>/features|matches/<k[:2]>/<key>.npz       sealed SIFT features / matches (harness.cache)
     <results>/.harness.json                          marker: harness made this folder (results)
-    <results>/sweep.yaml                             the sweep file as given
+    <results>/sweep.yaml                             the sweep file as given, presets expanded
     <results>/resolved.json                          every cell's resolved configuration
     <results>/results.csv                            the tidy table, one row per cell and seed
     <results>/cells/<cell id>/                       database.db, sparse/, colmap.log,
@@ -33,6 +33,15 @@ def default_cache() -> Path:
     return Path(os.environ.get("HARNESS_CACHE", DEFAULT_RESULTS / ".cache"))
 
 
+#: The stage cache's subfolders, one per kind of entry (``harness cache clear --kind``).
+CACHE_KINDS = ("renders", "captures", "preprocessed", "features", "matches", "locks")
+
+
+def cache_entry(cache: Path, kind: str, key: str) -> Path:
+    """A sealed feature or match entry: ``<cache>/<kind>/<key[:2]>/<key>.npz``."""
+    return Path(cache) / kind / key[:2] / f"{key}.npz"
+
+
 def render_file(folder: Path, angle: float, suffix: str) -> Path:
     """One rendered angle's file in a render folder: ``a0009.00000.png`` (radiance) or
     ``.npz`` (positions, labels and the PNG's checksum; written last, it marks the angle done)."""
@@ -46,6 +55,9 @@ def view_name(i: int) -> str:
 
 TABLE_FILE = "results.csv"
 SWEEP_FILE = "sweep.yaml"
+#: Written into a cell folder beside its model: which render folder the model was made from,
+#: so ``harness measure`` can refuse to measure it against another scene.
+PROVENANCE_FILE = "provenance.json"
 
 
 @dataclass(frozen=True)

@@ -1,28 +1,18 @@
-"""Measurement: the cuboid's six lengths from reconstructed geometry, percent length error and
-alignment accuracy against the render's ground truth.
+"""Measurement of a reconstruction against a render folder's ground truth.
 
-Lengths (paper Fig. 2: two edges per dimension, at different places), in the object frame
-where the cuboid spans x in [-X/2, X/2], y in [-Y/2, Y/2], z in [0, Z]:
-
-* ``x1``: top edge of the +y face;        ``x2``: bottom edge of the -y face;
-* ``y1``: top edge of the +x face;        ``y2``: bottom edge of the -x face;
-* ``z1``: vertical edge where +x meets +y; ``z2``: vertical edge where -x meets -y.
-
-Each corner is the intersection of three planes fitted robustly to the reconstructed points of
-the faces that meet there; the bottom face is the turntable's plane. Ground truth is used only
-to tell which face a reconstructed point belongs to: the majority part label at the pixels
-where it was observed. The model is scaled so the reference length (default y1) has its known
-value, and each other length gets the paper's Eq. 6, ``%E = (known - measured) / known x 100``.
+Ground truth is used only to tell which part a reconstructed point belongs to (the majority
+part label at the pixels where it was observed) and where it truly is; the lengths and their
+percent errors are the subject's own measurement (:meth:`harness.subjects.Subject.measure`,
+e.g. the cuboid's planes and corners, the dragonfly's marker rows).
 
 Accuracy beyond lengths: reconstructed points are aligned to their ground-truth positions (the
 median object-frame position at their observations) by a robust similarity, giving RMS and
-median point error (% of the cuboid's diagonal) and camera rotation / centre errors.
+median point error (% of the subject's diagonal) and camera rotation / centre errors.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -30,101 +20,9 @@ import numpy as np
 
 from .capture import load_truth
 from .errors import ConfigError
-from .config import LENGTH_NAMES
 from .geometry import camera_centre, robust_similarity, rotation_angle_deg
-from .scene import PART_IDS, PARTS
-
-#: For each length, the two corners it joins; each corner is the three planes meeting there.
-LENGTH_CORNERS = {
-    "x1": (("+x", "+y", "top"), ("-x", "+y", "top")),
-    "x2": (("+x", "-y", "bottom"), ("-x", "-y", "bottom")),
-    "y1": (("+x", "+y", "top"), ("+x", "-y", "top")),
-    "y2": (("-x", "+y", "bottom"), ("-x", "-y", "bottom")),
-    "z1": (("+x", "+y", "top"), ("+x", "+y", "bottom")),
-    "z2": (("-x", "-y", "top"), ("-x", "-y", "bottom")),
-}
-PLANE_PARTS = {"+x": "+x", "-x": "-x", "+y": "+y", "-y": "-y", "top": "top", "bottom": "turntable"}
-MIN_PLANE_POINTS = 6
-
-
-# --------------------------------------------------------------------------------------------
-# Pure metric functions
-
-
-def percent_error(known: float, measured: float) -> float:
-    """The paper's Eq. 6: ``(known - measured) / known x 100``."""
-    return (known - measured) / known * 100.0
-
-
-def scaled_percent_errors(measured: dict[str, float], known: dict[str, float],
-                          reference: str) -> dict[str, float]:
-    """Scale ``measured`` so ``reference`` equals its known value; Eq. 6 for every other length.
-
-    Lengths that are NaN stay NaN; if the reference is NaN, every error is NaN.
-    """
-    ref = measured.get(reference, math.nan)
-    scale = known[reference] / ref if ref and math.isfinite(ref) else math.nan
-    return {k: percent_error(known[k], scale * v) for k, v in measured.items() if k != reference}
-
-
-def mean_abs(values) -> float:
-    vals = [abs(v) for v in values if v is not None and math.isfinite(v)]
-    return float(np.mean(vals)) if vals else math.nan
-
-
-def fit_plane(points: np.ndarray, k: float = 3.0, iterations: int = 20) -> tuple[np.ndarray, float, np.ndarray]:
-    """Robust plane ``n . x = d`` through ``points (N, 3)``; returns ``(n, d, inlier mask)``.
-
-    Total least squares (SVD) refitted on the points within ``k`` robust standard deviations
-    (1.4826 x median absolute distance) until the inlier set stops changing. Scale-free, so it
-    works on a reconstruction in arbitrary units.
-    """
-    points = np.asarray(points, float)
-    if len(points) < 3:
-        raise ValueError(f"a plane needs at least 3 points, got {len(points)}")
-    mask = np.ones(len(points), bool)
-    spread = np.linalg.norm(points - points.mean(0), axis=1).max() + 1e-300
-    for _ in range(iterations):
-        c = points[mask].mean(0)
-        _, _, vt = np.linalg.svd(points[mask] - c, full_matrices=False)
-        n = vt[-1]
-        d = float(n @ c)
-        r = np.abs(points @ n - d)
-        sigma = 1.4826 * np.median(r[mask])
-        new = r <= max(k * sigma, 1e-9 * spread)
-        if new.sum() < 3 or np.array_equal(new, mask):
-            break
-        mask = new
-    return n, d, mask
-
-
-def intersect_planes(planes: list[tuple[np.ndarray, float]]) -> np.ndarray:
-    """The point where three planes ``n . x = d`` meet."""
-    A = np.array([p[0] for p in planes])
-    b = np.array([p[1] for p in planes])
-    if abs(np.linalg.det(A)) < 1e-9:
-        raise ValueError("planes are (nearly) parallel; no unique corner")
-    return np.linalg.solve(A, b)
-
-
-def cuboid_lengths(planes: dict[str, tuple[np.ndarray, float]]) -> tuple[dict[str, float], dict[str, str]]:
-    """The six lengths from fitted planes; lengths needing a missing plane are NaN with a reason."""
-    lengths, reasons = {}, {}
-    for name, (c1, c2) in LENGTH_CORNERS.items():
-        missing = sorted({p for p in c1 + c2 if p not in planes})
-        if missing:
-            lengths[name] = math.nan
-            reasons[name] = "no plane for " + ", ".join(missing)
-            continue
-        try:
-            a = intersect_planes([planes[p] for p in c1])
-            b = intersect_planes([planes[p] for p in c2])
-        except ValueError as exc:
-            lengths[name], reasons[name] = math.nan, str(exc)
-            continue
-        lengths[name] = float(np.linalg.norm(a - b))
-    return lengths, reasons
-
+from .layout import PROVENANCE_FILE
+from .subjects import PointTruth, Subject, SubjectError, options_from_dict, subject_for
 
 # --------------------------------------------------------------------------------------------
 # Ground truth lookup
@@ -141,6 +39,19 @@ class Truth:
         self.height = self.data["camera"]["height"]
         self._labels: dict[str, np.ndarray] = {}
         self._positions: dict[str, np.ndarray] = {}
+        try:
+            self.part_ids = {str(name): int(i) for i, name in self.data.get("parts", {}).items()}
+        except (AttributeError, TypeError, ValueError):
+            raise ConfigError([f"{self.folder}: its ground truth's part labels are not readable"]) from None
+
+    @property
+    def subject(self) -> Subject:
+        """The subject the folder shows, from its recorded options (ConfigError when they are not
+        a known subject's)."""
+        try:
+            return subject_for(options_from_dict(self.data["scene"]))
+        except SubjectError as exc:
+            raise ConfigError([f"{self.folder}: {exc}"]) from None
 
     def labels(self, name: str) -> np.ndarray:
         if name not in self._labels:
@@ -158,20 +69,7 @@ class Truth:
 
     @property
     def diagonal_mm(self) -> float:
-        if "diagonal_mm" in self.data:
-            return float(self.data["diagonal_mm"])
-        return float(np.linalg.norm(self.data["scene"]["size_mm"]))
-
-
-@dataclass
-class PointTruth:
-    """Per reconstructed point: its xyz, majority part label and ground-truth position."""
-
-    ids: np.ndarray
-    xyz: np.ndarray
-    part: np.ndarray
-    gt_xyz: np.ndarray  # NaN where no observation saw the subject or turntable
-    vote: np.ndarray = field(default_factory=lambda: np.zeros(0))
+        return float(self.data["diagonal_mm"])
 
 
 def _interpolate_position(truth: Truth, name: str, u: float, v: float, label: int,
@@ -197,6 +95,8 @@ def label_points(rec, truth: Truth) -> PointTruth:
     for cam_id, cam in rec.cameras.items():
         scale[cam_id] = (truth.width / cam.width, truth.height / cam.height)
     ids, xyz, parts, gts, votes = [], [], [], [], []
+    none, backdrop = truth.part_ids["none"], truth.part_ids["backdrop"]
+    n_labels = max(truth.part_ids.values()) + 1
     images = rec.images
     for pid, p in rec.points3D.items():
         seen, pos = [], []
@@ -210,150 +110,24 @@ def label_points(rec, truth: Truth) -> PointTruth:
             row = min(truth.height - 1, max(0, int(v * sy)))
             lab = int(truth.labels(im.name)[row, col])
             seen.append(lab)
-            if lab not in (PART_IDS["none"], PART_IDS["backdrop"]):
+            if lab not in (none, backdrop):
                 pos.append(_interpolate_position(truth, im.name, u * sx, v * sy, lab, row, col))
         if not seen:
             continue
-        counts = np.bincount(seen, minlength=len(PARTS))
+        counts = np.bincount(seen, minlength=n_labels)
         best = int(np.argmax(counts))
         share = counts[best] / len(seen)
         ids.append(pid)
         xyz.append(p.xyz)
-        parts.append(best if share > 0.5 else PART_IDS["none"])
+        parts.append(best if share > 0.5 else none)
         votes.append(share)
         gts.append(np.median(pos, axis=0) if pos else np.full(3, np.nan))
     return PointTruth(np.array(ids, int), np.array(xyz, float).reshape(-1, 3), np.array(parts, int),
-                      np.array(gts, float).reshape(-1, 3), np.array(votes))
+                      np.array(gts, float).reshape(-1, 3), np.array(votes), dict(truth.part_ids))
 
 
 # --------------------------------------------------------------------------------------------
 # The measurement
-
-
-def measure_points(points: PointTruth, known: dict[str, float], reference: str) -> dict:
-    """Lengths and percent errors from labelled reconstructed points (units arbitrary)."""
-    planes, notes = {}, []
-    plane_counts = {}
-    for plane, part in PLANE_PARTS.items():
-        sel = points.xyz[points.part == PART_IDS[part]]
-        plane_counts[plane] = len(sel)
-        if len(sel) < MIN_PLANE_POINTS:
-            notes.append(f"{plane}: {len(sel)} points")
-            continue
-        n, d, _ = fit_plane(sel)
-        planes[plane] = (n, d)
-    lengths, reasons = cuboid_lengths(planes)
-    errors = scaled_percent_errors(lengths, known, reference)
-    ref = lengths.get(reference, math.nan)
-    scale = known[reference] / ref if ref and math.isfinite(ref) else math.nan
-    row: dict = {}
-    for name in LENGTH_NAMES:
-        row[f"length_{name}_mm"] = scale * lengths[name] if math.isfinite(scale) else math.nan
-    for name, e in errors.items():
-        row[f"pct_error_{name}"] = e
-    row["mean_abs_pct_error"] = mean_abs(errors.values())
-    row["reference_length"] = reference
-    for plane, count in plane_counts.items():
-        row[f"points_{plane}"] = count
-    why = []
-    for name in LENGTH_NAMES:
-        if name in reasons:
-            why.append(f"{name}: {reasons[name]}")
-    if not math.isfinite(scale):
-        why.append(f"reference {reference} unmeasurable")
-    row["measure_notes"] = "; ".join(why + ([f"too few points on {', '.join(notes)}"] if notes else []))
-    return row
-
-
-def marker_edges(a: np.ndarray, b: np.ndarray, window: float = 0.08, support: int = 3,
-                 ring_ratio: float | None = None, tolerance: float = 0.25) -> tuple[float, float, dict]:
-    """Inner- and outer-edge distances between two planar markers from their points (any units).
-
-    Both markers' points are fitted by one robust plane; the marker axis is the in-plane
-    direction from marker A's ring centre to B's (each the midpoint of its rows, both ways,
-    refined from the medians). Along it, each marker's edge rows are
-    its extreme points: an edge is the median coordinate of the outermost run of at least
-    ``support`` points lying within ``window`` x that marker's extent, which picks the row of
-    dots there, is robust to a missing dot, and skips an isolated mis-triangulated stray
-    beyond the row. With the printed design's ``ring_ratio`` = (outer - inner) / (outer + inner)
-    (row spacing over centre distance), ``details["resolved"]`` says whether the measured
-    ratio is within ``tolerance`` of it: a plausibility gate only (it never enters the value);
-    when the dots were not reconstructed the rows found are the speckle's and it fails.
-    Returns ``(inner, outer, details)``.
-    """
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    if len(a) < 3 or len(b) < 3:
-        raise ValueError(f"each marker needs at least 3 points, got {len(a)} and {len(b)}")
-    n, _, inliers = fit_plane(np.concatenate([a, b]))
-    a, b = a[inliers[:len(a)]], b[inliers[len(a):]]  # off-plane points are mis-triangulated
-    # In-plane coordinates: e1 roughly from A to B, e2 across.
-    d = np.median(b, axis=0) - np.median(a, axis=0)
-    e1 = d - (d @ n) * n
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
-    pa, pb = np.c_[a @ e1, a @ e2], np.c_[b @ e1, b @ e2]
-
-    def edge(t: np.ndarray, high: bool) -> float:
-        # The row is the outermost run of at least `support` points within the window: an
-        # isolated stray beyond it is skipped, a row with a missing dot is still found.
-        t = np.sort(-t if high else t)
-        w = window * (t[-1] - t[0])
-        for i in range(len(t)):
-            run = t[(t >= t[i]) & (t <= t[i] + w)]
-            if len(run) >= min(support, len(t)):
-                return float(-np.median(run) if high else np.median(run))
-        return float(-t[0] if high else t[0])
-
-    def centre(p: np.ndarray, u: np.ndarray) -> np.ndarray:
-        v = np.array([-u[1], u[0]])
-        tu, tv = p @ u, p @ v
-        return 0.5 * (edge(tu, False) + edge(tu, True)) * u + 0.5 * (edge(tv, False) + edge(tv, True)) * v
-
-    # The axis joins the two rings' centres (midpoints of their rows both ways), refined twice
-    # from the first guess; rows are then located along it.
-    u = np.array([1.0, 0.0])
-    for _ in range(3):
-        u = centre(pb, u) - centre(pa, u)
-        u /= np.linalg.norm(u)
-    ta, tb = pa @ u, pb @ u
-    a_in, a_out, b_in, b_out = edge(ta, True), edge(ta, False), edge(tb, False), edge(tb, True)
-    axis = u[0] * e1 + u[1] * e2
-    inner, outer = b_in - a_in, b_out - a_out
-    resolved = True
-    if ring_ratio is not None:
-        # Each ring's row spacing against the centre distance, both from the points, beside the
-        # printed design's: when the dots were not reconstructed the "rows" found are the
-        # speckle's edges, about half as far apart.
-        measured = (outer - inner) / (outer + inner)
-        resolved = abs(measured / ring_ratio - 1) <= tolerance
-    return inner, outer, {"axis": axis, "normal": n, "resolved": resolved}
-
-
-def measure_markers(points: PointTruth, known: dict[str, float]) -> dict:
-    """The dragonfly scene's lengths: inner-edge distance scaled by the outer-edge distance.
-
-    As in the paper, the outer distance is the normaliser (it gets no error of its own) and
-    the inner distance is the evaluated length: ``pct_error_inner`` is Eq. 6 on it.
-    """
-    a = points.xyz[points.part == PART_IDS["marker_a"]]
-    b = points.xyz[points.part == PART_IDS["marker_b"]]
-    row = {"length_inner_mm": math.nan, "length_outer_mm": math.nan, "pct_error_inner": math.nan,
-           "mean_abs_pct_error": math.nan, "reference_length": "outer",
-           "points_marker_a": len(a), "points_marker_b": len(b), "measure_notes": ""}
-    if len(a) < 6 or len(b) < 6:
-        row["measure_notes"] = f"too few points on the markers: A {len(a)}, B {len(b)}"
-        return row
-    design = (known["outer"] - known["inner"]) / (known["outer"] + known["inner"])
-    inner, outer, details = marker_edges(a, b, ring_ratio=design)
-    if not details["resolved"]:
-        row["measure_notes"] = (f"marker rows not resolved (A {len(a)}, B {len(b)} points): the ring spacing "
-                                f"found is over 25 % off the printed design's, so the dots were not reconstructed")
-        return row
-    scale = known["outer"] / outer
-    row["length_inner_mm"], row["length_outer_mm"] = scale * inner, known["outer"]
-    row["pct_error_inner"] = percent_error(known["inner"], scale * inner)
-    row["mean_abs_pct_error"] = abs(row["pct_error_inner"])
-    return row
 
 
 def alignment_errors(rec, points: PointTruth, truth: Truth) -> dict:
@@ -390,15 +164,12 @@ def alignment_errors(rec, points: PointTruth, truth: Truth) -> dict:
     return out
 
 
-def measure_reconstruction(rec, truth: Truth, reference: str = "y1") -> dict:
-    """Every measurement of a pycolmap Reconstruction against a render's ground truth
-    (the cuboid's six lengths, or the dragonfly markers' inner distance; ``reference`` is the
-    cuboid's normalising length)."""
+def measure_reconstruction(rec, truth: Truth, reference: str | None = None) -> dict:
+    """Every measurement of a pycolmap Reconstruction against a render's ground truth: the
+    subject's lengths scaled to ``reference`` (None: the subject's default) and the alignment."""
+    subject = truth.subject
     points = label_points(rec, truth)
-    if truth.data["scene"].get("type") == "dragonfly":
-        row = measure_markers(points, truth.known_lengths)
-    else:
-        row = measure_points(points, truth.known_lengths, reference)
+    row = subject.measure(points, truth.known_lengths, reference or subject.references[0])
     row.update(alignment_errors(rec, points, truth))
     return row
 
@@ -457,12 +228,10 @@ def provenance(model_dir: Path) -> dict | None:
     """What a sweep recorded about where a model came from (its cell's provenance.json)."""
     import json
 
-    from .sweep import PROVENANCE
-
     model_dir = Path(model_dir)
     for folder in (model_dir, model_dir.parent, model_dir.parent.parent):
         try:
-            data = json.loads((folder / PROVENANCE).read_text())
+            data = json.loads((folder / PROVENANCE_FILE).read_text())
         except (OSError, ValueError):
             continue
         if isinstance(data, dict):
@@ -489,7 +258,7 @@ def check_belongs(rec, truth: Truth, origin: dict | None) -> str | None:
     return None
 
 
-def main(model_dir: Path, scene_dir: Path, reference: str = "y1", force: bool = False) -> dict:
+def main(model_dir: Path, scene_dir: Path, reference: str | None = None, force: bool = False) -> dict:
     """Measure the COLMAP model in ``model_dir`` against the render folder ``scene_dir``.
 
     Refuses (ConfigError) a model that does not belong to the render, and an unknown reference
@@ -498,10 +267,10 @@ def main(model_dir: Path, scene_dir: Path, reference: str = "y1", force: bool = 
     unless ``force``.
     """
     truth = Truth(scene_dir)
-    dragonfly = truth.data["scene"].get("type") == "dragonfly"
-    if not dragonfly and reference not in truth.known_lengths:
-        raise ConfigError([f"--reference {reference!r}: not a length of this scene; accepted: "
-                           f"{', '.join(sorted(truth.known_lengths))}"])
+    subject = truth.subject
+    if reference is not None and reference not in subject.references:
+        raise ConfigError([f"--reference {reference!r}: not a reference length of this {subject.name}; accepted: "
+                           f"{', '.join(sorted(subject.references))}"])
     rec = load_model(model_dir)
     origin = provenance(Path(model_dir))
     why = check_belongs(rec, truth, origin)

@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .config import ReconstructionOptions
+from .options import ReconstructionOptions
 
 
 class StageError(RuntimeError):

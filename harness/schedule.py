@@ -63,7 +63,7 @@ class Task:
 
     @property
     def name(self) -> str:
-        from .config import stable_hash
+        from .options import stable_hash
 
         return f"{self.kind}-{self.index:04d}" + (f"-{stable_hash(list(self.angles), 8)}" if self.angles else "")
 
@@ -101,7 +101,7 @@ class Outcome:
 def run_task(task: Task, sweep: Sweep, layout: Layout, cache: bool = True) -> dict:
     """Do one task in this process; return the cell's row (cell tasks) or a timing record."""
     from .capture import make_capture, render_views
-    from .sweep import run_cell
+    from .cell import run_cell
 
     c = sweep.cells[task.index].config
     t0 = time.perf_counter()
@@ -185,7 +185,7 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
 
     Used by the process pool and on Dask workers (where it runs on the worker's machine).
     """
-    from .sweep import failed_row, saved_record, write_record
+    from .cell import failed_row, saved_record, write_record
 
     from .variant import choose_variant
 
@@ -242,7 +242,7 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
 
 def pending(sweep: Sweep, layout: Layout) -> tuple[list[int], dict[int, dict]]:
     """Cells still to run, and the saved rows of those already done."""
-    from .sweep import saved_record
+    from .cell import saved_record
 
     todo, done = [], {}
     for i, cell in enumerate(sweep.cells):
@@ -343,7 +343,7 @@ class _Runner:
 
 
 def _clear(sweep: Sweep, layout: Layout, failed_only: bool) -> None:
-    from .sweep import saved_record
+    from .cell import saved_record
 
     for cell in sweep.cells:
         record = layout.cell_dir(cell.cell_id) / "record.json"
@@ -365,7 +365,7 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
     from tqdm import tqdm
 
     from .cache import lock
-    from .sweep import _guard, write_table
+    from .results import prepare, write_table
 
     from .layout import claim
 
@@ -377,7 +377,7 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
     t_start = time.perf_counter()
     try:
         with lock(layout.results / ".lock", blocking=False):
-            _guard(sweep, layout, opts.overwrite)
+            prepare(sweep, layout, opts.overwrite)
             if opts.overwrite or opts.retry_failed:
                 _clear(sweep, layout, failed_only=not opts.overwrite)
             todo, done = pending(sweep, layout)

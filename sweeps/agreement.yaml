@@ -7,7 +7,7 @@
 # which runs the sweep, analyses it, runs the advisor on each seed's first three images and
 # compares the advisor's pick with the lowest-error setting. About 6 minutes on 2 cores.
 name: agreement
-scene: {type: cuboid, size_mm: [60, 40, 30], texture: speckle, texture_contrast: 0.25, texture_seed: 0}
+scene: {preset: scenes/cuboid-paper.yaml, texture_contrast: 0.25}
 capture: {angle_step: 15, resolution: [640, 480], noise: 0.01}
 preprocess:
   - {op: clahe, clip_limit: [0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0], tile_grid: 8}

@@ -6,7 +6,7 @@
 # about 2 hours (the dragonfly needs three render passes per view; ~150 s per cell after that).
 # For a quicker look: --set "capture.resolution=[1024,768]" --set "seeds=[0]".
 name: clahe
-scene: {type: dragonfly, body_contrast: 0.5, texture_seed: 0}
+scene: {preset: scenes/dragonfly-paper.yaml, body_contrast: 0.5}
 capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}
 preprocess:
   - {op: clahe, clip_limit: [0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0], tile_grid: 8}

@@ -4,7 +4,7 @@
 # Expected run time on 2 cores: about 1.5 hours, estimated from one measured 9-degree cell
 # at this resolution (~150 s per cell once the capture exists, ~10 min per seed's capture).
 name: convolution
-scene: {type: cuboid, size_mm: [60, 40, 30], texture: speckle, texture_seed: 0}
+scene: scenes/cuboid-paper.yaml
 capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}
 preprocess:
   - {op: convolution, kernel: [-9, -7, -5, -3, 1, 3, 5, 7, 9]}

@@ -3,7 +3,7 @@
 # renders included; a rerun reuses everything). The 90-degree cells are meant to fail
 # (4 views with no overlap) and show up as failed rows, not crashes.
 name: quick
-scene: {type: cuboid, size_mm: [60, 40, 30], texture: speckle, texture_seed: 0}
+scene: scenes/cuboid-paper.yaml
 capture:
   angle_step: [15, 90]
   resolution: [480, 360]

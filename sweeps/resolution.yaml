@@ -3,7 +3,7 @@
 # cell. Expected run time on 2 cores: about 1 hour, estimated from one measured full-resolution
 # 9-degree cell (595 s, of which 436 s capture); extraction scales with factor^2.
 name: resolution
-scene: {type: cuboid, size_mm: [60, 40, 30], texture: speckle, texture_seed: 0}
+scene: scenes/cuboid-paper.yaml
 capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}
 preprocess:
   - {op: resize, factor: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]}

@@ -2,13 +2,14 @@ import os
 
 import pytest
 
-from harness.config import CaptureOptions, SceneOptions
+from harness.options import CaptureOptions
+from harness.subjects.cuboid import CuboidOptions
 from harness.layout import Layout
 
 
 @pytest.fixture(scope="session")
 def tiny_scene():
-    return SceneOptions(size_mm=(60.0, 40.0, 30.0))
+    return CuboidOptions(size_mm=(60.0, 40.0, 30.0))
 
 
 @pytest.fixture(scope="session")
@@ -75,6 +76,13 @@ scene: {type: cuboid, size_mm: [60, 40, 30]}
 capture: {angle_step: 15, resolution: [320, 240], spp: 2, noise: 0.005}
 seeds: [0]
 """
+
+
+def part_ids(subject: str) -> dict[str, int]:
+    """Label values of a subject's parts (and the rig's) by name."""
+    from harness.subjects import get_subject
+
+    return get_subject(subject).part_ids()
 
 
 def comparable_table(table_file):

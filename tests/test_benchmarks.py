@@ -26,7 +26,7 @@ def test_advise_benchmark_runs_at_tiny_size():
 
 @pytest.mark.slow
 def test_sweep_benchmark_runs_at_tiny_size():
-    proc = subprocess.run([sys.executable, "benchmarks/sweep.py", "--resolution", "320", "240", "--angles", "15"],
+    proc = subprocess.run([sys.executable, "benchmarks/sweep.py", "--resolution", "320", "240", "--angles", "30"],
                           cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     for line in ("1. cached, 1 job", "2. naive per-cell pipeline", "same numbers as the cached sweep: True",

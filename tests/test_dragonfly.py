@@ -9,12 +9,15 @@ import pycolmap
 import pytest
 
 from harness.capture import load_truth, make_capture
-from harness.config import CaptureOptions, ConfigError, SceneOptions, parse_sweep
-from harness.dragonfly import markers
-from harness.measure import Truth, marker_edges, measure_reconstruction
-from harness.scene import PART_IDS
+from harness.config import ConfigError, parse_sweep
+from harness.measure import Truth, measure_reconstruction
+from harness.options import CaptureOptions
+from harness.subjects.dragonfly import DragonflyOptions, marker_edges, markers
 
-SCENE = SceneOptions(type="dragonfly")
+from conftest import part_ids
+
+SCENE = DragonflyOptions()
+PART_IDS = part_ids("dragonfly")
 
 
 @pytest.fixture(scope="module")

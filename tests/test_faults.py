@@ -105,7 +105,7 @@ def test_an_entry_deleted_while_the_cell_runs(copy, kind, monkeypatch):
     (features, matches) is recomputed, one already read changes nothing, and one the cell reads
     again (images, labels, positions, ground truth) is found by the check after the cell and the
     cell reruns on the remade inputs."""
-    import harness.sweep as sweep_module
+    import harness.cell as sweep_module
 
     sweep, out, cache, table = copy
     real = sweep_module.reconstruct
@@ -141,7 +141,7 @@ def test_a_record_missing_keys_reruns_its_cell(copy, capsys):
 def test_an_input_that_keeps_changing_is_exit_1_and_records_nothing(copy, monkeypatch, capsys):
     """Something deletes a preprocessed image every time the cell runs: after two heals the
     sweep gives up with exit 1 rather than write a row from images it cannot trust."""
-    import harness.sweep as sweep_module
+    import harness.cell as sweep_module
 
     sweep, out, cache, _ = copy
     real = sweep_module.reconstruct
@@ -159,7 +159,7 @@ def test_an_input_that_keeps_changing_is_exit_1_and_records_nothing(copy, monkey
 
 
 def test_a_fault_that_cannot_be_healed_is_exit_1_and_records_nothing(copy, monkeypatch, capsys):
-    import harness.sweep as sweep_module
+    import harness.cell as sweep_module
 
     sweep, out, cache, _ = copy
 

@@ -10,7 +10,10 @@ import pytest
 from harness.capture import load_truth, make_capture, render_views
 from harness.geometry import Camera, project
 from harness.measure import Truth, measure_reconstruction
-from harness.scene import PART_IDS
+
+from conftest import part_ids
+
+PART_IDS = part_ids("cuboid")
 
 LENGTHS = ("x1", "x2", "y2", "z1", "z2")
 

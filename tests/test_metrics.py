@@ -7,8 +7,8 @@ import pytest
 
 from harness.geometry import (Camera, distort, look_at, project, robust_similarity, rotation_angle_deg,
                               rotation_z, umeyama, undistort)
-from harness.measure import (cuboid_lengths, fit_plane, intersect_planes, mean_abs, percent_error,
-                             scaled_percent_errors)
+from harness.metrics import fit_plane, intersect_planes, mean_abs, percent_error, scaled_percent_errors
+from harness.subjects.cuboid import cuboid_lengths
 from harness.stats import match_percentages, summarise_pairs, track_length_histogram
 
 

@@ -11,13 +11,13 @@ import pytest
 
 from harness.capture import make_capture
 from harness.cli import main
-from harness.config import SceneOptions
+from harness.subjects.cuboid import CuboidOptions
 
 
 @pytest.fixture(scope="module")
 def two_scenes(cache_layout, tiny_capture):
-    a = make_capture(cache_layout, SceneOptions(size_mm=(60.0, 40.0, 30.0)), tiny_capture, seed=0).path
-    b = make_capture(cache_layout, SceneOptions(size_mm=(30.0, 30.0, 30.0)), tiny_capture, seed=0).path
+    a = make_capture(cache_layout, CuboidOptions(size_mm=(60.0, 40.0, 30.0)), tiny_capture, seed=0).path
+    b = make_capture(cache_layout, CuboidOptions(size_mm=(30.0, 30.0, 30.0)), tiny_capture, seed=0).path
     return a, b
 
 
@@ -46,7 +46,7 @@ def test_an_unknown_reference_is_refused(two_scenes, capsys):
     a, _ = two_scenes
     code, out, err = measure(capsys, a / "gt_model", "--scene", a, "--reference", "q9")
     assert code == 2 and out == ""
-    assert "--reference 'q9': not a length of this scene; accepted: x1, x2, y1, y2, z1, z2" in err
+    assert "--reference 'q9': not a reference length of this cuboid; accepted: x1, x2, y1, y2, z1, z2" in err
     code, out, _ = measure(capsys, a / "gt_model", "--scene", a, "--reference", "z2")
     assert code == 0 and json.loads(out)["reference_length"] == "z2"
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from harness.capture import SENSOR_ONLY, capture_key, render_key, sensor, srgb_encode, view_angles
-from harness.config import CaptureOptions, PreprocessStep, SceneOptions, stable_hash
+from harness.options import CaptureOptions, PreprocessStep, stable_hash
+from harness.subjects.cuboid import CuboidOptions
 from harness.preprocess import describe_steps
 from harness.reconstruct import all_pairs, ring_pairs
 
@@ -78,7 +79,7 @@ def test_describe_steps():
 
 
 def test_render_key_ignores_sensor_only_options_and_capture_key_does_not():
-    scene, base = SceneOptions(), CaptureOptions()
+    scene, base = CuboidOptions(), CaptureOptions()
     assert set(SENSOR_ONLY) == {"angle_step", "noise", "full_well", "exposure", "k1"}
     for field, value in (("angle_step", 3.0), ("noise", 0.05), ("full_well", 1000.0), ("exposure", 2.0),
                          ("k1", 0.1)):

@@ -15,8 +15,10 @@ turntable top at z = 0):
   banded segments, six two-part legs, and four wings (a thin membrane of ``wing_opacity``
   with an opaque dark vein network and a pterostigma), about 70 mm across the wings.
 
-Shapes carry ids whose prefix is their part (see :data:`SHAPE_PARTS`), so the renderer's
-shape-index AOV gives exact part labels.
+Shapes carry ids whose prefix is their part, so the rig's label pass gives exact part labels.
+
+The measurement (paper Sec. III.C): the inner-edge distance of the two markers scaled by their
+outer-edge distance (the normaliser), both from the reconstructed points of the markers' dots.
 """
 
 from __future__ import annotations
@@ -28,10 +30,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .config import SceneOptions
+from ..metrics import fit_plane, percent_error
+from ..options import TEXTURES, Spec, opt
+from .base import PointTruth, Subject, SubjectOptions, TruthPoints
+from .textures import pattern
 
-#: Part of every dragonfly render's cache key: bump it with any change to what is generated.
-VERSION = 1
 BASE_HEIGHT_MM = 5.0
 BASE_DEPTH_MM = 28.0
 THORAX_Z_MM = 27.0
@@ -41,9 +44,28 @@ MARKER_INSET_FRACTION = 0.18  # dot rows sit this fraction of the side in from t
 DOTS_PER_SIDE = 5
 WHITE = 0.85  # the backdrop's and the mount top's albedo
 
-#: Shape-id prefix -> part name (see harness.scene.PARTS).
-SHAPE_PARTS = {"marker_a": "marker_a", "marker_b": "marker_b", "mount": "mount", "body": "body",
-               "wing": "wing"}
+PARTS = ("marker_a", "marker_b", "mount", "body", "wing")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DragonflyOptions(SubjectOptions):
+    """The pinned dragonfly specimen and the two markers printed on its mount."""
+
+    type: str = opt("dragonfly", Spec(str, sweep=False))
+    #: Pattern on the body (its fine texture; the eyes' facets and the bands are always there).
+    texture: str = opt("speckle", Spec(str, choices=TEXTURES))
+    #: Peak-to-peak albedo variation of the body's pattern, 0 to 1.
+    texture_contrast: float = opt(0.8, Spec(float, lo=0.0, hi=1.0))
+    #: Linear RGB albedo of the body (an Aeshna-like dark green by default).
+    body_color: tuple[float, float, float] = opt((0.10, 0.26, 0.16), Spec(float, n=3, lo=0.0, hi=0.98))
+    #: 1 keeps body_color; towards 0 the body fades into the white backdrop's albedo, making the
+    #: subject harder to separate from it.
+    body_contrast: float = opt(1.0, Spec(float, lo=0.0, hi=1.0))
+    #: Opacity of the wing membrane between the veins (veins are opaque).
+    wing_opacity: float = opt(0.25, Spec(float, lo=0.0, hi=1.0))
+    #: Distance between the two markers' centres, and each marker's side.
+    marker_distance_mm: float = opt(42.0, Spec(float, lo=5.0, hi=200.0))
+    marker_size_mm: float = opt(14.0, Spec(float, lo=2.0, hi=50.0))
 
 
 @dataclass(frozen=True)
@@ -73,12 +95,12 @@ class MarkerLayout:
         return np.column_stack([centre[0] + xy[:, 0], centre[1] + xy[:, 1], np.full(len(xy), centre[2])])
 
 
-def base_length(scene: SceneOptions) -> float:
+def base_length(scene: DragonflyOptions) -> float:
     # Wide margins: the mount's edges (white top on cork) must be far from the markers' rows.
     return scene.marker_distance_mm + scene.marker_size_mm + 16.0
 
 
-def markers(scene: SceneOptions) -> MarkerLayout:
+def markers(scene: DragonflyOptions) -> MarkerLayout:
     d, s = scene.marker_distance_mm, scene.marker_size_mm
     z = BASE_HEIGHT_MM + 0.02  # printed on the top, just above it
     h = s / 2 - MARKER_INSET_FRACTION * s
@@ -86,16 +108,16 @@ def markers(scene: SceneOptions) -> MarkerLayout:
                         0.065 * s, s)
 
 
-def target_point(scene: SceneOptions) -> np.ndarray:
+def target_point(scene: DragonflyOptions) -> np.ndarray:
     return np.array([0.0, 0.0, 0.55 * THORAX_Z_MM])
 
 
-def diagonal_mm(scene: SceneOptions) -> float:
+def diagonal_mm(scene: DragonflyOptions) -> float:
     """Size of the subject for relative errors: the diagonal of its bounding box."""
     return float(np.linalg.norm([max(base_length(scene), 48.0), 2 * WING_SPAN_MM, THORAX_Z_MM + 4]))
 
 
-def body_albedo(scene: SceneOptions) -> np.ndarray:
+def body_albedo(scene: DragonflyOptions) -> np.ndarray:
     c = np.asarray(scene.body_color, float)
     return WHITE + scene.body_contrast * (c - WHITE)
 
@@ -220,7 +242,7 @@ def wing_texture(rng: np.random.Generator, opacity: float, size=(160, 640)):
     return np.ascontiguousarray(rgb[::-1]), np.ascontiguousarray(alpha[::-1])
 
 
-def marker_texture(scene: SceneOptions, seed: int, px_per_mm: float = 48.0) -> np.ndarray:
+def marker_texture(scene: DragonflyOptions, seed: int, px_per_mm: float = 48.0) -> np.ndarray:
     """White square with the ring of black dots and a random speckle inside it (RGB albedo).
 
     Identical dots on white would have near-identical SIFT descriptors, which the matcher
@@ -228,8 +250,6 @@ def marker_texture(scene: SceneOptions, seed: int, px_per_mm: float = 48.0) -> n
     so its keypoint stays at its centre) and a random speckle fills the inside of the ring
     (never outside it), so every dot's neighbourhood is unique.
     """
-    from .scene import pattern
-
     rng = np.random.default_rng(seed)
     lay = markers(scene)
     n = int(round(lay.size * px_per_mm))
@@ -266,11 +286,12 @@ def banded(pattern: np.ndarray, colour: np.ndarray, bands: int, light: float, co
 # The scene
 
 
-def shapes(scene: SceneOptions, mi, folder: Path, bitmap) -> tuple[dict, dict]:
+def shapes(scene: DragonflyOptions, mi, folder: Path, bitmap) -> tuple[dict, dict]:
     """Mitsuba shape dicts of the mount, markers and specimen (ids prefixed by their part),
-    with the wings opaque, and each wing's opacity map (see :class:`harness.scene.Renderer`)."""
-    from .scene import pattern
+    with the wings opaque, and each wing's opacity map (see :meth:`Dragonfly.render`).
 
+    Its patterns come from a generator of its own seeded by ``texture_seed`` (not the rig's), so
+    the turntable's pattern is the same with and without the specimen."""
     rng = np.random.default_rng(scene.texture_seed)
     body = body_albedo(scene)
     d: dict = {}
@@ -352,7 +373,7 @@ def shapes(scene: SceneOptions, mi, folder: Path, bitmap) -> tuple[dict, dict]:
     return d, opacity
 
 
-def ground_truth_points(scene: SceneOptions, per_mm2: float = 0.6, seed: int = 0):
+def ground_truth_points(scene: DragonflyOptions, per_mm2: float = 0.6, seed: int = 0):
     """Object-frame points for the ground-truth model, with part names: every marker dot's
     centre (where a feature on a dot is) and a sample of the mount's cork sides."""
     rng = np.random.default_rng(seed)
@@ -371,3 +392,164 @@ def ground_truth_points(scene: SceneOptions, per_mm2: float = 0.6, seed: int = 0
     pts.append(np.column_stack([x, yy, zz]))
     parts += ["mount"] * n
     return np.concatenate(pts), parts
+
+
+# --------------------------------------------------------------------------------------------
+# Measurement
+
+
+def marker_edges(a: np.ndarray, b: np.ndarray, window: float = 0.08, support: int = 3,
+                 ring_ratio: float | None = None, tolerance: float = 0.25) -> tuple[float, float, dict]:
+    """Inner- and outer-edge distances between two planar markers from their points (any units).
+
+    Both markers' points are fitted by one robust plane; the marker axis is the in-plane
+    direction from marker A's ring centre to B's (each the midpoint of its rows, both ways,
+    refined from the medians). Along it, each marker's edge rows are
+    its extreme points: an edge is the median coordinate of the outermost run of at least
+    ``support`` points lying within ``window`` x that marker's extent, which picks the row of
+    dots there, is robust to a missing dot, and skips an isolated mis-triangulated stray
+    beyond the row. With the printed design's ``ring_ratio`` = (outer - inner) / (outer + inner)
+    (row spacing over centre distance), ``details["resolved"]`` says whether the measured
+    ratio is within ``tolerance`` of it: a plausibility gate only (it never enters the value);
+    when the dots were not reconstructed the rows found are the speckle's and it fails.
+    Returns ``(inner, outer, details)``.
+    """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) < 3 or len(b) < 3:
+        raise ValueError(f"each marker needs at least 3 points, got {len(a)} and {len(b)}")
+    n, _, inliers = fit_plane(np.concatenate([a, b]))
+    a, b = a[inliers[:len(a)]], b[inliers[len(a):]]  # off-plane points are mis-triangulated
+    # In-plane coordinates: e1 roughly from A to B, e2 across.
+    d = np.median(b, axis=0) - np.median(a, axis=0)
+    e1 = d - (d @ n) * n
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    pa, pb = np.c_[a @ e1, a @ e2], np.c_[b @ e1, b @ e2]
+
+    def edge(t: np.ndarray, high: bool) -> float:
+        # The row is the outermost run of at least `support` points within the window: an
+        # isolated stray beyond it is skipped, a row with a missing dot is still found.
+        t = np.sort(-t if high else t)
+        w = window * (t[-1] - t[0])
+        for i in range(len(t)):
+            run = t[(t >= t[i]) & (t <= t[i] + w)]
+            if len(run) >= min(support, len(t)):
+                return float(-np.median(run) if high else np.median(run))
+        return float(-t[0] if high else t[0])
+
+    def centre(p: np.ndarray, u: np.ndarray) -> np.ndarray:
+        v = np.array([-u[1], u[0]])
+        tu, tv = p @ u, p @ v
+        return 0.5 * (edge(tu, False) + edge(tu, True)) * u + 0.5 * (edge(tv, False) + edge(tv, True)) * v
+
+    # The axis joins the two rings' centres (midpoints of their rows both ways), refined twice
+    # from the first guess; rows are then located along it.
+    u = np.array([1.0, 0.0])
+    for _ in range(3):
+        u = centre(pb, u) - centre(pa, u)
+        u /= np.linalg.norm(u)
+    ta, tb = pa @ u, pb @ u
+    a_in, a_out, b_in, b_out = edge(ta, True), edge(ta, False), edge(tb, False), edge(tb, True)
+    axis = u[0] * e1 + u[1] * e2
+    inner, outer = b_in - a_in, b_out - a_out
+    resolved = True
+    if ring_ratio is not None:
+        # Each ring's row spacing against the centre distance, both from the points, beside the
+        # printed design's: when the dots were not reconstructed the "rows" found are the
+        # speckle's edges, about half as far apart.
+        measured = (outer - inner) / (outer + inner)
+        resolved = abs(measured / ring_ratio - 1) <= tolerance
+    return inner, outer, {"axis": axis, "normal": n, "resolved": resolved}
+
+
+def measure_markers(points: PointTruth, known: dict[str, float]) -> dict:
+    """The dragonfly scene's lengths: inner-edge distance scaled by the outer-edge distance.
+
+    As in the paper, the outer distance is the normaliser (it gets no error of its own) and
+    the inner distance is the evaluated length: ``pct_error_inner`` is Eq. 6 on it.
+    """
+    a, b = points.of("marker_a"), points.of("marker_b")
+    row = {"length_inner_mm": math.nan, "length_outer_mm": math.nan, "pct_error_inner": math.nan,
+           "mean_abs_pct_error": math.nan, "reference_length": "outer",
+           "points_marker_a": len(a), "points_marker_b": len(b), "measure_notes": ""}
+    if len(a) < 6 or len(b) < 6:
+        row["measure_notes"] = f"too few points on the markers: A {len(a)}, B {len(b)}"
+        return row
+    design = (known["outer"] - known["inner"]) / (known["outer"] + known["inner"])
+    inner, outer, details = marker_edges(a, b, ring_ratio=design)
+    if not details["resolved"]:
+        row["measure_notes"] = (f"marker rows not resolved (A {len(a)}, B {len(b)} points): the ring spacing "
+                                f"found is over 25 % off the printed design's, so the dots were not reconstructed")
+        return row
+    scale = known["outer"] / outer
+    row["length_inner_mm"], row["length_outer_mm"] = scale * inner, known["outer"]
+    row["pct_error_inner"] = percent_error(known["inner"], scale * inner)
+    row["mean_abs_pct_error"] = abs(row["pct_error_inner"])
+    return row
+
+
+# --------------------------------------------------------------------------------------------
+# The subject
+
+
+class Dragonfly(Subject):
+    """The paper's pinned dragonfly with two printed markers on its mount."""
+
+    name = "dragonfly"
+    Options = DragonflyOptions
+    #: Bumped whenever the generated specimen or markers change.
+    VERSION = 1
+    parts = PARTS
+    references = ("outer",)
+
+    @classmethod
+    def check(cls, options: DragonflyOptions) -> list[tuple[str, str]]:
+        if options.marker_size_mm >= 0.8 * options.marker_distance_mm:
+            return [("scene.marker_size_mm", f"{options.marker_size_mm:g} must be under 0.8 x marker_distance_mm "
+                                             f"({options.marker_distance_mm:g}) so the markers' inner edges stay apart")]
+        return []
+
+    def turntable_radius_mm(self) -> float:
+        return TURNTABLE_RADIUS_MM
+
+    def look_at_mm(self) -> np.ndarray:
+        return target_point(self.options)
+
+    def diagonal_mm(self) -> float:
+        return diagonal_mm(self.options)
+
+    def footprint_radius_mm(self) -> float:
+        return math.hypot(base_length(self.options) / 2, BASE_DEPTH_MM / 2) + 3.0
+
+    def shapes(self, ctx) -> dict[str, dict]:
+        d, self._opacity = shapes(self.options, ctx.mi, ctx.folder, ctx.bitmap)
+        return d
+
+    def opacity(self) -> dict[str, np.ndarray]:
+        return self._opacity
+
+    def render(self, view):
+        """The wing membranes are semi-transparent. Mitsuba's direct integrator stops at the first
+        surface, and a path tracer that passes through them also adds indirect light whose Monte
+        Carlo grain would swamp the sensor model. So a view is composited from two noise-free
+        direct renders: with the wings opaque (A) and without them (B), as
+        ``alpha * A + (1 - alpha) * B`` on the wings (alpha from their opacity map at each pixel
+        centre), and with the membrane's mean opacity as the strength of their shadows elsewhere.
+        Antialiased wing edges blend as rendered."""
+        rgb = view.radiance(view.load())
+        rgb_b = view.radiance(view.load(omit=("wing",)))
+        position, labels, alpha = view.labelled()
+        on_wing = (labels == view.part_ids["wing"])[..., None]
+        a = np.where(on_wing, alpha[..., None], self.options.wing_opacity)
+        return (a * rgb + (1 - a) * rgb_b).astype(np.float32), position, labels
+
+    def known_lengths(self) -> dict[str, float]:
+        lay = markers(self.options)
+        return {"outer": lay.outer_mm, "inner": lay.inner_mm}
+
+    def truth_points(self) -> TruthPoints:
+        X, parts = ground_truth_points(self.options)
+        return TruthPoints(X, tuple(parts))
+
+    def measure(self, points: PointTruth, known: dict[str, float], reference: str) -> dict:
+        return measure_markers(points, known)

@@ -1,0 +1,302 @@
+"""One cell of a sweep: a configuration and seed run through its stages into one table row.
+
+The stages (:data:`STAGES`) run in order by one small loop: ``capture`` (Mitsuba renders and the
+sensor model), ``preprocess`` (the image chain), ``reconstruction`` (pycolmap's extraction,
+matching and mapping, and the model's statistics) and ``measurement`` (the subject's lengths and
+the alignment to ground truth). Each stage is a function of the cell's state and its own
+options, and adds its columns to the row.
+
+Failure is data: a stage that raises gives a row with status ``failed``, its stage and reason,
+and the sweep goes on. A fault of the machine is not data: it raises
+:class:`~harness.errors.EnvironmentFault` and records nothing. A cell whose ``record.json``
+exists for the same configuration hash is not run again, so an interrupted sweep resumes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from . import __version__, logger
+from .capture import CaptureResult, make_capture, preprocess_key
+from .config import Cell
+from .options import config_hash
+from .errors import CacheCorrupt, EnvironmentFault, is_environment_error
+from .layout import PROVENANCE_FILE, Layout, atomic_write_text
+from .measure import Truth, measure_reconstruction
+from .options import CaptureOptions, MeasurementOptions, PreprocessStep, ReconstructionOptions
+from .preprocess import preprocess_folder
+from .reconstruct import StageError
+from .reconstruct import main as reconstruct
+from .results import base_row, clean_row
+from .stats import database_statistics, model_statistics
+
+#: Keys a record must have to be taken as a cell's finished outcome.
+RECORD_KEYS = ("cell_id", "config_hash", "seed", "status", "failure_stage", "failure_reason")
+#: How often a cell whose cached inputs were found damaged is rerun after healing them.
+MAX_HEALS = 2
+
+
+def _versions() -> dict:
+    import mitsuba
+    import pycolmap
+
+    from .variant import choose_variant
+
+    return {"harness_version": __version__, "pycolmap_version": pycolmap.__version__,
+            "mitsuba_version": mitsuba.__version__, "mitsuba_variant": choose_variant(),
+            "python_version": platform.python_version()}
+
+
+# --------------------------------------------------------------------------------------------
+# The stages
+
+
+@dataclass
+class CellState:
+    """What the stages of one cell hand on to each other."""
+
+    cell: Cell
+    layout: Layout
+    cache: Any  # a harness.cache.StageCache, or None to recompute features and matches
+    row: dict
+    capture: CaptureResult | None = None
+    preprocessed: Path | None = None
+    model: Any = None  # the measured pycolmap.Reconstruction
+    n_models: int = 0
+
+    @property
+    def folder(self) -> Path:
+        return self.layout.cell_dir(self.cell.cell_id)
+
+    @property
+    def inputs(self) -> tuple[Path | None, Path | None]:
+        """The cached folders the cell reads, each guarded by its manifest."""
+        return (self.capture.path if self.capture else None), self.preprocessed
+
+
+def capture_stage(state: CellState, options: CaptureOptions) -> None:
+    """The render folder of (scene, capture, seed): renders and the sensor model, cached."""
+    c = state.cell.config
+    t0 = time.perf_counter()
+    cap = make_capture(state.layout, c.scene, options, c.seed)
+    state.capture = cap
+    state.row.update(seconds_render=cap.seconds_render, seconds_capture=time.perf_counter() - t0,
+                     render_dir=str(cap.path), capture_key=cap.path.name)
+
+
+def preprocess_stage(state: CellState, steps: tuple[PreprocessStep, ...]) -> None:
+    """The capture's images through the chain, made (or remade, when damaged) under a lock."""
+    import cv2
+
+    from .cache import ensure_folder
+    from .integrity import write_manifest
+
+    t0 = time.perf_counter()
+    key = preprocess_key(state.cell.config)
+    pre = state.layout.preprocessed_dir(key)
+
+    def build():
+        preprocess_folder(state.capture.path / "images", pre / "images", steps)
+        write_manifest(pre, {"preprocess_key": key})
+
+    ensure_folder(state.layout.cache, "preprocessed", key, pre, build)
+    state.preprocessed = pre
+    state.row["seconds_preprocess"] = time.perf_counter() - t0
+    first = cv2.imread(str(next((pre / "images").glob("*.png"))), cv2.IMREAD_UNCHANGED)
+    state.row["image_width"], state.row["image_height"] = first.shape[1], first.shape[0]
+
+
+def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> None:
+    """Extraction, matching and mapping with pycolmap; the database's and model's statistics."""
+    import pycolmap
+
+    row, folder = state.row, state.folder
+    try:
+        result = reconstruct(state.preprocessed / "images", folder, options, state.cell.config.seed,
+                             cache=state.cache)
+    finally:
+        if (folder / "database.db").exists():
+            row.update(database_statistics(folder / "database.db"))
+    for k, v in result.seconds.items():
+        row[f"seconds_{k}"] = v
+    row["images_extracted"] = result.counts.get("extracted")
+    row["pairs_matched"] = result.counts.get("matched_pairs")
+    row["n_models"] = state.n_models = result.n_models
+    row["initial_pair"] = " ".join(result.initial_pair) if result.initial_pair else ""
+    row["model_dir"] = str(result.model_dir)
+    cap = state.capture
+    atomic_write_text(folder / PROVENANCE_FILE, json.dumps(
+        {"capture_key": cap.path.name, "render_dir": str(cap.path), "cell_id": state.cell.cell_id,
+         "config_hash": row["config_hash"]}, indent=1, sort_keys=True))
+    state.model = pycolmap.Reconstruction(str(result.model_dir))
+    row.update(model_statistics(state.model))
+
+
+def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
+    """The subject's lengths and the alignment to ground truth; a model too partial to measure
+    is a failed cell, not an ok row with a blank error."""
+    row = state.row
+    t0 = time.perf_counter()
+    # The capture was verified when the cell started and is verified again when it ends.
+    row.update(measure_reconstruction(state.model, Truth(state.capture.path, verify=False), options.reference))
+    row["seconds_measure"] = time.perf_counter() - t0
+    if state.n_models > 1:
+        row["measure_notes"] = (row.get("measure_notes", "") + "; " if row.get("measure_notes") else "") + \
+            f"split reconstruction: {state.n_models} models, the largest measured"
+    error = row.get("mean_abs_pct_error")
+    if not math.isfinite(error if error is not None else math.nan):
+        row.update(status="failed", failure_stage="measurement", failure_kind="scientific",
+                   failure_reason=f"lengths unmeasurable, {row.get('registered', 0)} of "
+                                  f"{state.cell.config.capture.n_views} views registered: "
+                                  f"{row.get('measure_notes', '')}"[:400])
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One step of a cell: its name in the table, the CellConfig field holding its options,
+    and the function that runs it."""
+
+    name: str
+    section: str
+    run: Callable[[CellState, Any], None]
+
+
+STAGES = (
+    Stage("capture", "capture", capture_stage),
+    Stage("preprocess", "preprocess", preprocess_stage),
+    Stage("reconstruction", "reconstruction", reconstruction_stage),
+    Stage("measurement", "measurement", measurement_stage),
+)
+
+
+# --------------------------------------------------------------------------------------------
+# Running a cell
+
+
+def saved_record(cell: Cell, layout: Layout) -> dict | None:
+    """The cell's record when it exists, is whole and is for the same configuration, else None
+    (a damaged or foreign record is set aside with a warning and the cell runs again)."""
+    from .integrity import read_sealed_json
+
+    record = layout.cell_dir(cell.cell_id) / "record.json"
+    try:
+        saved = read_sealed_json(record)
+    except FileNotFoundError:
+        return None
+    except (CacheCorrupt, OSError) as exc:
+        logger.warning("cell %s: its record is damaged and the cell will run again (%s)", cell.cell_id, exc)
+        return None
+    if any(k not in saved for k in RECORD_KEYS) or saved.get("status") not in ("ok", "failed"):
+        logger.warning("cell %s: its record lacks %s; the cell will run again", cell.cell_id,
+                       ", ".join(k for k in RECORD_KEYS if k not in saved) or "a valid status")
+        return None
+    return saved if saved.get("config_hash") == config_hash(cell.config) else None
+
+
+def write_record(cell: Cell, layout: Layout, row: dict) -> dict:
+    from .integrity import write_sealed_json
+
+    # Key order is kept (not sorted) so a resumed sweep writes the table with the same columns.
+    row = clean_row(row)
+    write_sealed_json(layout.cell_dir(cell.cell_id) / "record.json", row)
+    return row
+
+
+def run_cell(cell: Cell, layout: Layout, cache: bool = True) -> dict:
+    """Run one cell end to end, write its ``record.json`` and return its row.
+
+    Never raises for a scientific failure: that is a row with status ``failed``. A damaged
+    cache entry is recomputed and the cell rerun; a fault of the machine (disk full, a refused
+    permission, an entry that stays damaged) raises :class:`EnvironmentFault` and records
+    nothing, so the next run retries the cell. Holds the cell folder's lock, so two processes
+    never work on one cell; a cell another process finished meanwhile is returned as recorded.
+    ``cache=False`` recomputes features and matches.
+    """
+    from .cache import StageCache, lock
+
+    cell_dir = layout.cell_dir(cell.cell_id)
+    cell_dir.mkdir(parents=True, exist_ok=True)
+    with lock(cell_dir / ".lock"):
+        done = saved_record(cell, layout)
+        if done is not None:
+            return done
+        for attempt in range(MAX_HEALS + 1):
+            try:
+                row = _run_stages(cell, layout, StageCache(layout.cache) if cache else None)
+                break
+            except CacheCorrupt as exc:
+                if attempt == MAX_HEALS:
+                    raise EnvironmentFault(f"cell {cell.cell_id}: a cache entry is still damaged after being "
+                                           f"recomputed {MAX_HEALS} times ({exc}); is the disk failing?") from exc
+                logger.warning("cell %s: damaged input, recomputed and rerun: %s", cell.cell_id, exc)
+        try:
+            return write_record(cell, layout, row)
+        except OSError as exc:
+            raise EnvironmentFault(f"cell {cell.cell_id}: cannot write its record: {exc}") from exc
+
+
+def _damaged(*folders: Path | None) -> list[str]:
+    from .integrity import verify_manifest
+
+    return [p for f in folders if f is not None for p in verify_manifest(f)]
+
+
+def _check_inputs(*folders: Path | None) -> None:
+    """Raise CacheCorrupt for the first of ``folders`` that no longer matches its manifest."""
+    for folder in folders:
+        problems = _damaged(folder) if folder is not None else []
+        if problems:
+            raise CacheCorrupt(folder, "; ".join(problems[:3]))
+
+
+def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
+    """The cell's row: every stage in order; the first that raises ends the cell as failed."""
+    state = CellState(cell, layout, cache, base_row(cell))
+    row = state.row
+    t_cell = time.perf_counter()
+    stage = STAGES[0]
+    try:
+        for stage in STAGES:
+            stage.run(state, getattr(cell.config, stage.section))
+        # COLMAP and the measurement read these files after they were checked: one that changed
+        # meanwhile (deleted, rewritten) would make a plausible row from the wrong images.
+        _check_inputs(*state.inputs)
+    except Exception as exc:  # failure is data, unless the machine or a cache entry is at fault
+        if isinstance(exc, CacheCorrupt):
+            raise
+        if is_environment_error(exc, state.folder, layout.cache):
+            raise EnvironmentFault(f"cell {cell.cell_id}, stage {stage.name}: {type(exc).__name__}: {exc}") from exc
+        try:  # an input changed under the cell (deleted or edited mid-run): heal, rerun
+            _check_inputs(*state.inputs)
+        except CacheCorrupt as damaged:
+            raise damaged from exc
+        if isinstance(exc, StageError):
+            row.update(status="failed", failure_stage=exc.stage, failure_reason=exc.reason,
+                       failure_kind="scientific")
+        else:
+            row.update(status="failed", failure_stage=stage.name, failure_reason=f"{type(exc).__name__}: {exc}",
+                       failure_kind="scientific")
+            (state.folder / "traceback.txt").write_text(traceback.format_exc())
+            logger.warning("cell %s failed in %s: %s", cell.cell_id, stage.name, exc)
+    if row["status"] == "failed" and "registered" not in row:
+        row.update(model_statistics(None))
+    row["seconds_cell"] = time.perf_counter() - t_cell
+    row.update(_versions())
+    return row
+
+
+def failed_row(cell: Cell, stage: str, reason: str, seconds: float | None = None) -> dict:
+    """The row of a cell that never returned one of its own (timed out, or its process died)."""
+    row = base_row(cell)
+    row.update(status="failed", failure_stage=stage, failure_reason=reason, failure_kind="process")
+    row.update(model_statistics(None))
+    row["seconds_cell"] = seconds
+    row.update(_versions())
+    return row

@@ -1,0 +1,251 @@
+"""Option dataclasses: the single source of every option's default, type and range.
+
+Each option is a dataclass field whose metadata holds a :class:`Spec` (how a sweep file's value
+is checked). :mod:`harness.config` parses sweep files into these; a subject's own options
+(:mod:`harness.subjects`) are declared the same way. Nothing here parses files or imports the
+pipeline, so every module can import it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+#: Seeds are 32-bit for COLMAP's random generator.
+MAX_SEED = 2**31 - 1
+#: Surface patterns a subject or the turntable can carry (see harness.subjects.textures).
+TEXTURES = ("speckle", "noise", "plain")
+
+def _num(x: float) -> str:
+    """A bound as a person writes it: 2147483647 and 1000000, not 2.14748e+09 and 1e+06."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
+# --------------------------------------------------------------------------------------------
+# Field specifications: the dataclasses are the single source of defaults, types and ranges.
+
+
+@dataclass(frozen=True)
+class Spec:
+    """How one option is checked. ``n`` is the length of a vector option (None for scalars)."""
+
+    kind: type
+    n: int | None = None
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple | None = None
+    sweep: bool = True
+    optional: bool = False
+    check: Callable[[Any], str | None] | None = None
+
+    def accepted(self) -> str:
+        if self.choices is not None:
+            what = "one of " + ", ".join(repr(c) for c in self.choices)
+        else:
+            what = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}[
+                self.kind
+            ]
+            if self.lo is not None or self.hi is not None:
+                lo = "" if self.lo is None else ("(" if self.lo_open else "[") + _num(self.lo)
+                hi = "" if self.hi is None else _num(self.hi) + (")" if self.hi_open else "]")
+                if self.lo is None:
+                    what += f" {'<' if self.hi_open else '<='} {_num(self.hi)}"
+                elif self.hi is None:
+                    what += f" {'>' if self.lo_open else '>='} {_num(self.lo)}"
+                else:
+                    what += f" in {lo}, {hi}"
+        if self.n is not None:
+            what = f"a list of {self.n} values, each {what}"
+        if self.optional:
+            what += ", or null"
+        return what
+
+    def coerce(self, value: Any) -> tuple[Any, str | None]:
+        """Return ``(value, None)`` converted to the option's type, or ``(None, why)``."""
+        if value is None and self.optional:
+            return None, None
+        if self.n is not None:
+            if not isinstance(value, (list, tuple)) or len(value) != self.n:
+                return None, f"expected {self.accepted()}"
+            items = []
+            for v in value:
+                c, why = self._coerce_scalar(v)
+                if why:
+                    return None, why
+                items.append(c)
+            return tuple(items), None
+        return self._coerce_scalar(value)
+
+    def _coerce_scalar(self, v: Any) -> tuple[Any, str | None]:
+        bad = None, f"expected {self.accepted()}"
+        if self.kind is bool:
+            return (v, None) if isinstance(v, bool) else bad
+        if self.kind in (int, float):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                return bad
+            if self.kind is int:
+                if isinstance(v, float) and not v.is_integer():
+                    return bad
+                v = int(v)
+            else:
+                v = float(v)
+                if not math.isfinite(v):
+                    return bad
+            if self.lo is not None and (v < self.lo or (self.lo_open and v == self.lo)):
+                return bad
+            if self.hi is not None and (v > self.hi or (self.hi_open and v == self.hi)):
+                return bad
+        elif self.kind is str:
+            if not isinstance(v, str):
+                return bad
+        if self.choices is not None and v not in self.choices:
+            return bad
+        if self.check is not None:
+            why = self.check(v)
+            if why:
+                return None, why
+        return v, None
+
+
+def opt(default: Any, spec: Spec) -> Any:
+    return field(default=default, metadata={"spec": spec})
+
+
+def _odd_positive(v: int) -> str | None:
+    return None if v >= 1 and v % 2 == 1 else "expected an odd integer >= 1"
+
+
+@dataclass(frozen=True, kw_only=True)
+class CaptureOptions:
+    """The fixed camera and sensor. Views cover one revolution: ``floor(360 / angle_step)``."""
+
+    #: Turntable rotation between consecutive views, in degrees.
+    angle_step: float = opt(9.0, Spec(float, lo=0.0, hi=180.0, lo_open=True))
+    #: Image width and height in pixels (the paper's sensor is 2048 x 1536).
+    resolution: tuple[int, int] = opt((2048, 1536), Spec(int, n=2, lo=16, hi=16384))
+    #: Horizontal field of view of the lens, degrees.
+    fov_deg: float = opt(30.0, Spec(float, lo=1.0, hi=120.0))
+    #: Distance from the camera to the turntable axis at the subject's mid-height.
+    distance_mm: float = opt(230.0, Spec(float, lo=1.0, lo_open=True, hi=100000.0))
+    #: Camera elevation above the turntable plane, degrees.
+    elevation_deg: float = opt(25.0, Spec(float, lo=-80.0, hi=80.0))
+    #: Monte Carlo samples per pixel of the Mitsuba render.
+    spp: int = opt(16, Spec(int, lo=1, hi=4096))
+    #: Read noise: standard deviation as a fraction of full scale.
+    noise: float = opt(0.01, Spec(float, lo=0.0, hi=0.5))
+    #: Electrons at full scale, which sets the shot noise; 0 disables shot noise.
+    full_well: float = opt(20000.0, Spec(float, lo=0.0, hi=1e7))
+    #: Exposure multiplier applied to scene radiance before the sensor clips at 1.
+    exposure: float = opt(1.0, Spec(float, lo=0.0, lo_open=True, hi=100.0))
+    #: Thin-lens aperture radius; 0 is a pinhole (everything in focus).
+    aperture_mm: float = opt(0.0, Spec(float, lo=0.0, hi=100.0))
+    #: Focus distance; null focuses on the turntable axis.
+    focus_mm: float | None = opt(None, Spec(float, lo=1.0, hi=100000.0, optional=True))
+    #: Radial distortion of the lens, COLMAP's SIMPLE_RADIAL k1 (normalised coordinates).
+    k1: float = opt(0.0, Spec(float, lo=-0.5, hi=0.5))
+
+    @property
+    def n_views(self) -> int:
+        # The tolerance keeps 360 / 7.2 = 50 views exact despite binary floating point.
+        return int(math.floor(360.0 / self.angle_step + 1e-9))
+
+
+_PYCOLMAP_SECTIONS = {
+    # sweep-file section -> name of the pycolmap options class its keys are checked against
+    "sift": "SiftExtractionOptions",
+    "matching": "SiftMatchingOptions",
+    "verification": "TwoViewGeometryOptions",
+    "mapper": "IncrementalPipelineOptions",
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReconstructionOptions:
+    """Structure-from-motion with pycolmap. The four dict sections pass straight to pycolmap."""
+
+    #: ``sequential``: each view with its ``overlap`` successors around the ring, including
+    #: the wrap-around from the last view to the first; ``exhaustive``: every pair.
+    matcher: str = opt("sequential", Spec(str, choices=("sequential", "exhaustive")))
+    overlap: int = opt(3, Spec(int, lo=1, hi=1000))
+    camera_model: str = opt(
+        "SIMPLE_RADIAL",
+        Spec(str, choices=("SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV")),
+    )
+    max_num_features: int = opt(8192, Spec(int, lo=16, hi=1_000_000))
+    #: Threads per cell for extraction, matching and mapping. 1 makes RANSAC deterministic.
+    num_threads: int = opt(1, Spec(int, lo=1, hi=256))
+    sift: tuple = ()
+    matching: tuple = ()
+    verification: tuple = ()
+    mapper: tuple = ()
+
+
+@dataclass(frozen=True, kw_only=True)
+class MeasurementOptions:
+    """How lengths are measured on the reconstruction."""
+
+    #: The length the model is scaled to (SfM has no scale); it gets no error of its own. Null
+    #: takes the subject's own (the cuboid's y1, the dragonfly markers' outer distance); the
+    #: accepted names are the subject's lengths that may be a reference.
+    reference: str | None = opt(None, Spec(str, optional=True))
+
+
+@dataclass(frozen=True)
+class PreprocessStep:
+    """One image operation of the chain, by registered name, with its parameters."""
+
+    op: str
+    params: tuple[tuple[str, Any], ...]
+
+    def kwargs(self) -> dict[str, Any]:
+        return dict(self.params)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CellConfig:
+    """Everything that determines one grid cell's result, seed included."""
+
+    name: str
+    scene: Any  # the subject's options (a harness.subjects.SubjectOptions)
+    capture: CaptureOptions
+    preprocess: tuple[PreprocessStep, ...]
+    reconstruction: ReconstructionOptions
+    measurement: MeasurementOptions
+    seed: int
+
+    def to_dict(self) -> dict:
+        return to_jsonable(self)
+
+
+# --------------------------------------------------------------------------------------------
+# Hashing
+
+
+def to_jsonable(obj: Any) -> Any:
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, PreprocessStep):
+        return {"op": obj.op, **{k: to_jsonable(v) for k, v in obj.params}}
+    if isinstance(obj, tuple) and obj and all(
+        isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], str) for p in obj
+    ):
+        return {k: to_jsonable(v) for k, v in obj}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    return obj
+
+
+def stable_hash(obj: Any, length: int = 12) -> str:
+    """Hash of a JSON-able value that depends only on its content (sorted keys)."""
+    text = json.dumps(to_jsonable(obj), sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:length]
+
+
+def config_hash(config: CellConfig) -> str:
+    return stable_hash(config)

@@ -1,0 +1,93 @@
+"""The results table and the plan of a sweep: the columns a cell's row starts with, the table
+written atomically in cell order, the work a sweep implies before any is done, and the guard
+that keeps one results folder to one configuration of one sweep."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .capture import capture_key, preprocess_key, render_key, view_angles
+from .config import Cell, ConfigError, Sweep
+from .options import config_hash, to_jsonable
+from .layout import Layout, atomic_write_text
+from .preprocess import describe_steps
+
+#: The table's leading columns, in order; the rest follow in the order cells produced them.
+FIRST_COLUMNS = ["cell_id", "seed", "status", "failure_stage", "failure_kind", "failure_reason", "angle_step",
+                 "n_views", "registered", "mean_abs_pct_error"]
+
+
+def axis_column(path: str) -> str:
+    """Column name of a swept key path: ``preprocess[1].clip_limit`` -> ``preprocess_1_clip_limit``."""
+    return path.replace("[", "_").replace("]", "").replace(".", "_")
+
+
+def base_row(cell: Cell) -> dict:
+    """The identifying columns of a cell's row, before any stage ran."""
+    c = cell.config
+    row: dict = {"cell_id": cell.cell_id, "config_hash": config_hash(c), "seed": c.seed}
+    for path, value in cell.axis_values:
+        row[axis_column(path)] = list(value) if isinstance(value, tuple) else value
+    row.update({"angle_step": c.capture.angle_step, "n_views": c.capture.n_views,
+                "preprocess": describe_steps(c.preprocess), "matcher": c.reconstruction.matcher,
+                "num_threads": c.reconstruction.num_threads,
+                "status": "ok", "failure_stage": "", "failure_reason": "", "failure_kind": ""})
+    return row
+
+
+def clean_row(row: dict) -> dict:
+    """JSON-safe copy: NaN becomes null, numpy scalars plain numbers."""
+    out = {}
+    for k, v in row.items():
+        if isinstance(v, (np.floating, float)):
+            v = None if not math.isfinite(float(v)) else float(v)
+        elif isinstance(v, np.integer):
+            v = int(v)
+        out[k] = v
+    return out
+
+
+def write_table(rows: list[dict], layout: Layout) -> None:
+    df = pd.DataFrame([clean_row(r) for r in rows])
+    cols = [c for c in FIRST_COLUMNS if c in df.columns] + [c for c in df.columns if c not in FIRST_COLUMNS]
+    atomic_write_text(layout.table, df[cols].to_csv(index=False))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The work a sweep implies, before any is done."""
+
+    cells: int
+    renders: int  # distinct (scene, optics, angle) Mitsuba renders
+    captures: int
+    preprocessed: int
+    reconstructions: int
+
+
+def plan(sweep: Sweep) -> Plan:
+    renders = {(render_key(c.config.scene, c.config.capture), a)
+               for c in sweep.cells for a in view_angles(c.config.capture)}
+    captures = {capture_key(c.config.scene, c.config.capture, c.config.seed) for c in sweep.cells}
+    pre = {preprocess_key(c.config) for c in sweep.cells}
+    return Plan(len(sweep.cells), len(renders), len(captures), len(pre), len(sweep.cells))
+
+
+def prepare(sweep: Sweep, layout: Layout, overwrite: bool) -> None:
+    """Refuse a results folder holding another configuration of this sweep (unless
+    ``overwrite``); save the sweep (presets expanded) and every cell's resolved configuration."""
+    resolved = {"name": sweep.name, "cells": [
+        {"cell_id": c.cell_id, "config": to_jsonable(c.config)} for c in sweep.cells]}
+    text = json.dumps(resolved, indent=1, sort_keys=True)
+    if layout.resolved.exists() and layout.resolved.read_text() != text and not overwrite:
+        raise ConfigError([f"{layout.results}: holds results of a different configuration of "
+                           f"this sweep; use --overwrite to replace them, or --out elsewhere"])
+    layout.results.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(layout.resolved, text)
+    import yaml
+
+    atomic_write_text(layout.sweep_file, yaml.safe_dump(sweep.document, sort_keys=False))

@@ -1,0 +1,291 @@
+"""The turntable rig in Mitsuba 3: camera, turntable disc, white table top and backdrop, lamp.
+
+Everything is expressed in the object frame (millimetres; z up along the turntable axis; the
+turntable's top at z = 0). Turning the table by angle theta is rendered as the equivalent motion
+of everything that stays fixed on a real rig (camera, lamp, the white backdrop on three sides,
+the table top) by -theta about the axis, so Mitsuba's world frame *is* the object frame and its
+position AOV gives object-frame positions.
+
+The rig knows nothing of subjects beyond :class:`harness.subjects.Subject`'s interface: the
+subject's shapes stand on the disc, its size sets the disc's radius and where the camera looks,
+and its :meth:`~harness.subjects.Subject.render` turns a :class:`View` into radiance, positions
+and part labels. Sensor effects (exposure, distortion, noise) are applied afterwards by
+:mod:`harness.capture`, so they can vary per seed without re-rendering.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .geometry import Camera, look_at, rotation_z
+from .options import CaptureOptions
+from .subjects import Subject
+from .subjects.textures import albedo_map, pattern
+
+TABLE_DEPTH_MM = 10.0
+#: Half-size of the table top and backdrop walls beyond twice the camera distance; they are
+#: also made large enough to fill the view behind any subject (see Renderer.scene_dict).
+BACKDROP_MM = 360.0
+#: Shape ids of the rig and the part each is labelled as.
+RIG_SHAPES = {"turntable": "turntable", "turntable_side": "turntable", "table": "backdrop", "back": "backdrop",
+              "left": "backdrop", "right": "backdrop"}
+
+
+def camera_pose(subject: Subject, capture: CaptureOptions, angle_deg: float):
+    """``(R, t)`` (cam_from_object) of the fixed camera after the table turned ``angle_deg``."""
+    e = math.radians(capture.elevation_deg)
+    target = subject.look_at_mm()
+    eye0 = target + capture.distance_mm * np.array([0.0, -math.cos(e), math.sin(e)])
+    eye = rotation_z(-angle_deg) @ eye0
+    return look_at(eye, target)
+
+
+def intrinsics(capture: CaptureOptions) -> Camera:
+    w, h = capture.resolution
+    return Camera.from_fov(w, h, capture.fov_deg, capture.k1)
+
+
+def _disc_obj(path: Path, radius: float, segments: int = 96) -> None:
+    """A flat disc mesh at z = 0 with planar texture coordinates (Mitsuba's disk is polar)."""
+    lines = ["v 0 0 0", "vt 0.5 0.5", "vn 0 0 1"]
+    for i in range(segments):
+        a = 2 * math.pi * i / segments
+        x, y = radius * math.cos(a), radius * math.sin(a)
+        lines.append(f"v {x:.6f} {y:.6f} 0")
+        lines.append(f"vt {0.5 + x / (2 * radius):.6f} {0.5 + y / (2 * radius):.6f}")
+    for i in range(segments):
+        a, b = i + 2, (i + 1) % segments + 2
+        lines.append(f"f 1/1/1 {a}/{a}/1 {b}/{b}/1")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _rig_matrix(angle_deg: float, local: np.ndarray) -> list[list[float]]:
+    """Object-frame matrix of something fixed on the rig, given in the rig frame (angle 0)."""
+    m = np.eye(4)
+    m[:3, :3] = rotation_z(-angle_deg)
+    return (m @ local).tolist()
+
+
+def _rect(centre, u, v, normal) -> np.ndarray:
+    """Matrix of a Mitsuba rectangle: half-extent vectors ``u``, ``v``, normal, centre."""
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = u, v, normal, centre
+    return m
+
+
+# --------------------------------------------------------------------------------------------
+# Rendering
+
+
+@dataclass(frozen=True)
+class ShapeContext:
+    """What a subject's :meth:`~harness.subjects.Subject.shapes` may use."""
+
+    mi: Any  # the Mitsuba module, variant set
+    bitmap: Callable[[np.ndarray], dict]  # array -> Mitsuba bitmap texture dict
+    folder: Path  # temporary folder for meshes, removed with the renderer
+    rng: np.random.Generator  # the scene's texture generator (the turntable's pattern follows)
+    px_per_mm: float  # texture resolution for the subject's patterns
+
+
+class Renderer:
+    """Builds the rig with one subject once per (subject, capture) and renders any angle."""
+
+    def __init__(self, subject: Subject, capture: CaptureOptions):
+        from .variant import mitsuba
+
+        self.mi = mitsuba()
+        self.subject = subject
+        self.capture = capture
+        self.part_ids = subject.part_ids()
+        self._tmp = tempfile.TemporaryDirectory(prefix="harness-scene-")
+        o = subject.options
+        rng = np.random.default_rng(o.texture_seed)
+        px_per_mm = max(6.0, 4.0 / o.texture_scale_mm)
+        # The subject draws its patterns first, then the turntable's comes from the same generator.
+        self._shapes = subject.shapes(ShapeContext(self.mi, self._bitmap, Path(self._tmp.name), rng, px_per_mm))
+        self._opacity = subject.opacity()
+        self._radius = subject.turntable_radius_mm()
+        n = min(2048, int(2 * self._radius * px_per_mm))
+        p = pattern(o.turntable_texture, (n, n), px_per_mm, o.texture_scale_mm * 1.5, rng)
+        self._turntable = albedo_map(p, 0.3, 0.9 if o.turntable_texture != "plain" else 0.0, (0.9, 0.95, 1.0))
+        self._disc_path = Path(self._tmp.name) / "disc.obj"
+        _disc_obj(self._disc_path, self._radius)
+
+    def close(self) -> None:
+        self._tmp.cleanup()
+
+    def _bitmap(self, data: np.ndarray) -> dict:
+        return {"type": "bitmap", "bitmap": self.mi.Bitmap(data), "raw": data.ndim == 2,
+                "filter_type": "bilinear", "wrap_mode": "clamp"}
+
+    def render(self, angle_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Linear RGB radiance ``(H, W, 3) float32``, object-frame position ``(H, W, 3)`` and
+        part labels ``(H, W) uint8`` (values from the subject's part_ids()) of one angle.
+
+        Pixels that see nothing have position (0, 0, 0); positions come from a pinhole with one
+        sample at each pixel centre, so they are exact, never blends.
+        """
+        return self.subject.render(View(self, angle_deg))
+
+    def scene_dict(self, angle_deg: float, omit: tuple[str, ...] = ()) -> dict:
+        """The Mitsuba scene dict of one angle: the rig, then the subject's shapes but those
+        whose ids start with one of ``omit``."""
+        c = self.capture
+        w, h = c.resolution
+        R, t = camera_pose(self.subject, c, angle_deg)
+        world_from_cam = np.eye(4)
+        world_from_cam[:3, :3] = R.T @ np.diag([-1.0, -1.0, 1.0])  # Mitsuba: x left, y up
+        world_from_cam[:3, 3] = -R.T @ t
+        to_world = self.mi.ScalarTransform4f(world_from_cam.tolist())
+        film = {"type": "hdrfilm", "width": w, "height": h, "pixel_format": "rgb",
+                # Box: each sample lands in one pixel only (see radiance on determinism).
+                "rfilter": {"type": "box"}}
+        if c.aperture_mm > 0:
+            focus = c.focus_mm if c.focus_mm is not None else c.distance_mm
+            sensor = {"type": "thinlens", "aperture_radius": c.aperture_mm,
+                      "focus_distance": focus}
+        else:
+            sensor = {"type": "perspective"}
+        sensor.update({"fov": c.fov_deg, "fov_axis": "x", "to_world": to_world,
+                       "near_clip": 1.0, "far_clip": 1e5, "film": film,
+                       # A different sampler seed per view: with one seed, the Monte Carlo noise on the
+                       # static backdrop repeats exactly and matches as a stationary watermark.
+                       "sampler": {"type": "independent", "sample_count": c.spp,
+                                   "seed": int(round(angle_deg * 1000)) % 2**31}})
+        aov_sensor = {"type": "perspective", "fov": c.fov_deg, "fov_axis": "x",
+                      "to_world": to_world, "near_clip": 1.0, "far_clip": 1e5,
+                      "film": {"type": "hdrfilm", "width": w, "height": h,
+                               "rfilter": {"type": "box"}},
+                      "sampler": {"type": "stratified", "sample_count": 1, "jitter": False}}
+
+        wall = 2.5 * self._radius
+        # The table top and walls fill the view behind the subject with margin at any field of view.
+        big = max(BACKDROP_MM + 2.0 * c.distance_mm,
+                  2.0 * math.tan(math.radians(c.fov_deg) / 2) * (c.distance_mm + 2 * wall))
+        white = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.85, 0.85, 0.85]}}
+        X, Y, Z = np.eye(3)
+        d = {
+            "type": "scene",
+            "integrator": {"type": "direct"},
+            "sensor": sensor,
+            "aov_sensor": aov_sensor,
+            "turntable": {"type": "obj", "filename": str(self._disc_path),
+                          "bsdf": {"type": "diffuse", "reflectance": self._bitmap(self._turntable)}},
+            "turntable_side": {"type": "cylinder", "p0": [0, 0, -TABLE_DEPTH_MM], "p1": [0, 0, 0],
+                               "radius": self._radius,
+                               "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.2, 0.2, 0.2]}}},
+            # Fixed on the rig: a white table top, the backdrop behind and on both sides.
+            "table": {"type": "rectangle", "bsdf": white, "to_world": self.mi.ScalarTransform4f(
+                _rig_matrix(angle_deg, _rect([0, 0, -TABLE_DEPTH_MM], X * big, Y * big, Z)))},
+            "back": {"type": "rectangle", "bsdf": white, "to_world": self.mi.ScalarTransform4f(
+                _rig_matrix(angle_deg, _rect([0, wall, big / 2 - TABLE_DEPTH_MM], X * big, Z * big / 2, -Y)))},
+            "left": {"type": "rectangle", "bsdf": white, "to_world": self.mi.ScalarTransform4f(
+                _rig_matrix(angle_deg, _rect([-wall, 0, big / 2 - TABLE_DEPTH_MM], Y * big, Z * big / 2, X)))},
+            "right": {"type": "rectangle", "bsdf": white, "to_world": self.mi.ScalarTransform4f(
+                _rig_matrix(angle_deg, _rect([wall, 0, big / 2 - TABLE_DEPTH_MM], -Y * big, Z * big / 2, -X)))},
+            # Light: one point lamp just above the lens, as a ring light on a macro rig.
+            # A single lamp is sampled exactly, so the render carries no Monte Carlo noise
+            # (with several lamps or an environment, Mitsuba picks one per sample and partial
+            # shadowing turns into grain that would swamp the sensor model); and every face
+            # the camera sees is lit.
+            "lamp": {"type": "point", "position": (-R.T @ t + np.array([0.0, 0.0, 0.08 * c.distance_mm])).tolist(),
+                     "intensity": {"type": "rgb", "value": [2.5 * c.distance_mm ** 2] * 3}},
+        }
+        d.update({k: v for k, v in self._shapes.items() if not any(k.startswith(o) for o in omit)})
+        return d
+
+    def radiance(self, scene, angle_deg: float) -> np.ndarray:
+        """The camera's radiance at ``spp`` samples per pixel, reproducible to the bit.
+
+        One multi-sample render accumulates a pixel's samples with parallel atomic adds whose
+        order (and so rounding) varies from run to run; after quantisation a few pixels then
+        differ, and so do SIFT keypoints and the final numbers. So each pass renders one sample
+        per pixel with a box filter (no two samples meet in a pixel) from its own seed, and
+        the passes are averaged here in a fixed order.
+        """
+        mi = self.mi
+        base = int(round(angle_deg * 1000)) % 2**20 * 1024
+        total = None
+        for k in range(self.capture.spp):
+            img = np.array(mi.render(scene, sensor=scene.sensors()[0], spp=1, seed=base + k), dtype=np.float64)
+            total = img[..., :3] if total is None else total + img[..., :3]
+        return (total / self.capture.spp).astype(np.float32)
+
+    def labelled(self, angle_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, part labels and opacity at every pixel centre of one angle, exactly.
+
+        The same geometry with every shape's BSDF a plain diffuse whose albedo codes its part id
+        (red) and, on the subject's semi-transparent shapes, their opacity (green), read back by
+        the albedo AOV: the labels are the shape hit at each pixel centre, and a membrane counts
+        wherever it is.
+        """
+        mi = self.mi
+        coded = mi.load_dict(self._label_scene(self.scene_dict(angle_deg)))
+        aov = mi.load_dict({"type": "aov", "aovs": "pos:position,alb:albedo"})
+        out = np.array(mi.render(coded, sensor=coded.sensors()[1], integrator=aov), dtype=np.float32)
+        pos = out[..., :3]
+        labels = np.rint(out[..., 3] * 255.0).astype(np.uint8)
+        labels[~np.any(pos != 0, axis=-1)] = self.part_ids["none"]
+        return pos, labels, np.clip(out[..., 4], 0.0, 1.0)
+
+    def positions(self, scene) -> np.ndarray:
+        """Object-frame position at every pixel centre of a loaded scene (0 where nothing is hit)."""
+        mi = self.mi
+        aov = mi.load_dict({"type": "aov", "aovs": "pos:position"})
+        return np.array(mi.render(scene, sensor=scene.sensors()[1], integrator=aov), dtype=np.float32)[..., -3:]
+
+    def _shape_part(self, shape_id: str) -> int:
+        part = RIG_SHAPES.get(shape_id) or self.subject.part_of_shape(shape_id)
+        if part is None:
+            raise ValueError(f"shape {shape_id!r} of subject {self.subject.name!r} is not prefixed by one of "
+                             f"its parts ({', '.join(self.subject.parts)})")
+        return self.part_ids[part]
+
+    def _label_scene(self, d: dict) -> dict:
+        out = {}
+        for key, value in d.items():
+            if isinstance(value, dict) and "bsdf" in value:
+                pid = self._shape_part(key) / 255.0
+                if key in self._opacity:
+                    alpha = self._opacity[key]
+                    code = np.stack([np.full_like(alpha, pid), alpha, np.zeros_like(alpha)], axis=-1)
+                    reflectance = dict(self._bitmap(code), raw=True, filter_type="nearest")
+                else:
+                    reflectance = {"type": "rgb", "value": [pid, 0.0, 0.0]}
+                value = dict(value, bsdf={"type": "diffuse", "reflectance": reflectance})
+            out[key] = value
+        return out
+
+
+class View:
+    """The rig with its subject at one turntable angle: what a subject's render() works with."""
+
+    def __init__(self, renderer: Renderer, angle_deg: float):
+        self.renderer = renderer
+        self.angle_deg = angle_deg
+
+    @property
+    def part_ids(self) -> dict[str, int]:
+        return self.renderer.part_ids
+
+    def load(self, omit: tuple[str, ...] = ()):
+        """The loaded Mitsuba scene, without the subject's shapes whose ids start with ``omit``."""
+        return self.renderer.mi.load_dict(self.renderer.scene_dict(self.angle_deg, omit))
+
+    def radiance(self, scene) -> np.ndarray:
+        """Linear RGB radiance of a loaded scene, reproducible to the bit."""
+        return self.renderer.radiance(scene, self.angle_deg)
+
+    def positions(self, scene) -> np.ndarray:
+        return self.renderer.positions(scene)
+
+    def labelled(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, labels and opacity from the shape hit at each pixel centre."""
+        return self.renderer.labelled(self.angle_deg)

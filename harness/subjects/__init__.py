@@ -1,0 +1,101 @@
+"""Subjects on the turntable, as plugins: the one place a subject is looked up by its name.
+
+``scene.type`` in a sweep file is a built-in's name (:data:`BUILTIN`) or a dotted path to a
+lab's own module: ``mylab.specimens.vase`` (the module defines exactly one Subject subclass)
+or ``mylab.specimens:Vase`` (the class named). The module must be importable where the sweep
+runs (on ``PYTHONPATH``, and on every Dask worker); harness imports it, as it imports any
+plugin, but never runs anything a results folder or cache holds. See :mod:`.base` for the
+interface and ``examples/stepped_block.py`` for a subject written outside harness.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from functools import lru_cache
+
+from .base import (FIRST_PART_ID, RIG_PARTS, PointTruth, Subject, SubjectOptions, TruthPoints,
+                   class_problems)
+
+__all__ = ["BUILTIN", "FIRST_PART_ID", "PointTruth", "RIG_PARTS", "Subject", "SubjectError",
+           "SubjectOptions", "TruthPoints", "get_subject", "options_from_dict", "subject_for"]
+
+#: Built-in subjects: name -> ``module:Class``.
+BUILTIN = {
+    "cuboid": "harness.subjects.cuboid:Cuboid",
+    "dragonfly": "harness.subjects.dragonfly:Dragonfly",
+}
+_DOTTED = re.compile(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*(?::[A-Za-z_]\w*)?")
+
+
+class SubjectError(ValueError):
+    """A subject name that does not resolve to a usable subject class."""
+
+
+def accepted() -> str:
+    return ", ".join(repr(n) for n in BUILTIN) + ", or a dotted path to your own module (mylab.subjects.vase)"
+
+
+@lru_cache(maxsize=None)
+def get_subject(name: str) -> type[Subject]:
+    """The Subject class named ``name`` (a built-in or a dotted path); SubjectError if none."""
+    if not isinstance(name, str) or not name:
+        raise SubjectError(f"{name!r} is not a subject; accepted: {accepted()}")
+    target = BUILTIN.get(name)
+    if target is None:
+        if not _DOTTED.fullmatch(name) or ("." not in name and ":" not in name):
+            raise SubjectError(f"unknown subject {name!r}; accepted: {accepted()}")
+        target = name
+    module_name, _, class_name = target.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise SubjectError(f"cannot import {module_name!r}: {exc} (is its folder on PYTHONPATH?)") from None
+    if class_name:
+        cls = getattr(module, class_name, None)
+        if cls is None:
+            raise SubjectError(f"{module_name!r} has no {class_name!r}")
+    else:
+        found = [v for v in vars(module).values() if isinstance(v, type) and issubclass(v, Subject)
+                 and v is not Subject and v.__module__ == module.__name__]
+        if len(found) != 1:
+            raise SubjectError(f"{module_name!r} defines {len(found)} Subject subclasses "
+                               f"({', '.join(c.__name__ for c in found) or 'none'}); name one as "
+                               f"{module_name}:ClassName")
+        cls = found[0]
+    problems = class_problems(cls)
+    if problems:
+        raise SubjectError(f"{target} cannot be a subject: {'; '.join(problems)}")
+    return cls
+
+
+def subject_for(options: SubjectOptions) -> Subject:
+    """The subject described by ``options`` (its ``type`` names the class)."""
+    return get_subject(options.type)(options)
+
+
+def options_from_dict(data: dict) -> SubjectOptions:
+    """A subject's options from their JSON form (a ground truth's ``scene``); SubjectError when
+    they are not exactly that subject's options."""
+    import dataclasses
+
+    if not isinstance(data, dict):
+        raise SubjectError(f"{data!r} is not a subject's options")
+    cls = get_subject(data.get("type"))
+    fields = {f.name for f in dataclasses.fields(cls.Options)}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise SubjectError(f"options {', '.join(unknown)} are not the {cls.name or data.get('type')}'s "
+                           f"(made by an older harness? render it again)")
+    return cls.Options(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+
+def other_subjects_with(key: str, but: str) -> list[str]:
+    """Built-in subjects other than ``but`` that have option ``key`` (for messages)."""
+    import dataclasses
+
+    out = []
+    for name in BUILTIN:
+        if name != but and key in {f.name for f in dataclasses.fields(get_subject(name).Options)}:
+            out.append(name)
+    return out

@@ -1,0 +1,231 @@
+"""The subject interface: what the rest of harness may know about a specimen on the turntable.
+
+A subject is a class deriving from :class:`Subject`, constructed from its options (a frozen
+dataclass deriving from :class:`SubjectOptions`, declared with :func:`harness.options.opt` like
+every other option, so a sweep file's ``scene:`` section is validated against it field by
+field). The rig (:mod:`harness.rig`), the capture (:mod:`harness.capture`) and the measurement
+(:mod:`harness.measure`) call only what is declared here and never ask which subject it is.
+
+Everything is in the object frame: millimetres, z up along the turntable axis, the turntable's
+top at z = 0, the subject standing on it and centred on the axis.
+
+What a subject declares (see the two built-ins in this package and ``examples/stepped_block.py``
+for one written as a lab would):
+
+* ``Options``, ``VERSION`` (part of every render's cache key: bump it with any change to what
+  is generated), ``parts`` (names of its labelled parts), ``references`` (lengths the model
+  may be scaled to; the first is the default);
+* its size: :meth:`Subject.turntable_radius_mm`, :meth:`Subject.look_at_mm`,
+  :meth:`Subject.diagonal_mm`, :meth:`Subject.footprint_radius_mm`;
+* its Mitsuba shapes (:meth:`Subject.shapes`, ids prefixed by a part's name) and, when one
+  radiance pass is not how it is seen (the dragonfly's semi-transparent wings),
+  :meth:`Subject.render`;
+* its ground truth: :meth:`Subject.known_lengths` and :meth:`Subject.truth_points` (points of
+  the exact COLMAP model);
+* its measurement: :meth:`Subject.measure` on reconstructed points labelled by part.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..options import MAX_SEED, TEXTURES, Spec, opt
+
+#: Labels of what the rig itself shows, by value; a subject's parts follow from FIRST_PART_ID
+#: in the order it declares them. The label maps of a render folder store these values and its
+#: ground_truth.json names them.
+RIG_PARTS = ("none", "turntable", "backdrop")
+FIRST_PART_ID = len(RIG_PARTS)
+PART_NAME = re.compile(r"[A-Za-z0-9+-][A-Za-z0-9_+-]{0,39}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SubjectOptions:
+    """Options every subject has: which subject it is and what is printed around it."""
+
+    #: The subject: ``cuboid``, ``dragonfly``, or a dotted path to a lab's own module
+    #: (``mylab.subjects.vase``, or ``mylab.subjects:Vase`` to name the class).
+    type: str = opt("", Spec(str, sweep=False))
+    #: Seed of every procedural pattern of the scene (the subject's and the turntable's).
+    texture_seed: int = opt(0, Spec(int, lo=0, hi=MAX_SEED))
+    #: Typical feature size of the pattern on the subject; the turntable's is 1.5 x this.
+    texture_scale_mm: float = opt(1.5, Spec(float, lo=0.05, hi=100.0))
+    #: Pattern on the turntable disc, which rotates with the subject.
+    turntable_texture: str = opt("speckle", Spec(str, choices=TEXTURES))
+
+
+@dataclass(frozen=True)
+class TruthPoints:
+    """Object-frame points of a subject for its exact ground-truth model, with their part names.
+
+    A point is observed in a view where it projects into the frame onto a pixel labelled with its
+    part, and: with ``normals``, where its surface faces the camera; without, where the pixel's
+    rendered position is within ``tolerance_mm`` (plus the pixel's footprint) of it.
+    """
+
+    points: np.ndarray  # (N, 3)
+    parts: tuple[str, ...]  # (N,)
+    normals: np.ndarray | None = None  # (N, 3) outward unit normals
+    tolerance_mm: float = 0.05
+
+
+@dataclass
+class PointTruth:
+    """Per reconstructed point: its xyz, the id of its majority part label and its ground-truth
+    position; :meth:`of` selects a part's points by name."""
+
+    ids: np.ndarray
+    xyz: np.ndarray
+    part: np.ndarray
+    gt_xyz: np.ndarray  # NaN where no observation saw the subject or turntable
+    vote: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    part_ids: dict[str, int] = field(default_factory=dict)
+
+    def of(self, name: str) -> np.ndarray:
+        """The reconstructed points labelled ``name`` (a subject part, or ``turntable``)."""
+        return self.xyz[self.part == self.part_ids[name]]
+
+
+class Subject:
+    """Base class of every subject. Subclasses set the class attributes and implement the
+    methods that raise NotImplementedError; the others have working defaults."""
+
+    #: Name in messages and tables (the registry name of a built-in).
+    name: ClassVar[str] = ""
+    #: The option dataclass, deriving from SubjectOptions.
+    Options: ClassVar[type] = SubjectOptions
+    #: Part of every render's cache key: bump it with any change to what is generated.
+    VERSION: ClassVar[int] = 1
+    #: Names of the subject's labelled parts (the rig's are RIG_PARTS).
+    parts: ClassVar[tuple[str, ...]] = ()
+    #: Lengths the model may be scaled to; the first is the default reference.
+    references: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, options: SubjectOptions):
+        self.options = options
+
+    # -- validation -------------------------------------------------------------------------
+
+    @classmethod
+    def check(cls, options: SubjectOptions) -> list[tuple[str, str]]:
+        """Problems of a combination of options each valid on its own, as ``(key, message)``."""
+        return []
+
+    # -- part labels ------------------------------------------------------------------------
+
+    @classmethod
+    def part_ids(cls) -> dict[str, int]:
+        """Every label value by name: the rig's parts, then this subject's."""
+        names = RIG_PARTS + tuple(cls.parts)
+        return {name: i for i, name in enumerate(names)}
+
+    @classmethod
+    def part_of_shape(cls, shape_id: str) -> str | None:
+        """The part a Mitsuba shape id belongs to: the longest part name it starts with
+        (followed by the end or ``_``), None if none."""
+        best = None
+        for part in cls.parts:
+            if shape_id == part or shape_id.startswith(part + "_"):
+                if best is None or len(part) > len(best):
+                    best = part
+        return best
+
+    # -- size and placement on the rig -------------------------------------------------------
+
+    def turntable_radius_mm(self) -> float:
+        """Radius of the turntable disc the subject stands on."""
+        raise NotImplementedError
+
+    def look_at_mm(self) -> np.ndarray:
+        """The point on the turntable axis the camera looks at."""
+        raise NotImplementedError
+
+    def diagonal_mm(self) -> float:
+        """Size of the subject for relative errors (the diagonal of its bounding box)."""
+        raise NotImplementedError
+
+    def footprint_radius_mm(self) -> float:
+        """Radius about the axis beyond which the turntable top is free of the subject (the
+        ground-truth model samples the disc from there out)."""
+        raise NotImplementedError
+
+    # -- rendering ---------------------------------------------------------------------------
+
+    def shapes(self, ctx: Any) -> dict[str, dict]:
+        """Mitsuba shape dicts in the object frame, each id prefixed by its part's name.
+
+        ``ctx`` (see :class:`harness.rig.ShapeContext`) gives ``mi`` (the Mitsuba module),
+        ``bitmap(array)`` (a texture), ``folder`` (a temporary folder for meshes), ``rng`` (the
+        scene's texture generator, seeded by ``texture_seed``, shared with the turntable's
+        pattern which is drawn after this returns) and ``px_per_mm`` (texture resolution).
+        Called once per renderer.
+        """
+        raise NotImplementedError
+
+    def opacity(self) -> dict[str, np.ndarray]:
+        """Shape id -> opacity map (in the shape's texture coordinates) of semi-transparent
+        shapes; the label pass returns it per pixel (see :meth:`render`)."""
+        return {}
+
+    def render(self, view: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One view: linear RGB radiance ``(H, W, 3) float32``, object-frame position
+        ``(H, W, 3)`` (0 where nothing is hit) and part labels ``(H, W) uint8``.
+
+        ``view`` (see :class:`harness.rig.View`) renders the rig with this subject at one
+        turntable angle. The default: one radiance pass, and positions and labels from the shape
+        hit at each pixel centre.
+        """
+        scene = view.load()
+        rgb = view.radiance(scene)
+        position, labels, _ = view.labelled()
+        return rgb, position, labels
+
+    # -- ground truth ------------------------------------------------------------------------
+
+    def known_lengths(self) -> dict[str, float]:
+        """Every length the measurement reports, by name, in millimetres."""
+        raise NotImplementedError
+
+    def truth_points(self) -> TruthPoints:
+        """Points of the subject for the exact ground-truth model (the turntable's are added)."""
+        raise NotImplementedError
+
+    # -- measurement -------------------------------------------------------------------------
+
+    def measure(self, points: PointTruth, known: dict[str, float], reference: str) -> dict:
+        """The table columns of a measurement on labelled reconstructed points (any units):
+        at least ``mean_abs_pct_error`` (NaN when unmeasurable), ``reference_length`` and
+        ``measure_notes`` (why a length is missing)."""
+        raise NotImplementedError
+
+
+def class_problems(cls: type) -> list[str]:
+    """Why ``cls`` cannot serve as a subject (empty when it can)."""
+    if not (isinstance(cls, type) and issubclass(cls, Subject)):
+        return [f"{cls!r} is not a subclass of harness.subjects.Subject"]
+    problems = []
+    import dataclasses
+
+    opts = getattr(cls, "Options", None)
+    if not (isinstance(opts, type) and issubclass(opts, SubjectOptions) and dataclasses.is_dataclass(opts)):
+        problems.append("its Options is not a dataclass deriving from harness.subjects.SubjectOptions")
+    if not isinstance(cls.VERSION, int) or isinstance(cls.VERSION, bool):
+        problems.append(f"its VERSION {cls.VERSION!r} is not an integer")
+    parts = cls.parts
+    if not parts or not all(isinstance(p, str) and PART_NAME.fullmatch(p) for p in parts):
+        problems.append(f"its parts {parts!r} are not a non-empty tuple of names (letters, digits, _, + and -)")
+    elif set(parts) & set(RIG_PARTS) or len(set(parts)) != len(parts):
+        problems.append(f"its parts {parts!r} repeat a name or use one of the rig's ({', '.join(RIG_PARTS)})")
+    elif len(parts) + FIRST_PART_ID > 255:
+        problems.append(f"it has {len(parts)} parts; labels are 8-bit")
+    if not cls.references or not all(isinstance(r, str) for r in cls.references):
+        problems.append(f"its references {cls.references!r} are not a non-empty tuple of length names")
+    for method in ("turntable_radius_mm", "look_at_mm", "diagonal_mm", "footprint_radius_mm", "shapes",
+                   "known_lengths", "truth_points", "measure"):
+        if getattr(cls, method, None) is getattr(Subject, method):
+            problems.append(f"it does not implement {method}()")
+    return problems
