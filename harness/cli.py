@@ -88,6 +88,25 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
     _run_options(st)
 
+    cp = sub.add_parser("capture", help="the capture assistant: keyframes from a camera, a video or a folder "
+                        "of frames, one revolution, with warnings about poor conditions")
+    cp.add_argument("source", help="camera index (0, 1, ...), a video file, or a folder of frames in order")
+    cp.add_argument("--out", type=Path, required=True, help="output folder (keyframes/, capture.csv, capture.json)")
+    cp.add_argument("--threshold", type=float,
+                    help="take the next photo when matches fall to this fraction of the count just after the "
+                         "last one (default 0.4, the middle of the paper's 30-50 %% band)")
+    cp.add_argument("--max-frames", type=int, help="stop after this many frames")
+    cp.add_argument("--fps", type=float, help="frames per second of a folder (or to override a video's)")
+    cp.add_argument("--degrees-per-frame", type=float,
+                    help="turntable rotation between frames (a folder's step, or speed / frame rate): "
+                         "reports the implied angle step")
+    cp.add_argument("--candidates", type=Path, help="sweep file whose preprocess grid the advisor tries on the "
+                    "first pair (default the shipped CLAHE grid)")
+    cp.add_argument("--apply", action="store_true", help="also write the keyframes with the advisor's pick")
+    cp.add_argument("--exposure", type=float, help="camera exposure (VideoCapture CAP_PROP_EXPOSURE)")
+    cp.add_argument("--gain", type=float, help="camera gain (CAP_PROP_GAIN)")
+    cp.add_argument("--white-balance", type=float, help="camera white balance in kelvin (CAP_PROP_WB_TEMPERATURE)")
+
     ca = sub.add_parser("cache", help="what the stage cache holds, or clear it")
     ca.add_argument("action", choices=("info", "clear"), help="info: entries and sizes; clear: delete")
     ca.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
@@ -309,8 +328,31 @@ def cmd_cache(args) -> int:
     return 0
 
 
+def cmd_capture(args) -> int:
+    from .assistant import DEFAULT_THRESHOLD, CaptureOptions, run
+
+    if args.max_frames is not None and args.max_frames < 1:
+        raise ConfigError([f"--max-frames {args.max_frames}: expected at least 1"])
+    opts = CaptureOptions(threshold=args.threshold if args.threshold is not None else DEFAULT_THRESHOLD,
+                          threshold_given=args.threshold is not None, max_frames=args.max_frames, fps=args.fps,
+                          degrees_per_frame=args.degrees_per_frame, candidates=args.candidates, apply=args.apply,
+                          exposure=args.exposure, gain=args.gain, white_balance=args.white_balance)
+    s = run(args.source, args.out, opts)
+    step = f", implied angle step {s['implied_angle_step_deg']:.1f} degrees" if s["implied_angle_step_deg"] else ""
+    print(f"capture: {s['keyframes']} keyframes of {s['frames_seen']} frames ({s['frames_per_second']:.1f} "
+          f"frames/s){step}; threshold {s['threshold']:g} ({s['threshold_source']})")
+    print(f"stopped: {s['stopped']}")
+    if s["advice"] and s["advice"].get("pick"):
+        print(f"advisor on the first pair: {s['advice']['pick']}")
+    if s["warnings"]:
+        print(f"{len(s['warnings'])} warnings, e.g. {'; '.join(s['warnings'][:3])} (capture.json)")
+    print(f"written: {args.out}/capture.csv, capture.json, contact_sheet.png, keyframes/")
+    return 0
+
+
 COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "measure": cmd_measure, "plot": cmd_plot,
-            "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "cache": cmd_cache}
+            "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "capture": cmd_capture,
+            "cache": cmd_cache}
 
 
 def main(argv=None) -> int:

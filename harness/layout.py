@@ -112,7 +112,7 @@ def atomic_write_text(path: Path, text: str) -> None:
 MARKER = ".harness.json"
 #: Kinds of folder harness makes, with what each holds.
 FOLDER_KINDS = {"results": "a sweep's results", "cache": "a stage cache", "analysis": "an analysis",
-                "figures": "figures", "advice": "the advisor's output"}
+                "figures": "figures", "advice": "the advisor's output", "capture": "the capture assistant's output"}
 
 
 def folder_kind(folder: Path) -> str | None:

@@ -218,6 +218,7 @@ def test_the_lab_subject_validates_its_own_options(lab_module):
         problems({"name": "s", "scene": {"type": lab_module, "albedo": 0.5}})[0]
 
 
+@pytest.mark.slow
 def test_the_lab_subjects_ground_truth_measures_zero_and_a_moved_step_exactly(lab_module, cache_layout):
     """Known answers through the generic label pass: the exact model reads 0 %; the step's
     points moved up by 0.3 mm read the hand-worked errors."""
@@ -241,6 +242,7 @@ def test_the_lab_subjects_ground_truth_measures_zero_and_a_moved_step_exactly(la
     assert row["mean_abs_pct_error"] == pytest.approx(2.0, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_a_lab_subject_runs_a_sweep_end_to_end_by_its_dotted_path(lab_module, tmp_path):
     sweep = tmp_path / "block.yaml"
     sweep.write_text(textwrap.dedent(f"""

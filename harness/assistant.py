@@ -1,0 +1,513 @@
+"""The capture assistant (seed 001, II.B and Appendix B): keyframes from a live camera, a video
+or a folder of frames, the way the paper's feature-matching app guided its acquisitions.
+
+Each incoming frame is matched against the last kept frame (SIFT on a copy at most
+:data:`LIVE_WIDTH` pixels wide, Lowe's ratio test at COLMAP's ``max_ratio`` 0.8 and a mutual
+check, as COLMAP's matcher does for the sweeps' putative matches). The count for the first frame
+after a keyframe is the reference; when a frame's count falls to ``threshold`` x the reference
+(the paper's 30-50 % band; 0.40 by default) a photograph is taken: that frame, or the first
+sharp one after it when it is blurred (:meth:`Assistant.feed`). After most of a turn the
+view matches the first keyframe again (verified with a fundamental matrix): the revolution is
+complete and the assistant stops.
+
+Every frame is also checked for poor conditions, each a pure function below with its
+threshold: motion blur, clipped highlights and shadows, a drop in exposure, uneven illumination
+and a shallow depth of field. Once two keyframes exist the advisor (:mod:`harness.advise`) picks
+the preprocessing on them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import numpy as np
+
+from . import logger
+from .advise import PROMPT_BAND
+from .errors import ConfigError
+from .layout import atomic_write_text
+
+#: Default fraction of the post-keyframe match count at which the next photograph is taken:
+#: the middle of the paper's band (seed 001, Appendix B: 30-50 %).
+DEFAULT_THRESHOLD = round(sum(PROMPT_BAND) / 2, 2)
+THRESHOLD_SOURCE = "the middle of the paper's 30-50 % band (seed 001, Appendix B)"
+#: Matching runs on a copy at most this wide (the paper's app matched a live preview).
+LIVE_WIDTH = 640
+MAX_FEATURES = 2000
+#: Lowe's ratio test at COLMAP's SiftMatchingOptions.max_ratio default.
+RATIO_TEST = 0.8
+
+#: Blurred: variance of the Laplacian under this fraction of the running median of recent frames.
+BLUR_FRACTION = 0.6
+HISTORY = 15
+#: Over-exposed: more than OVER_FRACTION of pixels at or above OVER_LEVEL (of 255); under-exposed:
+#: more than UNDER_FRACTION at or below UNDER_LEVEL, or a mean luminance under DARK_FRACTION of the
+#: running median's (the exposure dropped).
+OVER_LEVEL, OVER_FRACTION = 250, 0.02
+UNDER_LEVEL, UNDER_FRACTION = 5, 0.02
+DARK_FRACTION = 0.7
+#: Uneven illumination: the subject region's tile means spread (10th to 90th percentile) by more
+#: than this fraction of their median.
+UNEVEN_LIMIT = 1.0
+#: Shallow depth of field: under this fraction of the subject's tiles sharp (a tile is sharp when
+#: its high-frequency share is at least SHARP_RELATIVE of the sharpest tiles').
+DOF_LIMIT = 0.5
+SHARP_RELATIVE = 0.35
+#: The revolution is complete when the first keyframe, after its matches fell under
+#: AWAY_FRACTION of its reference, matches again at the threshold, with at least
+#: RETURN_INLIERS fundamental-matrix inliers.
+AWAY_FRACTION = 0.05
+RETURN_INLIERS = 30
+#: Keyframes before the revolution test starts.
+MIN_KEYFRAMES = 4
+
+
+# --------------------------------------------------------------------------------------------
+# Poor-condition indicators: pure functions of a grayscale uint8 image
+
+
+def blur_score(gray: np.ndarray) -> float:
+    """Variance of the Laplacian over the image's variance: high for sharp detail, low after
+    motion blur or defocus, and unchanged by exposure (both scale with the gain squared). 0 for
+    a flat image."""
+    g = gray.astype(np.float64)
+    var = g.var()
+    return float(cv2.Laplacian(g, cv2.CV_64F).var() / var) if var > 0 else 0.0
+
+
+def clipped_fractions(gray: np.ndarray) -> tuple[float, float]:
+    """Fractions of pixels clipped to white (>= OVER_LEVEL) and to black (<= UNDER_LEVEL)."""
+    n = gray.size
+    return float((gray >= OVER_LEVEL).sum() / n), float((gray <= UNDER_LEVEL).sum() / n)
+
+
+def _tiles(gray: np.ndarray, grid: int) -> list[np.ndarray]:
+    h, w = gray.shape
+    ys, xs = np.linspace(0, h, grid + 1).astype(int), np.linspace(0, w, grid + 1).astype(int)
+    return [gray[ys[i]:ys[i + 1], xs[j]:xs[j + 1]] for i in range(grid) for j in range(grid)]
+
+
+def subject_tiles(gray: np.ndarray, grid: int = 8) -> np.ndarray:
+    """Which tiles of a ``grid`` x ``grid`` split show the subject: those with texture (a standard
+    deviation of at least 4 grey levels and a fifth of the 90th percentile tile's, so a defocused
+    part still counts), not the plain backdrop."""
+    stds = np.array([t.astype(np.float64).std() for t in _tiles(gray, grid)])
+    return stds >= max(4.0, 0.2 * np.percentile(stds, 90))
+
+
+def illumination_unevenness(gray: np.ndarray, grid: int = 8) -> float:
+    """Spread of the subject tiles' mean luminance: (90th - 10th percentile) / median. 0 for an
+    evenly lit subject; NaN when no tile shows one."""
+    sel = subject_tiles(gray, grid)
+    means = np.array([t.astype(np.float64).mean() for t in _tiles(gray, grid)])[sel]
+    if len(means) < 2 or np.median(means) <= 0:
+        return math.nan
+    p10, p50, p90 = np.percentile(means, [10, 50, 90])
+    return float((p90 - p10) / p50)
+
+
+def sharp_fraction(gray: np.ndarray, grid: int = 8) -> float:
+    """Fraction of the subject's tiles that are sharp: a tile's high-frequency share (Laplacian
+    variance over intensity variance) at least SHARP_RELATIVE of the 90th percentile's. Near 1
+    when the whole subject is in focus; NaN when no tile shows a subject."""
+    sel = subject_tiles(gray, grid)
+    if sel.sum() < 2:
+        return math.nan
+    share = []
+    for t in np.array(_tiles(gray, grid), dtype=object)[sel]:
+        t = t.astype(np.float64)
+        share.append(cv2.Laplacian(t, cv2.CV_64F).var() / (t.var() + 1e-9))
+    share = np.array(share)
+    return float((share >= SHARP_RELATIVE * np.percentile(share, 90)).mean())
+
+
+# --------------------------------------------------------------------------------------------
+# Matching
+
+
+class Matcher:
+    """SIFT features and ratio-test matches with a mutual check, on a live-size copy."""
+
+    def __init__(self, max_features: int = MAX_FEATURES):
+        self.sift = cv2.SIFT_create(nfeatures=max_features)
+        self.bf = cv2.BFMatcher(cv2.NORM_L2)
+
+    def features(self, gray: np.ndarray):
+        kp, desc = self.sift.detectAndCompute(gray, None)
+        pts = np.array([k.pt for k in kp], np.float32).reshape(-1, 2)
+        return pts, desc
+
+    def match(self, a, b) -> np.ndarray:
+        """``(N, 2)`` indices of mutual ratio-test matches between feature sets ``a`` and ``b``."""
+        (_, da), (_, db) = a, b
+        if da is None or db is None or len(da) < 2 or len(db) < 2:
+            return np.zeros((0, 2), int)
+        ab = self.bf.knnMatch(da, db, k=2)
+        ba = self.bf.knnMatch(db, da, k=2)
+        best_ba = {m[0].queryIdx: m[0].trainIdx for m in ba if len(m) == 2 and m[0].distance < RATIO_TEST * m[1].distance}
+        out = [(m[0].queryIdx, m[0].trainIdx) for m in ab
+               if len(m) == 2 and m[0].distance < RATIO_TEST * m[1].distance and best_ba.get(m[0].trainIdx) == m[0].queryIdx]
+        return np.array(out, int).reshape(-1, 2)
+
+
+def geometric_inliers(a, b, matches: np.ndarray) -> int:
+    """Fundamental-matrix RANSAC inliers (1 px) among ``matches``."""
+    if len(matches) < 8:
+        return 0
+    pa, pb = a[0][matches[:, 0]], b[0][matches[:, 1]]
+    _, mask = cv2.findFundamentalMat(pa, pb, cv2.FM_RANSAC, 1.0, 0.999)
+    return int(mask.sum()) if mask is not None else 0
+
+
+# --------------------------------------------------------------------------------------------
+# Sources
+
+
+@dataclass
+class Frame:
+    index: int
+    time_s: float
+    image: np.ndarray  # BGR uint8, full resolution
+
+
+class Source:
+    """Frames in order from a camera index, a video file or a folder of images (one code path:
+    a camera is a source that does not end by itself)."""
+
+    def __init__(self, spec: str, fps: float | None = None, settings: dict | None = None):
+        self.spec = spec
+        self.settings = {"requested": dict(settings or {}), "accepted": {}}
+        self.kind = "folder" if Path(spec).is_dir() else "video" if Path(spec).is_file() else \
+            "camera" if spec.isdigit() else None
+        if self.kind is None:
+            raise ConfigError([f"{spec}: not a camera index, a video file or a folder of frames"])
+        self.files: list[Path] = []
+        self.cap = None
+        if self.kind == "folder":
+            from .advise import list_images
+
+            self.files = list_images(Path(spec))
+            self.fps = fps
+        else:
+            self.cap = cv2.VideoCapture(int(spec) if self.kind == "camera" else spec)
+            if not self.cap.isOpened():
+                raise ConfigError([f"{spec}: cannot be opened as a {self.kind}"])
+            self._apply(settings or {})
+            reported = self.cap.get(cv2.CAP_PROP_FPS)
+            self.fps = fps or (reported if reported and reported > 0 else None)
+
+    def _apply(self, settings: dict) -> None:
+        props = {"exposure": cv2.CAP_PROP_EXPOSURE, "gain": cv2.CAP_PROP_GAIN,
+                 "white_balance": cv2.CAP_PROP_WB_TEMPERATURE}
+        for name, value in settings.items():
+            if value is None:
+                continue
+            if name == "white_balance":
+                self.cap.set(cv2.CAP_PROP_AUTO_WB, 0)
+            ok = self.cap.set(props[name], float(value))
+            self.settings["accepted"][name] = self.cap.get(props[name]) if ok else None
+
+    def __iter__(self) -> Iterator[Frame]:
+        t0 = time.perf_counter()
+        if self.kind == "folder":
+            for i, path in enumerate(self.files):
+                image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+                if image is None:
+                    raise ConfigError([f"{path}: cannot be read as an image"])
+                yield Frame(i, i / self.fps if self.fps else float(i), image)
+            return
+        i = 0
+        while True:
+            ok, image = self.cap.read()
+            if not ok:
+                return
+            t = i / self.fps if self.kind == "video" and self.fps else time.perf_counter() - t0
+            yield Frame(i, t, image)
+            i += 1
+
+    def close(self) -> None:
+        if self.cap is not None:
+            self.cap.release()
+
+
+# --------------------------------------------------------------------------------------------
+# The assistant
+
+
+@dataclass
+class Seen:
+    """One frame as the assistant saw it (a row of capture.csv)."""
+
+    row: dict
+    image: np.ndarray | None = None  # full resolution, until written (keyframes) or dropped
+    features: tuple | None = None
+
+
+@dataclass
+class Assistant:
+    """Keyframe selection as a state machine: :meth:`feed` one frame at a time."""
+
+    threshold: float = DEFAULT_THRESHOLD
+    matcher: Matcher = field(default_factory=Matcher)
+    rows: list[dict] = field(default_factory=list)
+    keyframes: list[Seen] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    done: str = ""  # why the assistant stopped, once it has
+
+    def __post_init__(self):
+        self._blur = deque(maxlen=HISTORY)
+        self._lum = deque(maxlen=HISTORY)
+        self._ref: int | None = None  # matches of the first frame after the last keyframe
+        self._ref0: int | None = None  # ... to the first keyframe
+        self._away = False
+
+    # -- indicators --------------------------------------------------------------------------
+
+    def _indicators(self, gray: np.ndarray) -> dict:
+        blur = blur_score(gray)
+        median_blur = float(np.median(self._blur)) if self._blur else blur
+        over, under = clipped_fractions(gray)
+        lum = float(gray.mean())
+        median_lum = float(np.median(self._lum)) if self._lum else lum
+        uneven = illumination_unevenness(gray)
+        sharp = sharp_fraction(gray)
+        row = {
+            "blur_score": blur, "blur_median": median_blur,
+            "blurred": bool(len(self._blur) >= 3 and blur < BLUR_FRACTION * median_blur),
+            "over_fraction": over, "under_fraction": under, "mean_luminance": lum,
+            "over_exposed": over > OVER_FRACTION,
+            "under_exposed": bool(under > UNDER_FRACTION or (len(self._lum) >= 3 and lum < DARK_FRACTION * median_lum)),
+            "unevenness": uneven, "uneven_light": bool(math.isfinite(uneven) and uneven > UNEVEN_LIMIT),
+            "sharp_fraction": sharp, "shallow_focus": bool(math.isfinite(sharp) and sharp < DOF_LIMIT),
+        }
+        # The running medians follow frames that are not themselves flagged, so a long blurred
+        # or dark stretch does not become the new normal.
+        if not row["blurred"]:
+            self._blur.append(blur)
+        if not row["under_exposed"]:
+            self._lum.append(lum)
+        return row
+
+    # -- the state machine -------------------------------------------------------------------
+
+    def feed(self, frame: Frame) -> dict:
+        """Process one frame; return its row. Sets :attr:`done` when the revolution is complete.
+
+        A blurred frame is never a keyframe, never the reference and never the trigger (its few
+        matches are the blur's, not the turn's): the first sharp frame at or past the threshold
+        is kept, so a blurred frame is kept only if no sharp one ever follows."""
+        live = frame.image
+        if live.shape[1] > LIVE_WIDTH:
+            s = LIVE_WIDTH / live.shape[1]
+            live = cv2.resize(live, (LIVE_WIDTH, round(live.shape[0] * s)), interpolation=cv2.INTER_AREA)
+        gray = cv2.cvtColor(live, cv2.COLOR_BGR2GRAY)
+        row = {"frame": frame.index, "time_s": frame.time_s, **self._indicators(gray)}
+        feats = self.matcher.features(gray)
+        row["features"] = len(feats[0])
+        seen = Seen(row, frame.image, feats)
+        row.update(matches_to_key=math.nan, ratio=math.nan, matches_to_first=math.nan, kept=False, keyframe="")
+        flags = [k for k in ("blurred", "over_exposed", "under_exposed", "uneven_light", "shallow_focus") if row[k]]
+        row["warnings"] = " ".join(flags)
+        for k in flags:
+            self.warnings.append(f"frame {frame.index}: {k.replace('_', ' ')}")
+        self.rows.append(row)
+        blurred = row["blurred"]
+
+        if not self.keyframes:
+            if not blurred:
+                self._keep(seen)
+            return row
+        m = len(self.matcher.match(self.keyframes[-1].features, feats))
+        row["matches_to_key"] = m
+        if self._ref is None and not blurred:
+            self._ref = max(m, 1)
+            if len(self.keyframes) == 1:
+                self._ref0 = self._ref  # the first keyframe's reference, for the revolution test
+        if self._ref is not None:
+            row["ratio"] = m / self._ref
+        if blurred:
+            return row
+        if len(self.keyframes) >= MIN_KEYFRAMES and self._revolution(seen):
+            return row
+        if row["ratio"] <= self.threshold:
+            self._keep(seen)
+        return row
+
+    def _keep(self, seen: Seen) -> None:
+        seen.row["kept"] = True
+        seen.row["keyframe"] = len(self.keyframes)
+        self.keyframes.append(seen)
+        self._ref = None
+        if len(self.keyframes) > 2:  # only the first (for the revolution) and the last are matched
+            self.keyframes[-2].features = None
+
+    def _revolution(self, seen: Seen) -> bool:
+        first = self.keyframes[0]
+        matches = self.matcher.match(first.features, seen.features)
+        seen.row["matches_to_first"] = len(matches)
+        ratio0 = len(matches) / (self._ref0 or 1)
+        if ratio0 < AWAY_FRACTION:
+            self._away = True
+        if self._away and ratio0 >= self.threshold:
+            inliers = geometric_inliers(first.features, seen.features, matches)
+            if inliers >= RETURN_INLIERS:
+                self.done = (f"revolution complete at frame {seen.row['frame']}: it matches the first keyframe "
+                             f"(frame {first.row['frame']}) again with {len(matches)} matches, {inliers} "
+                             f"fundamental-matrix inliers")
+                return True
+        return False
+
+
+@dataclass(frozen=True)
+class CaptureOptions:
+    """How `harness capture` runs (its command-line flags)."""
+
+    threshold: float = DEFAULT_THRESHOLD
+    threshold_given: bool = False  # set by --threshold (else the default and its source are printed)
+    max_frames: int | None = None
+    fps: float | None = None
+    degrees_per_frame: float | None = None
+    candidates: Path | None = None
+    apply: bool = False
+    exposure: float | None = None
+    gain: float | None = None
+    white_balance: float | None = None
+    status: bool = True
+
+
+def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) -> dict:
+    """Run the assistant on a source; write the keyframes, capture.csv, capture.json, the contact
+    sheet and (after the first pair) the advisor's recommendation into ``out``; return the summary."""
+    import sys
+
+    import pandas as pd
+
+    from .layout import claim
+
+    if not 0 < opts.threshold < 1:
+        raise ConfigError([f"--threshold {opts.threshold:g}: expected a fraction in (0, 1)"])
+    source = Source(source_spec, opts.fps, {"exposure": opts.exposure, "gain": opts.gain,
+                                            "white_balance": opts.white_balance})
+    out = claim(Path(out), "capture")
+    keys_dir = out / "keyframes"
+    keys_dir.mkdir(exist_ok=True)
+    assistant = Assistant(threshold=opts.threshold)
+    advice = None
+    written = 0
+    t0 = time.perf_counter()
+    status = opts.status and sys.stderr.isatty()
+    try:
+        for frame in source:
+            if opts.max_frames is not None and frame.index >= opts.max_frames:
+                assistant.done = assistant.done or f"--max-frames {opts.max_frames} reached"
+                break
+            row = assistant.feed(frame)
+            while written < len(assistant.keyframes):
+                k = assistant.keyframes[written]
+                _write_keyframe(keys_dir, written, k)
+                written += 1
+                logger.info("keyframe %d: frame %d", k.row["keyframe"], k.row["frame"])
+            if advice is None and len(assistant.keyframes) >= 2:
+                advice = _advise(out, keys_dir, opts)
+            if status:
+                print(f"\rframe {row['frame']:5d}  kept {len(assistant.keyframes):3d}  ratio "
+                      f"{row['ratio']:.2f} / {opts.threshold:.2f}  {row['warnings']:40s}", end="", file=sys.stderr)
+            if assistant.done:
+                break
+    finally:
+        source.close()
+        if status:
+            print(file=sys.stderr)
+    seconds = time.perf_counter() - t0
+    table = pd.DataFrame(assistant.rows)
+    atomic_write_text(out / "capture.csv", table.to_csv(index=False))
+    kept = [k.row for k in assistant.keyframes]
+    gaps = np.diff([r["frame"] for r in kept]) if len(kept) > 1 else np.array([])
+    step = float(np.median(gaps)) * opts.degrees_per_frame if opts.degrees_per_frame and len(gaps) else None
+    if opts.apply and advice and advice.get("pick_steps") is not None:
+        _apply(keys_dir, out / "keyframes_preprocessed", advice["pick_steps"])
+    summary = {
+        "source": {"spec": source_spec, "kind": source.kind, "fps": source.fps, "camera": source.settings},
+        "threshold": opts.threshold,
+        "threshold_source": "--threshold" if opts.threshold_given else THRESHOLD_SOURCE,
+        "frames_seen": len(assistant.rows), "keyframes": len(kept),
+        "kept": [{"keyframe": r["keyframe"], "frame": r["frame"], "time_s": r["time_s"],
+                  "ratio": _num(r["ratio"]), "warnings": r["warnings"]} for r in kept],
+        "median_gap_frames": float(np.median(gaps)) if len(gaps) else None,
+        "implied_angle_step_deg": step,
+        "stopped": assistant.done or "the source ended before a full revolution was seen",
+        "revolution_complete": assistant.done.startswith("revolution"),
+        "warnings": assistant.warnings,
+        "advice": {k: v for k, v in (advice or {}).items() if k != "pick_steps"} or None,
+        "seconds": seconds, "frames_per_second": len(assistant.rows) / seconds if seconds > 0 else None,
+    }
+    atomic_write_text(out / "capture.json", json.dumps(summary, indent=1, sort_keys=True, default=str))
+    if kept:
+        contact_sheet(sorted(keys_dir.glob("key_*.png")), out / "contact_sheet.png")
+    return summary
+
+
+def _num(x):
+    return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else x
+
+
+def _write_keyframe(folder: Path, k: int, seen: Seen) -> None:
+    from .integrity import write_image
+
+    write_image(folder / f"key_{k:03d}_frame_{seen.row['frame']:06d}.png", seen.image)
+    seen.image = None
+
+
+def _advise(out: Path, keys_dir: Path, opts: CaptureOptions) -> dict | None:
+    """The advisor's pick on the first two keyframes (the shipped CLAHE grid unless --candidates)."""
+    from .advise import DEFAULT_SETTINGS, advise, candidates
+    from .config import load_sweep, parse_sweep
+    from .options import ReconstructionOptions
+
+    sweep = load_sweep(opts.candidates) if opts.candidates else parse_sweep(DEFAULT_SETTINGS, source="the shipped CLAHE grid")
+    images = sorted(keys_dir.glob("key_*.png"))[:2]
+    try:
+        a = advise(images, candidates(sweep), sweep.cells[0].config.reconstruction if opts.candidates
+                   else ReconstructionOptions(), out / "advice", n_first=2, overlap_views=0)
+    except ConfigError as exc:
+        logger.warning("advisor on the first pair: %s", "; ".join(exc.problems))
+        return {"error": "; ".join(exc.problems)}
+    return {"pick": a.pick.label if a.pick else None, "highest_inliers": a.highest.label if a.highest else None,
+            "candidates": sweep.source if opts.candidates else "the shipped CLAHE grid (sweeps/clahe.yaml)",
+            "on_keyframes": [p.name for p in images], "pick_steps": a.pick.steps if a.pick else None}
+
+
+def _apply(src: Path, dst: Path, steps) -> None:
+    from .preprocess import preprocess_file
+
+    dst.mkdir(exist_ok=True)
+    for p in sorted(src.glob("key_*.png")):
+        preprocess_file(p, dst / p.name, steps)
+
+
+def contact_sheet(files: list[Path], path: Path, width: int = 200, columns: int = 6) -> None:
+    """A grid of thumbnails of ``files`` labelled with their names."""
+    from .integrity import write_image
+
+    thumbs = []
+    for f in files:
+        im = cv2.imread(str(f), cv2.IMREAD_COLOR)
+        h = round(im.shape[0] * width / im.shape[1])
+        t = cv2.resize(im, (width, h), interpolation=cv2.INTER_AREA)
+        cv2.putText(t, f.stem.replace("key_", "#").replace("_frame_", " f"), (4, 14), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.4, (0, 0, 255), 1, cv2.LINE_AA)
+        thumbs.append(t)
+    h = max(t.shape[0] for t in thumbs)
+    rows = math.ceil(len(thumbs) / columns)
+    sheet = np.full((rows * h, min(columns, len(thumbs)) * width, 3), 255, np.uint8)
+    for i, t in enumerate(thumbs):
+        r, c = divmod(i, columns)
+        sheet[r * h:r * h + t.shape[0], c * width:(c + 1) * width] = t
+    write_image(path, sheet)
