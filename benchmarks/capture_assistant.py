@@ -85,8 +85,9 @@ def main() -> int:
               f"{args.step:g} degrees per frame, in {time.perf_counter() - t0:.1f} s")
         s = run(str(root / "turn.avi"), root / "out", AssistantOptions(degrees_per_frame=args.step, status=False))
         fps = s["frames_per_second"]
-        print(f"frames per second: {fps:.1f} (goal >= {GOAL_FPS:g}: {'met' if fps >= GOAL_FPS else 'NOT met'}); "
-              f"includes the advisor on the first pair")
+        goal = f"goal >= {GOAL_FPS:g}: {'met' if fps >= GOAL_FPS else 'NOT met'}" if tuple(args.resolution) == (640, 480) \
+            else f"the goal of {GOAL_FPS:g} is for 640 x 480"
+        print(f"frames per second: {fps:.1f} ({goal}); includes the advisor on the first pair")
         print(f"keyframes: {s['keyframes']} of {s['frames_seen']} frames, at frames "
               f"{[k['frame'] for k in s['kept']]}; implied step {s['implied_angle_step_deg']} degrees")
         print(f"stopped: {s['stopped']}")

@@ -6,7 +6,7 @@ Each incoming frame is matched against the last kept frame (SIFT on a copy at mo
 check, as COLMAP's matcher does for the sweeps' putative matches). The count for the first frame
 after a keyframe is the reference; when a frame's count falls to ``threshold`` x the reference
 (the paper's 30-50 % band; 0.40 by default) a photograph is taken: that frame, or the first
-sharp one after it when it is blurred (:meth:`Assistant.feed`). After most of a turn the
+good one after it when it is blurred or badly exposed (:meth:`Assistant.feed`). After most of a turn the
 view matches the first keyframe again (verified with a fundamental matrix): the revolution is
 complete and the assistant stops.
 
@@ -145,17 +145,22 @@ class Matcher:
         return pts, desc
 
     def match(self, a, b) -> np.ndarray:
-        """``(N, 2)`` indices of mutual ratio-test matches between feature sets ``a`` and ``b``."""
+        """``(N, 2)`` indices of mutual ratio-test matches between feature sets ``a`` and ``b``:
+        each of ``a``'s descriptors to its two nearest in ``b`` (exact, L2), kept when the nearest
+        passes the ratio test and, matched back, is nearest to that same descriptor of ``a``."""
         (_, da), (_, db) = a, b
         if da is None or db is None or len(da) < 2 or len(db) < 2:
             return np.zeros((0, 2), int)
         ab = self.bf.knnMatch(da, db, k=2)
-        ba = self.bf.knnMatch(db, da, k=2)
-        best_ba = {m[0].queryIdx: m[0].trainIdx for m in ba if len(m) == 2 and m[0].distance < RATIO_TEST * m[1].distance}
-        out = [(m[0].queryIdx, m[0].trainIdx) for m in ab
-               if len(m) == 2 and m[0].distance < RATIO_TEST * m[1].distance and best_ba.get(m[0].trainIdx) == m[0].queryIdx]
-        return np.array(out, int).reshape(-1, 2)
-
+        cand = np.array([(m[0].queryIdx, m[0].trainIdx) for m in ab
+                         if len(m) == 2 and m[0].distance < RATIO_TEST * m[1].distance], int).reshape(-1, 2)
+        if not len(cand):
+            return cand
+        # The mutual check needs the way back only for the candidates' targets, not all of b.
+        targets = np.unique(cand[:, 1])
+        back = self.bf.match(db[targets], da)
+        nearest = dict(zip(targets.tolist(), (m.trainIdx for m in back)))
+        return cand[[nearest[t] == q for q, t in cand]]
 
 def geometric_inliers(a, b, matches: np.ndarray) -> int:
     """Fundamental-matrix RANSAC inliers (1 px) among ``matches``."""
@@ -248,6 +253,7 @@ class Seen:
     row: dict
     image: np.ndarray | None = None  # full resolution, until written (keyframes) or dropped
     features: tuple | None = None
+    thumbnail: np.ndarray | None = None  # 120 pixels high, for the live page
 
 
 @dataclass
@@ -267,6 +273,8 @@ class Assistant:
         self._ref: int | None = None  # matches of the first frame after the last keyframe
         self._ref0: int | None = None  # ... to the first keyframe
         self._away = False
+        self.last_live: np.ndarray | None = None  # the latest frame's live-size copy
+        self.last_matched: np.ndarray | None = None  # its matched keypoints (pixels of last_live)
 
     # -- indicators --------------------------------------------------------------------------
 
@@ -300,9 +308,10 @@ class Assistant:
     def feed(self, frame: Frame) -> dict:
         """Process one frame; return its row. Sets :attr:`done` when the revolution is complete.
 
-        A blurred frame is never a keyframe, never the reference and never the trigger (its few
-        matches are the blur's, not the turn's): the first sharp frame at or past the threshold
-        is kept, so a blurred frame is kept only if no sharp one ever follows."""
+        A blurred or badly exposed frame is never a keyframe, never the reference and never the
+        trigger (its few matches are the blur's or the noise's, not the turn's): the first good
+        frame at or past the threshold is kept, so a flagged frame is never kept while a good one
+        follows."""
         live = frame.image
         if live.shape[1] > LIVE_WIDTH:
             s = LIVE_WIDTH / live.shape[1]
@@ -311,28 +320,32 @@ class Assistant:
         row = {"frame": frame.index, "time_s": frame.time_s, **self._indicators(gray)}
         feats = self.matcher.features(gray)
         row["features"] = len(feats[0])
-        seen = Seen(row, frame.image, feats)
+        thumb = cv2.resize(live, (max(1, round(live.shape[1] * 120 / live.shape[0])), 120), interpolation=cv2.INTER_AREA)
+        seen = Seen(row, frame.image, feats, thumb)
+        self.last_live, self.last_matched = live, None
         row.update(matches_to_key=math.nan, ratio=math.nan, matches_to_first=math.nan, kept=False, keyframe="")
         flags = [k for k in ("blurred", "over_exposed", "under_exposed", "uneven_light", "shallow_focus") if row[k]]
         row["warnings"] = " ".join(flags)
         for k in flags:
             self.warnings.append(f"frame {frame.index}: {k.replace('_', ' ')}")
         self.rows.append(row)
-        blurred = row["blurred"]
+        unreliable = row["blurred"] or row["over_exposed"] or row["under_exposed"]
 
         if not self.keyframes:
-            if not blurred:
+            if not unreliable:
                 self._keep(seen)
             return row
-        m = len(self.matcher.match(self.keyframes[-1].features, feats))
+        matched = self.matcher.match(self.keyframes[-1].features, feats)
+        self.last_matched = feats[0][matched[:, 1]]
+        m = len(matched)
         row["matches_to_key"] = m
-        if self._ref is None and not blurred:
+        if self._ref is None and not unreliable:
             self._ref = max(m, 1)
             if len(self.keyframes) == 1:
                 self._ref0 = self._ref  # the first keyframe's reference, for the revolution test
         if self._ref is not None:
             row["ratio"] = m / self._ref
-        if blurred:
+        if unreliable:
             return row
         if len(self.keyframes) >= MIN_KEYFRAMES and self._revolution(seen):
             return row
@@ -380,11 +393,16 @@ class CaptureOptions:
     gain: float | None = None
     white_balance: float | None = None
     status: bool = True
+    #: Serve the live page on 127.0.0.1:PORT (0: any free port); after the capture it stays up
+    #: for ``linger`` seconds (None: until Ctrl-C).
+    serve: int | None = None
+    linger: float | None = None
 
 
 def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) -> dict:
-    """Run the assistant on a source; write the keyframes, capture.csv, capture.json, the contact
-    sheet and (after the first pair) the advisor's recommendation into ``out``; return the summary."""
+    """Run the assistant on a source; write the keyframes, capture.csv, capture.json, capture.log
+    (every keyframe and warning with its frame), the contact sheet and (after the first pair) the
+    advisor's recommendation into ``out``; return the summary."""
     import sys
 
     import pandas as pd
@@ -399,6 +417,12 @@ def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) ->
     keys_dir = out / "keyframes"
     keys_dir.mkdir(exist_ok=True)
     assistant = Assistant(threshold=opts.threshold)
+    view = None
+    if opts.serve is not None:
+        from .liveview import LiveView
+
+        view = LiveView(opts.serve, opts.threshold).start()
+        print(f"harness capture: live page at {view.url}", file=sys.stderr, flush=True)
     advice = None
     written = 0
     t0 = time.perf_counter()
@@ -409,6 +433,8 @@ def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) ->
                 assistant.done = assistant.done or f"--max-frames {opts.max_frames} reached"
                 break
             row = assistant.feed(frame)
+            if view is not None:
+                view.update(assistant, assistant.last_live, assistant.last_matched)
             while written < len(assistant.keyframes):
                 k = assistant.keyframes[written]
                 _write_keyframe(keys_dir, written, k)
@@ -449,9 +475,40 @@ def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) ->
         "seconds": seconds, "frames_per_second": len(assistant.rows) / seconds if seconds > 0 else None,
     }
     atomic_write_text(out / "capture.json", json.dumps(summary, indent=1, sort_keys=True, default=str))
+    log = [f"source {source_spec} ({source.kind}), threshold {opts.threshold:g} ({summary['threshold_source']})"]
+    for r in assistant.rows:
+        if r["kept"]:
+            log.append(f"frame {r['frame']}: keyframe {r['keyframe']} (ratio {r['ratio']:.3f})" if math.isfinite(r["ratio"])
+                       else f"frame {r['frame']}: keyframe {r['keyframe']}")
+        if r["warnings"]:
+            log.append(f"frame {r['frame']}: warning: {r['warnings'].replace('_', ' ')}")
+    log.append(f"stopped: {summary['stopped']}")
+    atomic_write_text(out / "capture.log", "\n".join(log) + "\n")
     if kept:
         contact_sheet(sorted(keys_dir.glob("key_*.png")), out / "contact_sheet.png")
+    if view is not None:
+        view.finish(summary["stopped"])
+        _linger(view, opts.linger)
     return summary
+
+
+def _linger(view, seconds: float | None) -> None:
+    """Keep the live page up after the capture: ``seconds``, or until Ctrl-C when None."""
+    import sys
+
+    if seconds == 0:
+        view.close()
+        return
+    print(f"harness capture: done; the page stays at {view.url} "
+          f"{'until Ctrl-C' if seconds is None else f'for {seconds:g} s'}", file=sys.stderr, flush=True)
+    try:
+        t_end = None if seconds is None else time.monotonic() + seconds
+        while t_end is None or time.monotonic() < t_end:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        view.close()
 
 
 def _num(x):

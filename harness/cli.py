@@ -106,6 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--exposure", type=float, help="camera exposure (VideoCapture CAP_PROP_EXPOSURE)")
     cp.add_argument("--gain", type=float, help="camera gain (CAP_PROP_GAIN)")
     cp.add_argument("--white-balance", type=float, help="camera white balance in kelvin (CAP_PROP_WB_TEMPERATURE)")
+    cp.add_argument("--serve", type=int, metavar="PORT", help="a live web page on http://127.0.0.1:PORT/ (the latest "
+                    "frame with its matches, the ratio trace, kept frames, warnings)")
+    cp.add_argument("--linger", type=float, metavar="SECONDS",
+                    help="with --serve: keep the page up this long after the capture (default until Ctrl-C)")
 
     ca = sub.add_parser("cache", help="what the stage cache holds, or clear it")
     ca.add_argument("action", choices=("info", "clear"), help="info: entries and sizes; clear: delete")
@@ -333,10 +337,13 @@ def cmd_capture(args) -> int:
 
     if args.max_frames is not None and args.max_frames < 1:
         raise ConfigError([f"--max-frames {args.max_frames}: expected at least 1"])
+    if args.serve is not None and not 0 <= args.serve <= 65535:
+        raise ConfigError([f"--serve {args.serve}: expected a port in 0-65535 (0: any free port)"])
     opts = CaptureOptions(threshold=args.threshold if args.threshold is not None else DEFAULT_THRESHOLD,
                           threshold_given=args.threshold is not None, max_frames=args.max_frames, fps=args.fps,
                           degrees_per_frame=args.degrees_per_frame, candidates=args.candidates, apply=args.apply,
-                          exposure=args.exposure, gain=args.gain, white_balance=args.white_balance)
+                          exposure=args.exposure, gain=args.gain, white_balance=args.white_balance,
+                          serve=args.serve, linger=args.linger)
     s = run(args.source, args.out, opts)
     step = f", implied angle step {s['implied_angle_step_deg']:.1f} degrees" if s["implied_angle_step_deg"] else ""
     print(f"capture: {s['keyframes']} keyframes of {s['frames_seen']} frames ({s['frames_per_second']:.1f} "

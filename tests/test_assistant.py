@@ -134,9 +134,9 @@ def test_it_keeps_frames_at_a_steady_step_and_stops_after_one_revolution(capture
 
 
 def test_it_never_keeps_a_blurred_frame_and_flags_exactly_the_bad_ones(captured):
-    _, _, summary, table = captured
+    out, _, summary, table = captured
     kept = set(table.loc[table["kept"], "frame"])
-    assert not kept & BLURRED
+    assert not kept & (BLURRED | DARK)
     flagged_blur = set(table.loc[table["blurred"], "frame"])
     flagged_dark = set(table.loc[table["under_exposed"], "frame"])
     assert flagged_blur == BLURRED
@@ -144,6 +144,9 @@ def test_it_never_keeps_a_blurred_frame_and_flags_exactly_the_bad_ones(captured)
     clean = table[~table["frame"].isin(BLURRED | DARK)]
     assert not clean[["blurred", "over_exposed", "under_exposed", "uneven_light", "shallow_focus"]].any().any()
     assert any("frame 30: blurred" == w for w in summary["warnings"])
+    log = (out / "capture.log").read_text()
+    assert "frame 30: warning: blurred" in log and "frame 100: warning: under exposed" in log
+    assert log.count(": keyframe ") == len(kept) and "stopped: revolution complete" in log
 
 
 def test_the_first_photo_is_taken_where_the_advisors_overlap_check_prompts(captured, tmp_path):
@@ -192,20 +195,82 @@ def test_a_folder_of_frames_is_the_same_code_path(video, tmp_path):
         cv2.imwrite(str(frames / f"f{i:04d}.png"), image)
         i += 1
     out = tmp_path / "out"
-    assert main(["capture", str(frames), "--out", str(out), "--max-frames", "50"]) == 0
+    assert main(["capture", str(frames), "--out", str(out), "--max-frames", "50", "--apply"]) == 0
     table = pd.read_csv(out / "capture.csv")
     assert len(table) == 50 and table["kept"].sum() >= 2
     summary = json.loads((out / "capture.json").read_text())
     assert summary["source"]["kind"] == "folder" and summary["threshold"] == DEFAULT_THRESHOLD
     assert summary["threshold_source"].startswith("the middle of the paper's 30-50 % band")
     assert summary["stopped"] == "--max-frames 50 reached"
+    kept = sorted(p.name for p in (out / "keyframes").glob("key_*.png"))
+    assert sorted(p.name for p in (out / "keyframes_preprocessed").glob("key_*.png")) == kept  # --apply
+    assert summary["advice"]["pick"] is not None
 
 
 @pytest.mark.parametrize("args, fragment", [
     (["nowhere.avi"], "not a camera index, a video file or a folder of frames"),
     (["{tmp}", "--threshold", "1.5"], "--threshold 1.5: expected a fraction in (0, 1)"),
+    (["{tmp}/notes.txt"], "cannot be opened as a video"),
+    (["{tmp}/frames"], "cannot be read as an image"),
+    (["{tmp}/frames", "--serve", "70000"], "--serve 70000: expected a port"),
 ])
 def test_bad_sources_and_thresholds_are_exit_2(tmp_path, capsys, args, fragment):
+    (tmp_path / "notes.txt").write_text("not a video")
+    (tmp_path / "frames").mkdir()
+    (tmp_path / "frames" / "f0001.png").write_bytes(b"\x89PNG\r\n\x1a\n truncated")
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     assert main(["capture", *args, "--out", str(tmp_path / "o")]) == 2
     assert fragment in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------------
+# The live page
+
+
+def test_the_live_page_renders_in_headless_chromium(video, tmp_path, capsys):
+    import shutil
+    import subprocess
+    import urllib.error
+    import urllib.request
+
+    from harness.assistant import Assistant, Frame
+    from harness.liveview import LiveView
+
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("no chromium (scripts/setup installs Debian's as root)")
+    root, _ = video
+    assistant, view = Assistant(threshold=0.5), LiveView(0, 0.5).start()
+    try:
+        assert view.server.server_address[0] == "127.0.0.1"
+        cap = cv2.VideoCapture(str(root / "turn.avi"))
+        for i in range(40):
+            ok, image = cap.read()
+            assistant.feed(Frame(i, i / 10, image))
+            view.update(assistant, assistant.last_live, assistant.last_matched)
+        kept = len(assistant.keyframes)
+        with pytest.raises(urllib.error.HTTPError, match="404"):
+            urllib.request.urlopen(view.url + "../etc/passwd")
+        state = json.loads(urllib.request.urlopen(view.url + "state.json").read())
+        assert state["frames"] == 40 and len(state["kept"]) == kept and len(state["trace"]) == 40
+        shot = tmp_path / "live-page.png"
+        common = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+                  "--window-size=1100,1000", "--virtual-time-budget=5000"]
+        subprocess.run(common + [f"--screenshot={shot}", view.url], capture_output=True, timeout=120, check=True)
+        dom = subprocess.run(common + ["--dump-dom", view.url], capture_output=True, text=True, timeout=120,
+                             check=True).stdout
+    finally:
+        view.close()
+    assert "frames seen <b>40</b>" in dom and f"kept <b>{kept}</b>" in dom
+    assert dom.count('src="key/') == kept and "<polyline" in dom and "frame 30: blurred" in dom
+    page = cv2.imread(str(shot))
+    assert page is not None and page.shape[:2] == (1000, 1100) and page.std() > 20  # more than a blank page
+    with capsys.disabled():
+        print(f"\n  live page screenshot: {shot}")
+
+
+def test_capture_serves_the_page_while_it_runs(video, tmp_path, capsys):
+    root, _ = video
+    assert main(["capture", str(root / "turn.avi"), "--out", str(tmp_path / "o"), "--max-frames", "15",
+                 "--serve", "0", "--linger", "0"]) == 0
+    assert "live page at http://127.0.0.1:" in capsys.readouterr().err

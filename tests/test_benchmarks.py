@@ -32,3 +32,12 @@ def test_sweep_benchmark_runs_at_tiny_size():
     for line in ("1. cached, 1 job", "2. naive per-cell pipeline", "same numbers as the cached sweep: True",
                  "3. cached, 2 jobs", "4. rerun of the finished sweep", "0 cells run"):
         assert line in proc.stdout, (line, proc.stdout)
+
+
+@pytest.mark.slow
+def test_capture_assistant_benchmark_runs_at_tiny_size():
+    proc = subprocess.run([sys.executable, "benchmarks/capture_assistant.py", "--resolution", "240", "180",
+                           "--step", "6"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    for line in ("rendered 67 frames at 240 x 180", "frames per second:", "keyframes:", "stopped:", "flagged frames:"):
+        assert line in proc.stdout, (line, proc.stdout)

@@ -58,11 +58,14 @@ def test_ctrl_c_with_two_jobs_stops_the_children_and_the_rerun_resumes(tmp_path)
         time.sleep(0.05)
     assert workers(out), "no task process started"
     time.sleep(1.0)  # let them get into real work (rendering)
+    assert proc.poll() is None, "the sweep finished before it could be interrupted"
+    busy = workers(out)
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=30)
+    out_text, err = proc.communicate(timeout=30)
     stopped_in = time.monotonic() - t0
-    assert proc.returncode == 130, err.decode()
+    assert proc.returncode == 130, (f"exit {proc.returncode}; workers when interrupted: {busy}\n"
+                                    f"{out_text.decode()}\n{err.decode()}")
     assert b"interrupted" in err and b"Traceback" not in err
     assert stopped_in < 5, stopped_in
     time.sleep(2.0)
