@@ -387,6 +387,7 @@ class CaptureOptions:
     max_frames: int | None = None
     fps: float | None = None
     degrees_per_frame: float | None = None
+    rpm: float | None = None  # turntable speed: with the frame rate, the degrees per frame
     candidates: Path | None = None
     apply: bool = False
     exposure: float | None = None
@@ -411,8 +412,16 @@ def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) ->
 
     if not 0 < opts.threshold < 1:
         raise ConfigError([f"--threshold {opts.threshold:g}: expected a fraction in (0, 1)"])
+    if opts.rpm is not None and opts.degrees_per_frame is not None:
+        raise ConfigError(["--rpm and --degrees-per-frame: give one (the degrees per frame follow from the speed)"])
     source = Source(source_spec, opts.fps, {"exposure": opts.exposure, "gain": opts.gain,
                                             "white_balance": opts.white_balance})
+    degrees_per_frame = opts.degrees_per_frame
+    if opts.rpm is not None:
+        if not source.fps:
+            source.close()
+            raise ConfigError([f"--rpm {opts.rpm:g}: the source has no frame rate; give --fps as well"])
+        degrees_per_frame = opts.rpm * 360.0 / 60.0 / source.fps
     out = claim(Path(out), "capture")
     keys_dir = out / "keyframes"
     keys_dir.mkdir(exist_ok=True)
@@ -456,7 +465,7 @@ def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) ->
     atomic_write_text(out / "capture.csv", table.to_csv(index=False))
     kept = [k.row for k in assistant.keyframes]
     gaps = np.diff([r["frame"] for r in kept]) if len(kept) > 1 else np.array([])
-    step = float(np.median(gaps)) * opts.degrees_per_frame if opts.degrees_per_frame and len(gaps) else None
+    step = float(np.median(gaps)) * degrees_per_frame if degrees_per_frame and len(gaps) else None
     if opts.apply and advice and advice.get("pick_steps") is not None:
         _apply(keys_dir, out / "keyframes_preprocessed", advice["pick_steps"])
     summary = {
@@ -467,6 +476,7 @@ def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) ->
         "kept": [{"keyframe": r["keyframe"], "frame": r["frame"], "time_s": r["time_s"],
                   "ratio": _num(r["ratio"]), "warnings": r["warnings"]} for r in kept],
         "median_gap_frames": float(np.median(gaps)) if len(gaps) else None,
+        "degrees_per_frame": degrees_per_frame,
         "implied_angle_step_deg": step,
         "stopped": assistant.done or "the source ended before a full revolution was seen",
         "revolution_complete": assistant.done.startswith("revolution"),

@@ -100,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--degrees-per-frame", type=float,
                     help="turntable rotation between frames (a folder's step, or speed / frame rate): "
                          "reports the implied angle step")
+    cp.add_argument("--rpm", type=float, help="turntable speed in revolutions per minute (with the video's or "
+                    "--fps frame rate: the degrees per frame)")
     cp.add_argument("--candidates", type=Path, help="sweep file whose preprocess grid the advisor tries on the "
                     "first pair (default the shipped CLAHE grid)")
     cp.add_argument("--apply", action="store_true", help="also write the keyframes with the advisor's pick")
@@ -341,7 +343,7 @@ def cmd_capture(args) -> int:
         raise ConfigError([f"--serve {args.serve}: expected a port in 0-65535 (0: any free port)"])
     opts = CaptureOptions(threshold=args.threshold if args.threshold is not None else DEFAULT_THRESHOLD,
                           threshold_given=args.threshold is not None, max_frames=args.max_frames, fps=args.fps,
-                          degrees_per_frame=args.degrees_per_frame, candidates=args.candidates, apply=args.apply,
+                          degrees_per_frame=args.degrees_per_frame, rpm=args.rpm, candidates=args.candidates, apply=args.apply,
                           exposure=args.exposure, gain=args.gain, white_balance=args.white_balance,
                           serve=args.serve, linger=args.linger)
     s = run(args.source, args.out, opts)

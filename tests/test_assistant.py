@@ -202,6 +202,7 @@ def test_a_folder_of_frames_is_the_same_code_path(video, tmp_path):
     assert summary["source"]["kind"] == "folder" and summary["threshold"] == DEFAULT_THRESHOLD
     assert summary["threshold_source"].startswith("the middle of the paper's 30-50 % band")
     assert summary["stopped"] == "--max-frames 50 reached"
+    assert summary["degrees_per_frame"] is None and summary["implied_angle_step_deg"] is None
     kept = sorted(p.name for p in (out / "keyframes").glob("key_*.png"))
     assert sorted(p.name for p in (out / "keyframes_preprocessed").glob("key_*.png")) == kept  # --apply
     assert summary["advice"]["pick"] is not None
@@ -213,6 +214,7 @@ def test_a_folder_of_frames_is_the_same_code_path(video, tmp_path):
     (["{tmp}/notes.txt"], "cannot be opened as a video"),
     (["{tmp}/frames"], "cannot be read as an image"),
     (["{tmp}/frames", "--serve", "70000"], "--serve 70000: expected a port"),
+    (["{tmp}/frames", "--rpm", "2"], "--rpm 2: the source has no frame rate; give --fps as well"),
 ])
 def test_bad_sources_and_thresholds_are_exit_2(tmp_path, capsys, args, fragment):
     (tmp_path / "notes.txt").write_text("not a video")
@@ -272,5 +274,7 @@ def test_the_live_page_renders_in_headless_chromium(video, tmp_path, capsys):
 def test_capture_serves_the_page_while_it_runs(video, tmp_path, capsys):
     root, _ = video
     assert main(["capture", str(root / "turn.avi"), "--out", str(tmp_path / "o"), "--max-frames", "15",
-                 "--serve", "0", "--linger", "0"]) == 0
+                 "--serve", "0", "--linger", "0", "--rpm", str(STEP * 10 / 6)]) == 0  # 10 frames/s
     assert "live page at http://127.0.0.1:" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "o" / "capture.json").read_text())
+    assert summary["degrees_per_frame"] == pytest.approx(STEP) and summary["source"]["fps"] == pytest.approx(10)

@@ -52,7 +52,10 @@ def test_ctrl_c_with_two_jobs_stops_the_children_and_the_rerun_resumes(tmp_path)
     out, cache = tmp_path / "out", tmp_path / "cache"
     cmd = [sys.executable, "-m", "harness.cli", "sweep", str(sweep), "--out", str(out), "--cache", str(cache),
            "--jobs", "2", "--no-progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # SIGINT's default restored in the child: a test runner started in the background by a shell
+    # without job control inherits SIGINT ignored, and Python then never raises KeyboardInterrupt.
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while not workers(out) and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
