@@ -132,3 +132,20 @@ def test_marker_size_must_leave_the_inner_edges_apart():
         parse_sweep(doc)
     ok = parse_sweep({"name": "d", "scene": {"type": "dragonfly", "body_contrast": [0.3, 1.0]}})
     assert [c.config.scene.body_contrast for c in ok.cells] == [0.3, 1.0]
+
+
+def test_renders_are_reproducible_to_the_bit():
+    """Three renders of one view are identical, radiance and positions. With the fore and hind
+    wings coplanar where they overlap (VERSION 1), 5 to 54 pixels of a 240 x 180 view differed
+    from run to run: the hit there depended on the ray tracer's traversal order."""
+    from harness.rig import Renderer
+    from harness.subjects.dragonfly import Dragonfly
+
+    renderer = Renderer(Dragonfly(SCENE), CaptureOptions(resolution=(240, 180), spp=1))
+    try:
+        views = [renderer.render(24.0) for _ in range(3)]
+    finally:
+        renderer.close()
+    for rgb, pos, labels in views[1:]:
+        assert np.array_equal(rgb, views[0][0]) and np.array_equal(pos, views[0][1])
+        assert np.array_equal(labels, views[0][2])

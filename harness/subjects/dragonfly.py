@@ -360,10 +360,12 @@ def shapes(scene: DragonflyOptions, mi, folder: Path, bitmap) -> tuple[dict, dic
                                                     "radius": 0.22, "bsdf": leg}
     # Wings: fore and hind on each side, from the top of the thorax.
     opacity = {}
-    for name, xo, chord, sweep in (("fore", 1.8, 8.5, 2.0), ("hind", -1.6, 10.5, -4.0)):
+    # The hind wings sit 0.3 mm below the fore wings: where they overlap near the body, coplanar
+    # membranes made the hit (and so a few pixels) depend on the ray tracer's traversal order.
+    for name, xo, chord, sweep, root_dz in (("fore", 1.8, 8.5, 2.0, 3.0), ("hind", -1.6, 10.5, -4.0, 2.7)):
         col, alpha = wing_texture(rng, scene.wing_opacity)
         for side in (-1, 1):
-            v, vt, vn, f = wing_mesh([xo, side * 1.5, z + 3.0], side, chord, sweep, 4.0)
+            v, vt, vn, f = wing_mesh([xo, side * 1.5, z + root_dz], side, chord, sweep, 4.0)
             key = f"wing_{name}_{'lr'[side > 0]}"
             path = folder / f"{key}.obj"
             write_obj(path, v, vt, vn, f)
@@ -497,8 +499,9 @@ class Dragonfly(Subject):
 
     name = "dragonfly"
     Options = DragonflyOptions
-    #: Bumped whenever the generated specimen or markers change.
-    VERSION = 1
+    #: Bumped whenever the generated specimen or markers change (2: hind wings 0.3 mm lower, so
+    #: renders are reproducible to the bit).
+    VERSION = 2
     parts = PARTS
     references = ("outer",)
 
