@@ -36,7 +36,7 @@ from .integrity import (atomic_write_bytes, is_complete, load_npz, save_npz, ver
 from .layout import Layout, atomic_write_text, render_file, view_name
 from .options import CaptureOptions, stable_hash
 from .rig import Renderer, camera_pose, intrinsics
-from .subjects import Subject, SubjectOptions, TruthPoints, subject_for
+from .subjects import Subject, SubjectOptions, TruthPoints, get_subject, subject_for
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
 SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1")
@@ -49,7 +49,7 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
     import mitsuba
 
     optics = {k: v for k, v in dataclasses.asdict(capture).items() if k not in SENSOR_ONLY}
-    key = {"scene": scene, "subject_version": subject_for(scene).VERSION, "optics": optics,
+    key = {"scene": scene, "subject_version": get_subject(scene.type).VERSION, "optics": optics,
            "mitsuba": mitsuba.__version__, "renderer": 4}
     return stable_hash(key)
 

@@ -25,7 +25,7 @@ import yaml
 from . import preprocess as _preprocess
 from .errors import ConfigError
 from .options import (_PYCOLMAP_SECTIONS, MAX_SEED, CaptureOptions, CellConfig, MeasurementOptions, PreprocessStep,
-                      ReconstructionOptions, Spec, _odd_positive, config_hash)
+                      ReconstructionOptions, Spec, config_hash)
 from .subjects import SubjectError, get_subject, other_subjects_with
 from .subjects import accepted as accepted_subjects
 
@@ -323,7 +323,7 @@ class _Parser:
                         f"unknown parameter {key!r} of {name}; accepted: {', '.join(op.params)}",
                     )
                     continue
-                params[key] = self.value(f"{path}.{key}", v, _op_spec(op.params[key]))
+                params[key] = self.value(f"{path}.{key}", v, op.params[key])
             for key, p in op.params.items():
                 if key not in params:
                     if p.required:
@@ -375,16 +375,6 @@ def _pycolmap_rejects(class_name: str, key: str, value: Any) -> str | None:
         return None
     failed = re.findall(r"Check failed: (.*)", text)
     return failed[0].strip() if failed else f"{class_name}.check() failed"
-
-
-def _op_spec(p: "_preprocess.Param") -> Spec:
-    check = None
-    if p.odd:
-        check = _odd_positive
-    if p.signed_odd:
-        check = lambda v: None if v % 2 == 1 or v % 2 == -1 else "expected an odd integer (negative: low pass, positive: high pass)"  # noqa: E731
-    return Spec(p.kind, n=p.n, lo=p.lo, hi=p.hi, lo_open=p.lo_open, hi_open=p.hi_open,
-                choices=p.choices, check=check)
 
 
 class StrictLoader(yaml.SafeLoader):

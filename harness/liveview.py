@@ -138,8 +138,10 @@ class LiveView:
             s = self.state
             s["frames"] = len(assistant.rows)
             s["ratio"] = ratio if ratio is not None and math.isfinite(ratio) else None
-            s["trace"] = [r["ratio"] if math.isfinite(r["ratio"]) else None for r in assistant.rows]
-            s["warnings"] = list(assistant.warnings)
+            # Appended, not rebuilt: a camera's run is as long as it lasts.
+            s["trace"].extend(r["ratio"] if math.isfinite(r["ratio"]) else None
+                              for r in assistant.rows[len(s["trace"]):])
+            s["warnings"].extend(assistant.warnings[len(s["warnings"]):])
             s["stopped"] = assistant.done
             while len(self.keys) < len(assistant.keyframes):
                 k = assistant.keyframes[len(self.keys)]

@@ -13,6 +13,7 @@ median point error (% of the subject's diagonal) and camera rotation / centre er
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from pathlib import Path
 
 import cv2
@@ -44,7 +45,7 @@ class Truth:
         except (AttributeError, TypeError, ValueError):
             raise ConfigError([f"{self.folder}: its ground truth's part labels are not readable"]) from None
 
-    @property
+    @cached_property
     def subject(self) -> Subject:
         """The subject the folder shows, from its recorded options (ConfigError when they are not
         a known subject's)."""

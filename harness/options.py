@@ -117,8 +117,12 @@ def opt(default: Any, spec: Spec) -> Any:
     return field(default=default, metadata={"spec": spec})
 
 
-def _odd_positive(v: int) -> str | None:
+def odd_positive(v: int) -> str | None:
     return None if v >= 1 and v % 2 == 1 else "expected an odd integer >= 1"
+
+
+def signed_odd(v: int) -> str | None:
+    return None if v % 2 == 1 or v % 2 == -1 else "expected an odd integer (negative: low pass, positive: high pass)"
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -16,22 +16,16 @@ from typing import Any, Callable
 import cv2
 import numpy as np
 
+from .options import Spec, odd_positive, signed_odd
+
 
 @dataclass(frozen=True)
-class Param:
-    """One parameter of an operation, as a sweep file gives it."""
+class Param(Spec):
+    """One parameter of an operation, as a sweep file gives it: how it is checked (a Spec), its
+    default or whether it is required, and how to describe it."""
 
-    kind: type
     default: Any = None
     required: bool = False
-    n: int | None = None
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False
-    hi_open: bool = False
-    choices: tuple | None = None
-    odd: bool = False
-    signed_odd: bool = False
     doc: str = ""
 
     def accepted_text(self) -> str:
@@ -130,7 +124,7 @@ def _blur(x: np.ndarray, kernel: int) -> np.ndarray:
     return _restore_shape(cv2.GaussianBlur(x, (kernel, kernel), 0, borderType=cv2.BORDER_REFLECT_101), x)
 
 
-@register("gaussian_blur", kernel=Param(int, required=True, odd=True, hi=255, doc="an odd integer in [1, 255]"))
+@register("gaussian_blur", kernel=Param(int, required=True, check=odd_positive, hi=255, doc="an odd integer in [1, 255]"))
 def gaussian_blur(image: np.ndarray, *, kernel: int) -> np.ndarray:
     """Low-pass filter: Gaussian blur with a ``kernel x kernel`` window (k = 1 is the identity).
 
@@ -144,7 +138,7 @@ def gaussian_blur(image: np.ndarray, *, kernel: int) -> np.ndarray:
     return _from_float(_blur(_to_float(image), kernel), image.dtype)
 
 
-@register("high_pass", kernel=Param(int, required=True, odd=True, hi=255, doc="an odd integer in [1, 255]"))
+@register("high_pass", kernel=Param(int, required=True, check=odd_positive, hi=255, doc="an odd integer in [1, 255]"))
 def high_pass(image: np.ndarray, *, kernel: int) -> np.ndarray:
     """High-pass sharpening: ``I + (I - G_k * I) = 2 I - G_k * I``.
 
@@ -162,7 +156,7 @@ def high_pass(image: np.ndarray, *, kernel: int) -> np.ndarray:
 
 @register(
     "convolution",
-    kernel=Param(int, required=True, signed_odd=True, lo=-255, hi=255,
+    kernel=Param(int, required=True, check=signed_odd, lo=-255, hi=255,
                  doc="an odd integer in [-255, 255]: -k blurs (low pass), +k sharpens (high pass), +-1 is the identity"),
 )
 def convolution(image: np.ndarray, *, kernel: int) -> np.ndarray:

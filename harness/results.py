@@ -70,8 +70,10 @@ class Plan:
 
 
 def plan(sweep: Sweep) -> Plan:
-    renders = {(render_key(c.config.scene, c.config.capture), a)
-               for c in sweep.cells for a in view_angles(c.config.capture)}
+    renders = set()
+    for c in sweep.cells:
+        key = render_key(c.config.scene, c.config.capture)
+        renders.update((key, a) for a in view_angles(c.config.capture))
     captures = {capture_key(c.config.scene, c.config.capture, c.config.seed) for c in sweep.cells}
     pre = {preprocess_key(c.config) for c in sweep.cells}
     return Plan(len(sweep.cells), len(renders), len(captures), len(pre), len(sweep.cells))
