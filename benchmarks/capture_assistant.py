@@ -70,8 +70,7 @@ def main() -> int:
     ap.add_argument("--step", type=float, default=1.0, help="degrees per frame (default 1)")
     ap.add_argument("--keep", type=Path, help="work here and keep the folders (default: a temp dir)")
     args = ap.parse_args()
-    from harness.assistant import CaptureOptions as AssistantOptions
-    from harness.assistant import run
+    from harness.assistant import AssistantOptions, run
 
     with tempfile.TemporaryDirectory(prefix="harness-bench-capture-") as tmp:
         root = args.keep or Path(tmp)

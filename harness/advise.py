@@ -73,6 +73,13 @@ DEFAULT_SETTINGS = {"name": "clahe", "scene": {"type": "cuboid"},
                                     "tile_grid": 8}]}
 
 
+def default_sweep() -> Sweep:
+    """The shipped CLAHE grid as a sweep, for candidates when no sweep file is given."""
+    from .config import parse_sweep
+
+    return parse_sweep(DEFAULT_SETTINGS, source="the shipped CLAHE grid")
+
+
 def list_images(folder: Path) -> list[Path]:
     """Image files of a folder in name order (taken as turntable order); ConfigError when the
     path is not a folder or holds no images."""

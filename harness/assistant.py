@@ -102,10 +102,10 @@ def subject_tiles(gray: np.ndarray, grid: int = 8) -> np.ndarray:
     return stds >= max(4.0, 0.2 * np.percentile(stds, 90))
 
 
-def illumination_unevenness(gray: np.ndarray, grid: int = 8) -> float:
+def illumination_unevenness(gray: np.ndarray, grid: int = 8, subject: np.ndarray | None = None) -> float:
     """Spread of the subject tiles' mean luminance: (90th - 10th percentile) / median. 0 for an
-    evenly lit subject; NaN when no tile shows one."""
-    sel = subject_tiles(gray, grid)
+    evenly lit subject; NaN when no tile shows one. ``subject``: :func:`subject_tiles`, if known."""
+    sel = subject_tiles(gray, grid) if subject is None else subject
     means = np.array([t.astype(np.float64).mean() for t in _tiles(gray, grid)])[sel]
     if len(means) < 2 or np.median(means) <= 0:
         return math.nan
@@ -113,18 +113,14 @@ def illumination_unevenness(gray: np.ndarray, grid: int = 8) -> float:
     return float((p90 - p10) / p50)
 
 
-def sharp_fraction(gray: np.ndarray, grid: int = 8) -> float:
-    """Fraction of the subject's tiles that are sharp: a tile's high-frequency share (Laplacian
-    variance over intensity variance) at least SHARP_RELATIVE of the 90th percentile's. Near 1
-    when the whole subject is in focus; NaN when no tile shows a subject."""
-    sel = subject_tiles(gray, grid)
+def sharp_fraction(gray: np.ndarray, grid: int = 8, subject: np.ndarray | None = None) -> float:
+    """Fraction of the subject's tiles that are sharp: a tile's :func:`blur_score` (its
+    high-frequency share) at least SHARP_RELATIVE of the 90th percentile's. Near 1 when the whole
+    subject is in focus; NaN when no tile shows a subject. ``subject``: as for the unevenness."""
+    sel = subject_tiles(gray, grid) if subject is None else subject
     if sel.sum() < 2:
         return math.nan
-    share = []
-    for t in np.array(_tiles(gray, grid), dtype=object)[sel]:
-        t = t.astype(np.float64)
-        share.append(cv2.Laplacian(t, cv2.CV_64F).var() / (t.var() + 1e-9))
-    share = np.array(share)
+    share = np.array([blur_score(t) for t, s in zip(_tiles(gray, grid), sel) if s])
     return float((share >= SHARP_RELATIVE * np.percentile(share, 90)).mean())
 
 
@@ -284,8 +280,9 @@ class Assistant:
         over, under = clipped_fractions(gray)
         lum = float(gray.mean())
         median_lum = float(np.median(self._lum)) if self._lum else lum
-        uneven = illumination_unevenness(gray)
-        sharp = sharp_fraction(gray)
+        subject = subject_tiles(gray)
+        uneven = illumination_unevenness(gray, subject=subject)
+        sharp = sharp_fraction(gray, subject=subject)
         row = {
             "blur_score": blur, "blur_median": median_blur,
             "blurred": bool(len(self._blur) >= 3 and blur < BLUR_FRACTION * median_blur),
@@ -320,8 +317,7 @@ class Assistant:
         row = {"frame": frame.index, "time_s": frame.time_s, **self._indicators(gray)}
         feats = self.matcher.features(gray)
         row["features"] = len(feats[0])
-        thumb = cv2.resize(live, (max(1, round(live.shape[1] * 120 / live.shape[0])), 120), interpolation=cv2.INTER_AREA)
-        seen = Seen(row, frame.image, feats, thumb)
+        seen = Seen(row, frame.image, feats)
         self.last_live, self.last_matched = live, None
         row.update(matches_to_key=math.nan, ratio=math.nan, matches_to_first=math.nan, kept=False, keyframe="")
         flags = [k for k in ("blurred", "over_exposed", "under_exposed", "uneven_light", "shallow_focus") if row[k]]
@@ -354,6 +350,10 @@ class Assistant:
         return row
 
     def _keep(self, seen: Seen) -> None:
+        """Keep ``seen``, the frame just fed (``last_live`` is its live-size copy)."""
+        live = self.last_live
+        seen.thumbnail = cv2.resize(live, (max(1, round(live.shape[1] * 120 / live.shape[0])), 120),
+                                    interpolation=cv2.INTER_AREA)
         seen.row["kept"] = True
         seen.row["keyframe"] = len(self.keyframes)
         self.keyframes.append(seen)
@@ -379,7 +379,7 @@ class Assistant:
 
 
 @dataclass(frozen=True)
-class CaptureOptions:
+class AssistantOptions:
     """How `harness capture` runs (its command-line flags)."""
 
     threshold: float = DEFAULT_THRESHOLD
@@ -400,7 +400,7 @@ class CaptureOptions:
     linger: float | None = None
 
 
-def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) -> dict:
+def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()) -> dict:
     """Run the assistant on a source; write the keyframes, capture.csv, capture.json, capture.log
     (every keyframe and warning with its frame), the contact sheet and (after the first pair) the
     advisor's recommendation into ``out``; return the summary."""
@@ -412,6 +412,16 @@ def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) ->
 
     if not 0 < opts.threshold < 1:
         raise ConfigError([f"--threshold {opts.threshold:g}: expected a fraction in (0, 1)"])
+    for flag, value in (("--fps", opts.fps), ("--degrees-per-frame", opts.degrees_per_frame), ("--rpm", opts.rpm)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ConfigError([f"{flag} {value:g}: expected a number > 0"])
+    if opts.linger is not None and not (math.isfinite(opts.linger) and opts.linger >= 0):
+        raise ConfigError([f"--linger {opts.linger:g}: expected seconds >= 0"])
+    from .advise import default_sweep
+    from .config import load_sweep
+
+    # The advisor's candidates are read now, so a bad file is refused before anything is captured.
+    candidate_sweep = load_sweep(opts.candidates) if opts.candidates else default_sweep()
     if opts.rpm is not None and opts.degrees_per_frame is not None:
         raise ConfigError(["--rpm and --degrees-per-frame: give one (the degrees per frame follow from the speed)"])
     source = Source(source_spec, opts.fps, {"exposure": opts.exposure, "gain": opts.gain,
@@ -450,7 +460,7 @@ def run(source_spec: str, out: Path, opts: CaptureOptions = CaptureOptions()) ->
                 written += 1
                 logger.info("keyframe %d: frame %d", k.row["keyframe"], k.row["frame"])
             if advice is None and len(assistant.keyframes) >= 2:
-                advice = _advise(out, keys_dir, opts)
+                advice = _advise(out, keys_dir, candidate_sweep)
             if status:
                 print(f"\rframe {row['frame']:5d}  kept {len(assistant.keyframes):3d}  ratio "
                       f"{row['ratio']:.2f} / {opts.threshold:.2f}  {row['warnings']:40s}", end="", file=sys.stderr)
@@ -532,22 +542,19 @@ def _write_keyframe(folder: Path, k: int, seen: Seen) -> None:
     seen.image = None
 
 
-def _advise(out: Path, keys_dir: Path, opts: CaptureOptions) -> dict | None:
+def _advise(out: Path, keys_dir: Path, sweep) -> dict | None:
     """The advisor's pick on the first two keyframes (the shipped CLAHE grid unless --candidates)."""
-    from .advise import DEFAULT_SETTINGS, advise, candidates
-    from .config import load_sweep, parse_sweep
-    from .options import ReconstructionOptions
+    from .advise import advise, candidates
 
-    sweep = load_sweep(opts.candidates) if opts.candidates else parse_sweep(DEFAULT_SETTINGS, source="the shipped CLAHE grid")
     images = sorted(keys_dir.glob("key_*.png"))[:2]
     try:
-        a = advise(images, candidates(sweep), sweep.cells[0].config.reconstruction if opts.candidates
-                   else ReconstructionOptions(), out / "advice", n_first=2, overlap_views=0)
+        a = advise(images, candidates(sweep), sweep.cells[0].config.reconstruction, out / "advice", n_first=2,
+                   overlap_views=0)
     except ConfigError as exc:
         logger.warning("advisor on the first pair: %s", "; ".join(exc.problems))
         return {"error": "; ".join(exc.problems)}
     return {"pick": a.pick.label if a.pick else None, "highest_inliers": a.highest.label if a.highest else None,
-            "candidates": sweep.source if opts.candidates else "the shipped CLAHE grid (sweeps/clahe.yaml)",
+            "candidates": sweep.source,
             "on_keyframes": [p.name for p in images], "pick_steps": a.pick.steps if a.pick else None}
 
 

@@ -266,8 +266,7 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_advise(args) -> int:
-    from .advise import DEFAULT_SETTINGS, advise, candidates, format_advice, list_images
-    from .config import parse_sweep
+    from .advise import advise, candidates, default_sweep, format_advice, list_images
 
     if args.first < 2:
         raise ConfigError([f"--first {args.first}: the advisor compares settings on at least 2 images"])
@@ -276,7 +275,7 @@ def cmd_advise(args) -> int:
             raise ConfigError([f"{args.settings}: is a folder; give either a folder of photographs or a "
                                f"sweep file with --images"])
         args.images = args.settings
-        sweep = parse_sweep(DEFAULT_SETTINGS, source="the default CLAHE grid")
+        sweep = default_sweep()
     else:
         sweep = _load(args, args.settings)
     from .layout import claim
@@ -335,13 +334,13 @@ def cmd_cache(args) -> int:
 
 
 def cmd_capture(args) -> int:
-    from .assistant import DEFAULT_THRESHOLD, CaptureOptions, run
+    from .assistant import DEFAULT_THRESHOLD, AssistantOptions, run
 
     if args.max_frames is not None and args.max_frames < 1:
         raise ConfigError([f"--max-frames {args.max_frames}: expected at least 1"])
     if args.serve is not None and not 0 <= args.serve <= 65535:
         raise ConfigError([f"--serve {args.serve}: expected a port in 0-65535 (0: any free port)"])
-    opts = CaptureOptions(threshold=args.threshold if args.threshold is not None else DEFAULT_THRESHOLD,
+    opts = AssistantOptions(threshold=args.threshold if args.threshold is not None else DEFAULT_THRESHOLD,
                           threshold_given=args.threshold is not None, max_frames=args.max_frames, fps=args.fps,
                           degrees_per_frame=args.degrees_per_frame, rpm=args.rpm, candidates=args.candidates, apply=args.apply,
                           exposure=args.exposure, gain=args.gain, white_balance=args.white_balance,

@@ -278,3 +278,20 @@ def test_capture_serves_the_page_while_it_runs(video, tmp_path, capsys):
     assert "live page at http://127.0.0.1:" in capsys.readouterr().err
     summary = json.loads((tmp_path / "o" / "capture.json").read_text())
     assert summary["degrees_per_frame"] == pytest.approx(STEP) and summary["source"]["fps"] == pytest.approx(10)
+
+
+@pytest.mark.parametrize("flag, value, fragment", [
+    ("--fps", "0", "--fps 0: expected a number > 0"),
+    ("--degrees-per-frame", "-2", "--degrees-per-frame -2: expected a number > 0"),
+    ("--rpm", "nan", "--rpm nan: expected a number > 0"),
+    ("--linger", "-1", "--linger -1: expected seconds >= 0"),
+    ("--candidates", "{tmp}/nowhere.yaml", "nowhere.yaml: cannot read"),
+])
+def test_bad_numbers_and_candidates_are_refused_before_anything_is_written(tmp_path, capsys, flag, value, fragment):
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    cv2.imwrite(str(frames / "f0000.png"), np.zeros((32, 32, 3), np.uint8))
+    out = tmp_path / "o"
+    assert main(["capture", str(frames), "--out", str(out), flag, value.replace("{tmp}", str(tmp_path))]) == 2
+    assert fragment in capsys.readouterr().err
+    assert not out.exists()
