@@ -53,6 +53,13 @@ def test_a_name_that_is_no_subject_says_why(name, fragment):
     assert fragment in str(exc.value)
 
 
+def test_a_lab_module_that_fails_as_it_is_imported_is_a_message(tmp_path, monkeypatch):
+    (tmp_path / "broken_lab.py").write_text("raise RuntimeError('calibration file missing')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    found = problems({"name": "s", "scene": {"type": "broken_lab:Vase"}})
+    assert "scene.type: importing 'broken_lab' failed: RuntimeError: calibration file missing" in found[0]
+
+
 def test_an_incomplete_subject_class_is_refused_with_what_it_lacks():
     class Half(Subject):
         parts = ("body", "turntable")

@@ -51,6 +51,8 @@ def get_subject(name: str) -> type[Subject]:
         module = importlib.import_module(module_name)
     except ImportError as exc:
         raise SubjectError(f"cannot import {module_name!r}: {exc} (is its folder on PYTHONPATH?)") from None
+    except Exception as exc:  # the lab's module itself fails as it is imported
+        raise SubjectError(f"importing {module_name!r} failed: {type(exc).__name__}: {exc}") from None
     if class_name:
         cls = getattr(module, class_name, None)
         if cls is None:
