@@ -19,6 +19,7 @@ clipping at full scale, sRGB encoding and 8-bit quantisation.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -34,8 +35,9 @@ from .geometry import Camera, camera_centre, project, undistort
 from .integrity import (atomic_write_bytes, is_complete, load_npz, save_npz, verify_manifest, write_image,
                         write_manifest)
 from .layout import Layout, atomic_write_text, render_file, view_name
-from .options import CaptureOptions, stable_hash
+from .options import CaptureOptions, stable_hash, to_jsonable
 from .rig import Renderer, camera_pose, intrinsics
+from .targets import true_corners
 from .subjects import Subject, SubjectOptions, TruthPoints, get_subject, subject_for
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
@@ -49,12 +51,42 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
     import mitsuba
 
     optics = {k: v for k, v in dataclasses.asdict(capture).items() if k not in SENSOR_ONLY}
-    key = {"scene": scene, "subject_version": get_subject(scene.type).VERSION, "optics": optics,
+    scene_key = to_jsonable(scene)
+    if getattr(scene, "targets", None) is not None:  # the markers are drawn; the bars' lengths are not
+        scene_key["targets"] = scene.targets.placement()
+    for key in getattr(get_subject(scene.type), "path_options", ()):  # a file's content, not its name
+        scene_key[f"{key}_sha256"] = file_sha256(getattr(scene, key))
+    key = {"scene": scene_key, "subject_version": get_subject(scene.type).VERSION, "optics": optics,
            "mitsuba": mitsuba.__version__, "renderer": 4}
     return stable_hash(key)
 
 
+def file_sha256(path: str) -> str:
+    """A file's content hash, read again only when its size or modification time changes."""
+    p = Path(path)
+    st = p.stat()
+    return _file_sha256(str(p), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=256)
+def _file_sha256(path: str, size: int, mtime_ns: int) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def is_rendered(scene: SubjectOptions) -> bool:
+    return get_subject(scene.type).rendered
+
+
 def capture_key(scene: SubjectOptions, capture: CaptureOptions, seed: int) -> str:
+    if not is_rendered(scene):  # photographs: which ones, by content; no sensor model, no seed
+        from .subjects.photos import folder_digest
+
+        return stable_hash({"photos": folder_digest(scene.images), "folder_step": scene.angle_step,
+                            "angle_step": capture.angle_step, "photo_capture": 1})
     return stable_hash({"render": render_key(scene, capture), "capture": capture, "seed": seed,
                         "sensor_model": 2})
 
@@ -187,8 +219,9 @@ def make_capture(layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
 
     key = capture_key(scene, capture, seed)
     folder = layout.capture_dir(key)
+    build = _photo_capture if not is_rendered(scene) else _make_capture
     made = ensure_folder(layout.cache, "captures", key, folder,
-                         lambda: _make_capture(folder, layout, scene, capture, seed, key))
+                         lambda: build(folder, layout, scene, capture, seed, key))
     return made or CaptureResult(folder, capture.n_views, 0, 0.0)
 
 
@@ -226,7 +259,7 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
     from .variant import choose_variant
 
     truth = {
-        "scene": dataclasses.asdict(scene),
+        "scene": to_jsonable(scene),
         "capture": dataclasses.asdict(capture),
         "seed": seed,
         "camera": dataclasses.asdict(cam),
@@ -234,6 +267,8 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
         "parts": {str(i): name for name, i in subject.part_ids().items()},
         "lengths_mm": subject.known_lengths(),
         "diagonal_mm": subject.diagonal_mm(),
+        **({"targets_corners_mm": {str(k): c.tolist() for k, c in true_corners(scene.targets, subject.flat_faces()).items()}}
+           if scene.targets is not None else {}),
         "mitsuba": {"version": mitsuba.__version__, "variant": choose_variant()},
         "capture_key": key,
     }
@@ -242,6 +277,83 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
     write_manifest(folder, {"capture_key": key})
     logger.debug("capture %s: %d views (%d rendered)", folder.name, n, rendered)
     return CaptureResult(folder, n, rendered, seconds)
+
+
+#: What a capture of photographs records beside its images: each view's source file and angle,
+#: and the camera prior from EXIF.
+PHOTOS_FILE = "photos.json"
+
+
+def _photo_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
+                   seed: int, key: str) -> CaptureResult:
+    """A capture of photographs: every k-th of the folder (k = capture step / folder step),
+    decoded and written as PNG under the capture's view names, with where each came from."""
+    import time
+
+    from .subjects.photos import exif_focal_px, photo_files, select, to_png
+
+    t0 = time.perf_counter()
+    (folder / "images").mkdir(parents=True, exist_ok=True)
+    chosen = select(photo_files(Path(scene.images)), scene.angle_step, capture.angle_step)
+    views, size = [], None
+    for i, (angle, source) in enumerate(chosen):
+        try:
+            image = to_png(source)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{source}: cannot be decoded ({exc})") from None
+        if size is None:
+            size = image.shape[:2]
+        elif image.shape[:2] != size:
+            raise ValueError(f"{source}: {image.shape[1]} x {image.shape[0]} px, not {size[1]} x {size[0]} as the first")
+        name = view_name(i)
+        write_image(folder / "images" / name, image)
+        views.append({"name": name, "angle_deg": angle, "source": str(source)})
+    focal = exif_focal_px(chosen[0][1], size[1], size[0]) if chosen else None
+    atomic_write_text(folder / PHOTOS_FILE, json.dumps(
+        {"images": scene.images, "folder_step": scene.angle_step, "angle_step": capture.angle_step,
+         "width": int(size[1]), "height": int(size[0]), "focal_px": focal, "views": views, "capture_key": key},
+        indent=1))
+    write_manifest(folder, {"capture_key": key})
+    return CaptureResult(folder, len(views), 0, time.perf_counter() - t0)
+
+
+def export_photos(capture: Path, out: Path) -> Path:
+    """A rendered capture's images as a plain folder of photographs (``IMG_0001.png`` ..., in
+    turntable order, no ground truth), with ``targets.yaml`` giving every bar its exact length
+    as a lab would enter its calipers' numbers (and no placement: photographs have none)."""
+    import shutil
+
+    import yaml
+
+    truth = load_truth(capture)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for i, view in enumerate(truth["views"], start=1):
+        shutil.copyfile(Path(capture) / "images" / view["name"], out / f"IMG_{i:04d}.png")
+    scene = truth["scene"]
+    if scene.get("targets"):
+        from .targets import parse_targets, true_bar_lengths
+
+        targets = parse_targets(scene["targets"], "targets")
+        corners = {int(k): np.array(v) for k, v in truth["targets_corners_mm"].items()}
+        exact = true_bar_lengths(targets, corners)
+        doc = targets.__json__()
+        doc["markers"] = [{"id": m["id"], "size_mm": m["size_mm"]} for m in doc["markers"]]
+        for bar in doc["bars"]:
+            bar["length_mm"] = round(bar.get("length_mm", exact[bar["name"]]), 4)
+        atomic_write_text(out.parent / f"{out.name}-targets.yaml",
+                          f"# exact bar lengths of {capture.name} (angle step {truth['capture']['angle_step']:g})\n"
+                          + yaml.safe_dump(doc, sort_keys=False))
+    return out
+
+
+def camera_prior(folder: Path) -> float | None:
+    """A capture's focal length prior as a fraction of its width (photographs with EXIF), or None."""
+    try:
+        data = json.loads((Path(folder) / PHOTOS_FILE).read_text())
+        return float(data["focal_px"]) / float(data["width"]) if data.get("focal_px") else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 # --------------------------------------------------------------------------------------------
@@ -296,7 +408,7 @@ def _pixels(cam: Camera, uv: np.ndarray) -> np.ndarray:
 def truth_points(subject: Subject) -> TruthPoints:
     """The subject's ground-truth points and rings of points on the free turntable around it."""
     own = subject.truth_points()
-    T = _turntable_points(subject.footprint_radius_mm(), subject.turntable_radius_mm() * 0.95)
+    T = _turntable_points(subject.footprint_radius_mm(), subject.disc_radius_mm() * 0.95)
     normals = None
     if own.normals is not None:
         normals = np.concatenate([own.normals, np.tile([0.0, 0.0, 1.0], (len(T), 1))])

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from . import __version__, logger
-from .capture import CaptureResult, make_capture, preprocess_key
+from .capture import CaptureResult, camera_prior, capture_key, make_capture, preprocess_key
 from .config import Cell
 from .options import config_hash
 from .errors import CacheCorrupt, EnvironmentFault, is_environment_error
@@ -36,6 +36,7 @@ from .reconstruct import StageError
 from .reconstruct import main as reconstruct
 from .results import base_row, clean_row
 from .stats import database_statistics, model_statistics
+from .subjects import get_subject
 
 #: Keys a record must have to be taken as a cell's finished outcome.
 RECORD_KEYS = ("cell_id", "config_hash", "seed", "status", "failure_stage", "failure_reason")
@@ -120,7 +121,7 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
     row, folder = state.row, state.folder
     try:
         result = reconstruct(state.preprocessed / "images", folder, options, state.cell.config.seed,
-                             cache=state.cache)
+                             cache=state.cache, focal_ratio=camera_prior(state.capture.path))
     finally:
         if (folder / "database.db").exists():
             row.update(database_statistics(folder / "database.db"))
@@ -140,12 +141,33 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
 
 
 def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
-    """The subject's lengths and the alignment to ground truth; a model too partial to measure
-    is a failed cell, not an ok row with a blank error."""
+    """The subject's lengths and the alignment to ground truth, and the scale bars of its
+    targets; a model too partial to measure is a failed cell, not an ok row with a blank error.
+
+    A subject with no lengths of its own (a mesh, photographs) takes the bars' mean |%E| as its
+    error; photographs have no ground truth, so only the targets measure them.
+    """
+    from .targets import measure_targets
+
     row = state.row
     t0 = time.perf_counter()
-    # The capture was verified when the cell started and is verified again when it ends.
-    row.update(measure_reconstruction(state.model, Truth(state.capture.path, verify=False), options.reference))
+    scene = state.cell.config.scene
+    subject = get_subject(scene.type)
+    truth = None
+    if subject.rendered:
+        # The capture was verified when the cell started and is verified again when it ends.
+        truth = Truth(state.capture.path, verify=False)
+        row.update(measure_reconstruction(state.model, truth, options.reference))
+    if scene.targets is not None:
+        bars, detail = measure_targets(state.model, state.capture.path / "images", scene.targets,
+                                       options.target_gate_px, truth.target_corners if truth else None,
+                                       truth.project if truth else None)
+        row.update(bars)
+        atomic_write_text(state.folder / "targets.json", json.dumps(detail, indent=1))
+        if not subject.references:
+            row["mean_abs_pct_error"] = bars["bars_mean_abs_pct_error"]
+            row["reference_length"] = scene.targets.reference
+            row["measure_notes"] = "; ".join(n for n in (row.get("measure_notes"), bars["bars_notes"]) if n)
     row["seconds_measure"] = time.perf_counter() - t0
     if state.n_models > 1:
         row["measure_notes"] = (row.get("measure_notes", "") + "; " if row.get("measure_notes") else "") + \
@@ -197,7 +219,14 @@ def saved_record(cell: Cell, layout: Layout) -> dict | None:
         logger.warning("cell %s: its record lacks %s; the cell will run again", cell.cell_id,
                        ", ".join(k for k in RECORD_KEYS if k not in saved) or "a valid status")
         return None
-    return saved if saved.get("config_hash") == config_hash(cell.config) else None
+    if saved.get("config_hash") != config_hash(cell.config):
+        return None
+    if saved.get("capture_key") and saved["capture_key"] != capture_key(cell.config.scene, cell.config.capture,
+                                                                         cell.config.seed):
+        # The same options over changed files (a mesh or a folder of photographs edited in place).
+        logger.info("cell %s: its input files changed since it ran; it will run again", cell.cell_id)
+        return None
+    return saved
 
 
 def write_record(cell: Cell, layout: Layout, row: dict) -> dict:

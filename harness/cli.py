@@ -45,6 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render a sweep's scenes (captures) alone")
     r.add_argument("file", type=Path, help=SWEEP_FILE_HELP)
     r.add_argument("--out", type=Path, help="stage cache to render into (default as for sweep)")
+    r.add_argument("--photos", type=Path, metavar="DIR",
+                   help="also write each capture's images to DIR/<capture> as a lab's camera would (IMG_0001.png "
+                        "..., images only), with a targets file of the exact bar lengths: photographs for a "
+                        "`type: photos` sweep")
     _set_option(r)
     _limit_options(r)
 
@@ -112,6 +116,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "frame with its matches, the ratio trace, kept frames, warnings)")
     cp.add_argument("--linger", type=float, metavar="SECONDS",
                     help="with --serve: keep the page up this long after the capture (default until Ctrl-C)")
+
+    tg = sub.add_parser("targets", help="check a targets file, or print its markers as a sheet at true scale")
+    tg.add_argument("action", choices=("check", "print"), help="check: validate and list it; print: the sheet")
+    tg.add_argument("file", type=Path, help="targets file (YAML: dictionary, markers, bars, reference)")
+    tg.add_argument("--out", type=Path, help="with print: the sheet, .pdf (every page) or .png (the first)")
+    tg.add_argument("--paper", choices=("a4", "letter"), default="a4", help="paper size (default a4)")
+    tg.add_argument("--dpi", type=int, default=600, help="with a .png sheet: dots per inch (default 600)")
 
     ca = sub.add_parser("cache", help="what the stage cache holds, or clear it")
     ca.add_argument("action", choices=("info", "clear"), help="info: entries and sizes; clear: delete")
@@ -226,6 +237,35 @@ def cmd_render(args) -> int:
         result = make_capture(layout, c.scene, c.capture, c.seed)
         print(f"{result.path}  ({result.n_views} views, {result.rendered} rendered, "
               f"{result.seconds_render:.1f} s)")
+        if args.photos:
+            from .capture import export_photos
+
+            folder = export_photos(result.path, Path(args.photos) / result.path.name)
+            print(f"  photographs: {folder}")
+    return 0
+
+
+def cmd_targets(args) -> int:
+    from .targets import load_targets
+
+    targets = load_targets(args.file)
+    if args.action == "check":
+        print(f"{args.file}: {targets.dictionary}, {len(targets.markers)} markers, {len(targets.bars)} bars "
+              f"(reference {targets.reference})")
+        for b in targets.bars:
+            length = f"{b.length_mm:g} mm" if b.length_mm is not None else "exact in a render (no length_mm)"
+            print(f"  bar {b.name}: marker {b.start} -> {b.end}, {length}")
+        return 0
+    if args.out is None:
+        raise ConfigError(["targets print: --out SHEET.pdf (or .png) is required"])
+    if args.out.suffix.lower() not in (".pdf", ".png"):
+        raise ConfigError([f"--out {args.out}: expected a .pdf or .png file"])
+    if not 72 <= args.dpi <= 2400:
+        raise ConfigError([f"--dpi {args.dpi}: expected 72 to 2400"])
+    from .targetsheet import print_sheet
+
+    pages = print_sheet(targets, args.out, args.file.stem, args.paper, args.dpi)
+    print(f"{args.out}: {pages} page(s) at true scale on {args.paper}; print at 100 %, check the 50 mm line")
     return 0
 
 
@@ -358,7 +398,7 @@ def cmd_capture(args) -> int:
     return 0
 
 
-COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "measure": cmd_measure, "plot": cmd_plot,
+COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "targets": cmd_targets, "measure": cmd_measure, "plot": cmd_plot,
             "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "capture": cmd_capture,
             "cache": cmd_cache}
 

@@ -87,7 +87,8 @@ class Cell:
 
 #: Short names of swept options in cell folder names (others use their own name, without '_').
 _SHORT_NAMES = {"angle_step": "angle", "clip_limit": "clip", "resolution": "res", "texture_contrast": "contrast",
-                "body_contrast": "contrast", "max_num_features": "features", "distance_mm": "dist"}
+                "body_contrast": "contrast", "max_num_features": "features", "distance_mm": "dist",
+                "scene": ""}
 
 
 def _short_name(path: str) -> str:
@@ -129,8 +130,10 @@ _TOP_KEYS = ("name", "scene", "capture", "preprocess", "reconstruction", "measur
 
 
 class _Parser:
-    def __init__(self, source: str):
+    def __init__(self, source: str, base: Path | None = None):
         self.source = source
+        self.base = base
+        self.scenes: dict[str, dict] = {}  # a list of scenes, by label
         self.problems: list[str] = []
         self.axes: list[Axis] = []
 
@@ -190,6 +193,9 @@ class _Parser:
                 out[key] = self.value(f"{path}.{key}", v, f.metadata["spec"])
             elif cls is ReconstructionOptions and key in _PYCOLMAP_SECTIONS:
                 out[key] = self.pycolmap_section(f"{path}.{key}", v, _PYCOLMAP_SECTIONS[key])
+            elif f.metadata.get("targets"):  # a preset's targets file is found beside the preset
+                where = Path(origin[key]).parent if origin and key in origin else self.base
+                out[key] = self.targets(f"{path}.{key}", v, where)
         if origin:  # say where a preset's key was set
             for i in range(problems, len(self.problems)):
                 m = re.match(re.escape(f"{self.source}: {path}.") + r"([A-Za-z_0-9]+)", self.problems[i])
@@ -234,7 +240,48 @@ class _Parser:
         except SubjectError as exc:
             self.problem("scene.type", str(exc) + (f" (set in {origin['type']})" if "type" in origin else ""))
             return {}, merged
-        return self.section(cls.Options, merged, "scene", origin, subject=cls.name or str(kind)), merged
+        out = self.section(cls.Options, merged, "scene", origin, subject=cls.name or str(kind))
+        for key in getattr(cls, "path_options", ()):  # files a subject reads, relative to the sweep file
+            if isinstance(out.get(key), str) and out[key]:
+                where = Path(origin[key]).parent if key in origin else self.base
+                out[key] = merged[key] = str(find_path(out[key], where))
+        if not cls.rendered:
+            from .subjects.photos import RENDER_ONLY_SCENE_KEYS
+
+            for key in RENDER_ONLY_SCENE_KEYS:
+                if key in merged:
+                    self.problem(f"scene.{key}", f"photographs are not rendered; {key} describes a render "
+                                                 f"(remove it from a {cls.name} scene)")
+        if out.get("targets") is not None:  # the saved sweep carries its targets inline
+            from .options import to_jsonable
+
+            merged["targets"] = to_jsonable(out["targets"])
+        return out, merged
+
+    def targets(self, path: str, raw: Any, base: Path | None):
+        """A targets file by path (looked up like a preset, and in scenes/targets/) or inline;
+        None (with the problems noted) when it is not valid."""
+        from .targets import load_targets, parse_targets
+
+        if raw is None:
+            return None
+        try:
+            if isinstance(raw, dict):
+                return parse_targets(raw, f"{self.source}: {path}")
+            if isinstance(raw, str) and raw.strip():
+                found = find_preset(raw, base, SCENES_DIR / "targets")
+                if found is None:
+                    self.problem(path, f"{_show(raw)}: no such targets file (looked beside the sweep file, in "
+                                       f"the current folder and in {SCENES_DIR / 'targets'})")
+                    return None
+                return load_targets(found)
+        except ConfigError as exc:
+            self.problems.extend(m if m.startswith(self.source) else f"{self.source}: {path}: {m}"
+                                 for m in exc.problems)
+            return None
+        self.problem(path, f"{_show(raw)} is not accepted; expected the path of a targets file or its mapping "
+                           f"(dictionary, markers, bars, reference)")
+        return None
 
     def preset(self, ref: Any, base: Path | None) -> tuple[dict, str] | None:
         """A scene file's options and the path it was read from; None (a problem) if it fails."""
@@ -520,16 +567,29 @@ def read_yaml_file(path: Path, what: str = "a sweep file") -> Any:
     return document
 
 
-def find_preset(ref: str, base: Path | None) -> Path | None:
+def find_path(ref: str, base: Path | None) -> Path:
+    """A file or folder a scene names, absolute: beside the sweep or scene file (``base``), from
+    the current folder, or from the project; where none exists, as if beside ``base`` (its
+    subject then says it is missing)."""
+    ref_path = Path(ref).expanduser()
+    if ref_path.is_absolute():
+        return ref_path
+    candidates = ([Path(base) / ref_path] if base is not None else []) + [Path.cwd() / ref_path,
+                                                                        SCENES_DIR.parent / ref_path]
+    return next((c for c in candidates if c.exists()), candidates[0]).resolve()
+
+
+def find_preset(ref: str, base: Path | None, shipped: Path = SCENES_DIR) -> Path | None:
     """The scene file ``ref`` names: a path beside the sweep file (``base``), from the current
-    folder, from the project (``scenes/x.yaml``), or a shipped preset's name (``cuboid-paper``)."""
+    folder, from the project (``scenes/x.yaml``), or a shipped file's name in ``shipped``
+    (``cuboid-paper``)."""
     ref_path = Path(ref).expanduser()
     if ref_path.is_absolute():
         candidates = [ref_path]
     else:
         candidates = [Path(base) / ref_path] if base is not None else []
-        candidates += [Path.cwd() / ref_path, SCENES_DIR.parent / ref_path, SCENES_DIR / ref_path,
-                       SCENES_DIR / f"{ref}.yaml"]
+        candidates += [Path.cwd() / ref_path, SCENES_DIR.parent / ref_path, shipped / ref_path,
+                       shipped / f"{ref}.yaml"]
     return next((c for c in candidates if c.is_file()), None)
 
 
@@ -564,7 +624,7 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
     preset expanded, so it stands on its own.
     """
     limits = limits or Limits()
-    p = _Parser(source)
+    p = _Parser(source, base)
     if not isinstance(document, dict):
         raise ConfigError([f"{source}: expected a mapping at the top level, got {type(document).__name__}"])
     check_size(document, source)
@@ -576,11 +636,16 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
         p.problem("name", f"{_show(name)} is not accepted; expected a name of up to 100 letters, digits, "
                           f"'_', '.', '-'")
     tree: dict[str, Any] = {}
-    tree["scene"], expanded = p.scene(document.get("scene"), base)
+    raw_scene = document.get("scene")
+    if isinstance(raw_scene, list) and raw_scene:
+        tree["scene"], expanded = _scene_list(p, raw_scene, base)
+    else:
+        tree["scene"], expanded = p.scene(raw_scene, base)
     for key, cls in _SECTION_CLASSES.items():
         tree[key] = p.section(cls, document.get(key), key)
     tree["preprocess"] = p.preprocess(document.get("preprocess"))
     _check_reference(p, tree)
+    _check_photographed(p, tree, document.get("capture"))
 
     seeds_raw = document.get("seeds", [0])
     if isinstance(seeds_raw, int) and not isinstance(seeds_raw, bool):
@@ -610,25 +675,110 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
                            f"limit of {limits.max_cells}; make it smaller, zip axes that vary together, or "
                            f"raise the limit with --max-cells {n_cells}"])
 
-    cells = _expand(name, tree, tuple(p.axes), groups, seeds)
-    cls = get_subject(tree["scene"]["type"])
+    cells = _expand(name, tree, tuple(p.axes), groups, seeds, p.scenes)
     for scene in dict.fromkeys(c.config.scene for c in cells):  # combinations only the subject knows
-        for key, message in cls.check(scene):
+        cls = get_subject(scene.type)
+        for key, message in cls.check(scene) + _target_problems(cls, scene):
             p.problem(key, message)
     if p.problems:
         raise ConfigError(sorted(set(p.problems), key=p.problems.index))
-    if expanded is not None and isinstance(document.get("scene"), (str, dict)):
+    if expanded is not None and isinstance(document.get("scene"), (str, dict, list)):
         document = {**document, "scene": expanded}
     return Sweep(name=name, source=source, document=document, axes=tuple(p.axes),
                  seeds=tuple(seeds), cells=cells)
 
 
-def _check_reference(p: _Parser, tree: dict) -> None:
-    """``measurement.reference`` must be one of the subject's reference lengths."""
-    if "type" not in tree["scene"]:
+def scene_label(raw: Any, checked: dict) -> str:
+    """A scene's name in a list of scenes: its preset's name, else its subject's type (a mesh's
+    by its file's name)."""
+    ref = raw if isinstance(raw, str) else raw.get("preset") if isinstance(raw, dict) else None
+    if isinstance(ref, str) and ref:
+        return Path(ref).stem
+    kind = str(checked.get("type", "scene"))
+    for key in ("mesh", "images"):
+        if checked.get(key):
+            return f"{kind}-{Path(checked[key]).stem}"
+    return kind.rsplit(".", 1)[-1].rsplit(":", 1)[-1]
+
+
+def _scene_list(p: _Parser, raw: list, base: Path | None) -> tuple[Any, list]:
+    """``scene:`` as a list: one axis ``scene`` whose values are the scenes' labels, so one
+    table holds the same grid on several subjects. A listed scene sweeps none of its options."""
+    scenes, expanded, labels = {}, [], []
+    for i, entry in enumerate(raw):
+        n_axes, n_problems = len(p.axes), len(p.problems)
+        checked, merged = p.scene(entry, base)
+        p.problems[n_problems:] = [m.replace(f"{p.source}: scene", f"{p.source}: scene[{i}]", 1)
+                                   for m in p.problems[n_problems:]]
+        if len(p.axes) > n_axes:
+            swept = ", ".join(a.path for a in p.axes[n_axes:])
+            del p.axes[n_axes:]
+            p.problem(f"scene[{i}]", f"sweeps {swept}; a scene in a list of scenes cannot sweep its own options "
+                                     f"(list one scene per value instead)")
+        if checked.get("type") and not get_subject(checked["type"]).rendered:
+            p.problem(f"scene[{i}]", "photographs cannot be one of a list of scenes; run them as a sweep of their own")
+        label = scene_label(entry, checked)
+        if label in scenes:
+            label = f"{label}-{i}"
+        labels.append(label)
+        scenes[label] = checked
+        expanded.append(merged)
+    p.axes.insert(0, Axis("scene", tuple(labels)))
+    p.scenes = scenes
+    return scenes[labels[0]], expanded
+
+
+def _check_photographed(p: _Parser, tree: dict, capture: Any) -> None:
+    """A subject that is photographed, not rendered: only ``capture.angle_step`` applies, it is
+    a multiple of the folder's step, and it defaults to it."""
+    if "type" not in tree["scene"] or get_subject(tree["scene"]["type"]).rendered:
         return
-    cls = get_subject(tree["scene"]["type"])
+    from .subjects.photos import CAPTURE_KEYS, step_problems
+
+    for key in capture if isinstance(capture, dict) else ():
+        if key not in CAPTURE_KEYS:
+            p.problem(f"capture.{key}", f"photographs are not rendered; only {', '.join(CAPTURE_KEYS)} applies "
+                                        f"to a {tree['scene']['type']} scene (remove {key})")
+    folder_step = tree["scene"].get("angle_step")
+    if not isinstance(folder_step, float):
+        return
+    if "angle_step" not in tree["capture"]:
+        tree["capture"]["angle_step"] = folder_step
+    for message in step_problems(folder_step, _values(p, tree, "capture.angle_step", folder_step)):
+        p.problem("capture.angle_step", message)
+
+
+def _target_problems(cls, scene) -> list[tuple[str, str]]:
+    """A scene's targets against its subject: where they are printed, and what a subject with
+    no lengths of its own (or no ground truth) needs of them."""
+    from .targets import check_for_rendering
+
+    targets = scene.targets
+    if targets is None:
+        return [] if cls.references else [("scene.targets", f"missing; a {cls.name} has no lengths of its own and "
+                                                            f"is measured by the scale bars of its targets")]
+    if not cls.rendered:
+        return [("scene.targets", f"bar {b.name}: no length_mm; on photographs every bar needs the calipers' "
+                                  f"number") for b in targets.bars if b.length_mm is None]
+    subject = cls(scene)
+    return [("scene.targets", m) for m in check_for_rendering(targets, subject.flat_faces(),
+                                                              subject.footprint_radius_mm(), "targets")]
+
+
+def _check_reference(p: _Parser, tree: dict) -> None:
+    """``measurement.reference`` must be one of the subject's reference lengths (of every
+    subject, in a list of scenes)."""
+    for scene in (p.scenes.values() if p.scenes else [tree["scene"]]):
+        if "type" in scene:
+            _check_reference_of(p, tree, get_subject(scene["type"]))
+
+
+def _check_reference_of(p: _Parser, tree: dict, cls) -> None:
     for value in _values(p, tree, "measurement.reference", None):
+        if value is not None and not cls.references:
+            p.problem("measurement.reference", f"{_show(value)}: a {cls.name} has no lengths of its own; the "
+                                               f"reference of its scale bars is the targets file's reference")
+            continue
         if value is not None and value not in cls.references:
             p.problem("measurement.reference", f"{_show(value)} is not a reference length of the {cls.name}; "
                                                f"accepted: {', '.join(repr(r) for r in cls.references)}, or null "
@@ -713,13 +863,14 @@ def _set_path(tree: dict, path: str, value: Any) -> None:
         node[last] = value
 
 
-def _build(name: str, tree: dict, seed: int) -> CellConfig:
+def _build(name: str, tree: dict, seed: int, scenes: dict | None = None) -> CellConfig:
+    scene = scenes[tree["scene"]] if isinstance(tree["scene"], str) else tree["scene"]
     rec = dict(tree["reconstruction"])
     for key in _PYCOLMAP_SECTIONS:
         rec[key] = tuple(sorted(rec.get(key, {}).items()))
     return CellConfig(
         name=name,
-        scene=get_subject(tree["scene"]["type"]).Options(**tree["scene"]),
+        scene=get_subject(scene["type"]).Options(**scene),
         capture=CaptureOptions(**tree["capture"]),
         preprocess=tuple(
             PreprocessStep(op=s["op"], params=tuple((k, v) for k, v in s.items() if k != "op"))
@@ -732,7 +883,7 @@ def _build(name: str, tree: dict, seed: int) -> CellConfig:
 
 
 def _expand(name: str, tree: dict, axes: tuple[Axis, ...], groups: list[list[str]],
-            seeds: list[int]) -> tuple[Cell, ...]:
+            seeds: list[int], scenes: dict | None = None) -> tuple[Cell, ...]:
     by_path = {a.path: a for a in axes}
     grouped = {q for g in groups for q in g}
     # Each factor is a list of assignments {path: value}; the grid is their product, in the
@@ -759,5 +910,5 @@ def _expand(name: str, tree: dict, axes: tuple[Axis, ...], groups: list[list[str
         for path, value in assignment.items():
             _set_path(concrete, path, value)
         cells.append(Cell(index=index, axis_values=tuple(assignment.items()),
-                          config=_build(name, concrete, seed)))
+                          config=_build(name, concrete, seed, scenes)))
     return tuple(cells)

@@ -65,6 +65,19 @@ class Truth:
         return self._positions[name]
 
     @property
+    def target_corners(self) -> dict[int, np.ndarray] | None:
+        """The exact object-frame corners of the printed targets, by marker id (None: none)."""
+        corners = self.data.get("targets_corners_mm")
+        return None if corners is None else {int(k): np.array(v, float) for k, v in corners.items()}
+
+    def project(self, name: str, X: np.ndarray) -> np.ndarray:
+        """Pixels (of the captured image) where the true camera of view ``name`` sees ``X``."""
+        from .geometry import Camera, project
+
+        v = self.views[name]
+        return project(Camera(**self.data["camera"]), np.array(v["R"]), np.array(v["t"]), X)[0]
+
+    @property
     def known_lengths(self) -> dict[str, float]:
         return dict(self.data["lengths_mm"])
 
@@ -170,7 +183,7 @@ def measure_reconstruction(rec, truth: Truth, reference: str | None = None) -> d
     subject's lengths scaled to ``reference`` (None: the subject's default) and the alignment."""
     subject = truth.subject
     points = label_points(rec, truth)
-    row = subject.measure(points, truth.known_lengths, reference or subject.references[0])
+    row = subject.measure(points, truth.known_lengths, reference or (subject.references or (None,))[0])
     row.update(alignment_errors(rec, points, truth))
     return row
 

@@ -113,8 +113,10 @@ class Spec:
         return v, None
 
 
-def opt(default: Any, spec: Spec) -> Any:
-    return field(default=default, metadata={"spec": spec})
+def opt(default: Any, spec: Spec, omit_default: bool = False) -> Any:
+    """An option field. ``omit_default``: leave it out of hashes while it has its default (for
+    options added later, so existing caches and results keep their keys)."""
+    return field(default=default, metadata={"spec": spec, "omit_default": omit_default})
 
 
 def odd_positive(v: int) -> str | None:
@@ -198,6 +200,9 @@ class MeasurementOptions:
     #: takes the subject's own (the cuboid's y1, the dragonfly markers' outer distance); the
     #: accepted names are the subject's lengths that may be a reference.
     reference: str | None = opt(None, Spec(str, optional=True))
+    #: Scale bars: a target corner's views must reproject its triangulated point within this
+    #: many pixels (of the model's images) to count.
+    target_gate_px: float = opt(2.0, Spec(float, lo=0.05, hi=100.0), omit_default=True)
 
 
 @dataclass(frozen=True)
@@ -232,8 +237,13 @@ class CellConfig:
 
 
 def to_jsonable(obj: Any) -> Any:
+    if hasattr(type(obj), "__json__"):  # a value with a file form of its own (harness.targets.Targets)
+        return to_jsonable(obj.__json__())
     if dataclasses.is_dataclass(obj):
-        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        # A field marked ``omit_default`` (one added after results were hashed) is left out at
+        # its default, so the hashes of everything that does not use it stay as they were.
+        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                if not (f.metadata.get("omit_default") and getattr(obj, f.name) == f.default)}
     if isinstance(obj, PreprocessStep):
         return {"op": obj.op, **{k: to_jsonable(v) for k, v in obj.params}}
     if isinstance(obj, tuple) and obj and all(

@@ -72,12 +72,15 @@ def _apply(obj, values) -> None:
         setattr(obj, key, value)
 
 
-def extract(database: Path, image_dir: Path, names: list[str], options: ReconstructionOptions) -> None:
-    """SIFT keypoints and descriptors of ``names`` into ``database``, one shared camera."""
+def extract(database: Path, image_dir: Path, names: list[str], options: ReconstructionOptions,
+            camera_params: str = "") -> None:
+    """SIFT keypoints and descriptors of ``names`` into ``database``, one shared camera (with
+    ``camera_params``, COLMAP's comma-separated prior for its model)."""
     import pycolmap
 
     reader = pycolmap.ImageReaderOptions()
     reader.camera_model = options.camera_model
+    reader.camera_params = camera_params
     extraction = pycolmap.FeatureExtractionOptions()
     extraction.num_threads = options.num_threads
     extraction.sift.max_num_features = options.max_num_features
@@ -117,13 +120,17 @@ def _extraction_identity(options: ReconstructionOptions) -> dict:
     return {"max_num_features": options.max_num_features, "sift": options.sift}
 
 
-def _matching_identity(options: ReconstructionOptions, seed: int) -> dict:
-    return {"matching": options.matching, "verification": options.verification, "seed": seed,
-            "camera_model": options.camera_model}
+def _matching_identity(options: ReconstructionOptions, seed: int, camera_params: str = "") -> dict:
+    # Verification uses a prior camera's focal length (calibrated two-view geometry).
+    ident = {"matching": options.matching, "verification": options.verification, "seed": seed,
+             "camera_model": options.camera_model}
+    if camera_params:
+        ident["camera_params"] = camera_params
+    return ident
 
 
 def cached_features(database: Path, image_dir: Path, names: list[str], options: ReconstructionOptions,
-                    cache, scratch: Path) -> tuple[dict[str, str], int]:
+                    cache, scratch: Path, camera_params: str = "") -> tuple[dict[str, str], int]:
     """Fill ``database`` with images and features, extracting only what ``cache`` lacks.
 
     Returns each image's feature key and how many images had to be extracted.
@@ -136,6 +143,7 @@ def cached_features(database: Path, image_dir: Path, names: list[str], options: 
             for n in names}
     reader = pycolmap.ImageReaderOptions()
     reader.camera_model = options.camera_model
+    reader.camera_params = camera_params
     pycolmap.Database.open(str(database)).close()
     pycolmap.import_images(database, image_dir, camera_mode=pycolmap.CameraMode.SINGLE,
                            image_names=names, options=reader)
@@ -176,14 +184,14 @@ def cached_features(database: Path, image_dir: Path, names: list[str], options: 
 
 
 def cached_matches(database: Path, pairs: list[tuple[str, str]], feature_keys: dict[str, str],
-                   options: ReconstructionOptions, seed: int, cache, scratch: Path) -> int:
+                   options: ReconstructionOptions, seed: int, cache, scratch: Path, camera_params: str = "") -> int:
     """Matches and two-view geometry of ``pairs`` into ``database``, matching only what
     ``cache`` lacks. Returns how many pairs had to be matched."""
     import pycolmap
 
     from .cache import match_key
 
-    ident = _matching_identity(options, seed)
+    ident = _matching_identity(options, seed, camera_params)
     keys = {(a, b): match_key(feature_keys[a], feature_keys[b], ident, pycolmap.__version__) for a, b in pairs}
     hits = {p: cache.get_matches(keys[p]) for p in pairs}
     missing = [p for p in pairs if hits[p] is None]
@@ -223,9 +231,20 @@ def all_pairs(names: list[str]) -> list[tuple[str, str]]:
     return [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))]
 
 
+def camera_params(model: str, width: int, height: int, focal_px: float) -> str:
+    """COLMAP's parameter string of ``model`` for a prior focal length, the principal point at
+    the image centre and no distortion."""
+    f, cx, cy = f"{focal_px:.6g}", f"{width / 2:.6g}", f"{height / 2:.6g}"
+    params = {"SIMPLE_PINHOLE": [f, cx, cy], "PINHOLE": [f, f, cx, cy], "SIMPLE_RADIAL": [f, cx, cy, "0"],
+              "RADIAL": [f, cx, cy, "0", "0"], "OPENCV": [f, f, cx, cy, "0", "0", "0", "0"]}
+    return ",".join(params[model])
+
+
 def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: int,
-         cache=None) -> ReconstructionResult:
+         cache=None, focal_ratio: float | None = None) -> ReconstructionResult:
     """Reconstruct the images in ``image_dir`` into ``cell_dir``; raise StageError on failure.
+
+    ``focal_ratio`` (focal length / image width, e.g. from EXIF) becomes the camera's prior.
 
     With a :class:`harness.cache.StageCache`, features and matches already computed for the
     same image content and options (by any cell) are reused instead of recomputed.
@@ -243,6 +262,12 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
     names = sorted(p.name for p in image_dir.glob("*.png"))
     if len(names) < 2:
         raise StageError("extraction", f"{len(names)} image(s); a reconstruction needs at least 2")
+    params = ""
+    if focal_ratio:
+        import cv2
+
+        h, w = cv2.imread(str(image_dir / names[0]), cv2.IMREAD_UNCHANGED).shape[:2]
+        params = camera_params(options.camera_model, w, h, focal_ratio * w)
     pycolmap.set_random_seed(seed)
     seconds: dict[str, float] = {}
     mapping = pycolmap.IncrementalPipelineOptions()
@@ -256,17 +281,17 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
     with redirect_native_stderr(log):
         t0 = time.perf_counter()
         if cache is None:
-            extract(database, image_dir, names, options)
+            extract(database, image_dir, names, options, params)
             counts["extracted"] = len(names)
         else:
-            keys, counts["extracted"] = cached_features(database, image_dir, names, options, cache, cell_dir)
+            keys, counts["extracted"] = cached_features(database, image_dir, names, options, cache, cell_dir, params)
         seconds["extract"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         if cache is None:
             match_pairs(database, pairs, cell_dir / "pairs.txt", options, seed)
             counts["matched_pairs"] = len(pairs)
         else:
-            counts["matched_pairs"] = cached_matches(database, pairs, keys, options, seed, cache, cell_dir)
+            counts["matched_pairs"] = cached_matches(database, pairs, keys, options, seed, cache, cell_dir, params)
         seconds["match"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         models, initial = incremental_mapping(database, image_dir, sparse, mapping)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .capture import capture_key, preprocess_key, render_key, view_angles
+from .capture import capture_key, is_rendered, preprocess_key, render_key, view_angles
 from .config import Cell, ConfigError, Sweep
 from .options import config_hash, to_jsonable
 from .layout import Layout, atomic_write_text
@@ -72,6 +72,8 @@ class Plan:
 def plan(sweep: Sweep) -> Plan:
     renders = set()
     for c in sweep.cells:
+        if not is_rendered(c.config.scene):
+            continue
         key = render_key(c.config.scene, c.config.capture)
         renders.update((key, a) for a in view_angles(c.config.capture))
     captures = {capture_key(c.config.scene, c.config.capture, c.config.seed) for c in sweep.cells}

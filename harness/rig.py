@@ -27,11 +27,15 @@ from .geometry import Camera, look_at, rotation_z
 from .options import CaptureOptions
 from .subjects import Subject
 from .subjects.textures import albedo_map, pattern
+from .targets import cells, marker_bitmap, marker_frame, quiet_side_mm
 
 TABLE_DEPTH_MM = 10.0
 #: Half-size of the table top and backdrop walls beyond twice the camera distance; they are
 #: also made large enough to fill the view behind any subject (see Renderer.scene_dict).
 BACKDROP_MM = 360.0
+#: Texels per cell of a printed target's bitmap, and its ink's and paper's albedo.
+TARGET_PX_PER_CELL = 8
+TARGET_BLACK, TARGET_WHITE = 0.04, 0.85
 #: Shape ids of the rig and the part each is labelled as.
 RIG_SHAPES = {"turntable": "turntable", "turntable_side": "turntable", "table": "backdrop", "back": "backdrop",
               "left": "backdrop", "right": "backdrop"}
@@ -111,12 +115,38 @@ class Renderer:
         # The subject draws its patterns first, then the turntable's comes from the same generator.
         self._shapes = subject.shapes(ShapeContext(self.mi, self._bitmap, Path(self._tmp.name), rng, px_per_mm))
         self._opacity = subject.opacity()
-        self._radius = subject.turntable_radius_mm()
+        self._radius = subject.disc_radius_mm()
         n = min(2048, int(2 * self._radius * px_per_mm))
         p = pattern(o.turntable_texture, (n, n), px_per_mm, o.texture_scale_mm * 1.5, rng)
         self._turntable = albedo_map(p, 0.3, 0.9 if o.turntable_texture != "plain" else 0.0, (0.9, 0.95, 1.0))
         self._disc_path = Path(self._tmp.name) / "disc.obj"
         _disc_obj(self._disc_path, self._radius)
+        self._target_parts = self._add_targets()
+
+    def _add_targets(self) -> dict[str, str]:
+        """The subject's printed targets as rectangles just above the surface each sits on, with
+        the dictionary's bitmaps (nearest-neighbour, so cell edges stay sharp); shape id -> part."""
+        targets = self.subject.options.targets
+        if targets is None:
+            return {}
+        faces = self.subject.flat_faces()
+        n = cells(targets.dictionary)
+        parts = {}
+        for m in targets.markers:
+            centre, u, v, normal = marker_frame(m, faces)
+            half = quiet_side_mm(m, n) / 2
+            # Mitsuba's rectangle maps its local +y to the texture's last row: flip the image so
+            # its top is along the marker's up.
+            img = marker_bitmap(targets.dictionary, m.id, TARGET_PX_PER_CELL)[::-1]
+            albedo = np.ascontiguousarray(TARGET_BLACK + (TARGET_WHITE - TARGET_BLACK) * img / 255.0,
+                                          dtype=np.float32)
+            sid = f"target_{m.id}"
+            self._shapes[sid] = {
+                "type": "rectangle", "to_world": self.mi.ScalarTransform4f(_rect(centre, u * half, v * half, normal)),
+                "bsdf": {"type": "diffuse", "reflectance": dict(self._bitmap(albedo), filter_type="nearest")}}
+            # On the disc they turn with it; at a pose they belong to no measured part.
+            parts[sid] = {"turntable": "turntable", "pose": "backdrop"}.get(m.on, m.on)
+        return parts
 
     def close(self) -> None:
         self._tmp.cleanup()
@@ -242,7 +272,7 @@ class Renderer:
         return np.array(mi.render(scene, sensor=scene.sensors()[1], integrator=aov), dtype=np.float32)[..., -3:]
 
     def _shape_part(self, shape_id: str) -> int:
-        part = RIG_SHAPES.get(shape_id) or self.subject.part_of_shape(shape_id)
+        part = RIG_SHAPES.get(shape_id) or self._target_parts.get(shape_id) or self.subject.part_of_shape(shape_id)
         if part is None:
             raise ValueError(f"shape {shape_id!r} of subject {self.subject.name!r} is not prefixed by one of "
                              f"its parts ({', '.join(self.subject.parts)})")

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .capture import capture_key, render_key, view_angles
+from .capture import capture_key, is_rendered, render_key, view_angles
 from .config import ConfigError, Sweep
 from .errors import EnvironmentFault
 from .integrity import is_complete
@@ -264,6 +264,8 @@ def capture_tasks(sweep: Sweep, todo: list[int], layout: Layout, jobs: int) -> t
         if key in captures or is_complete(layout.capture_dir(key)):
             continue
         captures[key] = i
+        if not is_rendered(c.scene):
+            continue
         rkey = render_key(c.scene, c.capture)
         folder = layout.render_dir(rkey)
         missing = {a for a in view_angles(c.capture) if not render_file(folder, a, ".npz").exists()}

@@ -13,6 +13,7 @@ import pycolmap
 import pytest
 
 from harness.cli import main
+from harness.config import find_preset
 from harness.config import ConfigError, load_sweep, parse_sweep
 from harness.subjects import SubjectError, get_subject, subject_for
 from harness.subjects.base import Subject, class_problems
@@ -40,7 +41,7 @@ def test_builtins_and_dotted_paths_resolve_to_classes():
 
 
 @pytest.mark.parametrize("name, fragment", [
-    ("sphere", "unknown subject 'sphere'; accepted: 'cuboid', 'dragonfly', or a dotted path"),
+    ("sphere", "unknown subject 'sphere'; accepted: 'cuboid', 'dragonfly', 'mesh', 'photos', or a dotted path"),
     ("no_such_lab.vase", "cannot import 'no_such_lab.vase': No module named 'no_such_lab' (is its folder on PYTHONPATH?)"),
     ("harness.metrics", "defines 0 Subject subclasses"),
     ("harness.subjects.cuboid:Nope", "has no 'Nope'"),
@@ -196,12 +197,17 @@ def test_a_preset_error_is_exit_2_with_the_shipped_presets_listed(tmp_path, caps
     sweep.write_text("name: s\nscene: {preset: cuboid-papr}\n")
     assert main(["sweep", str(sweep), "--dry-run"]) == 2
     err = capsys.readouterr().err
-    assert "shipped presets: cuboid-paper, dragonfly-paper" in err and "Traceback" not in err
+    assert "shipped presets: cuboid-paper, cylinder, dragonfly-paper, stepped-block" in err and "Traceback" not in err
 
 
 def test_every_shipped_sweep_uses_a_preset():
+    import yaml
+
     for path in sorted((ROOT / "sweeps").glob("*.yaml")):
-        assert "scenes/" in path.read_text().split("\nscene:", 1)[1].splitlines()[0], path.name
+        scene = yaml.safe_load(path.read_text())["scene"]
+        for entry in scene if isinstance(scene, list) else [scene]:
+            ref = entry if isinstance(entry, str) else entry.get("preset")
+            assert ref and find_preset(ref, None) is not None, (path.name, entry)
 
 
 # --------------------------------------------------------------------------------------------
@@ -221,7 +227,7 @@ def lab_module(monkeypatch):
 def test_the_lab_subject_validates_its_own_options(lab_module):
     assert "scene.step_mm: 40 must be under height_mm (30)" in problems(
         {"name": "s", "scene": {"type": lab_module, "step_mm": 40}})[0]
-    assert "scene.albedo: unknown key 'albedo' (albedo is an option of the cuboid, not of this stepped block)" in \
+    assert "scene.albedo: unknown key 'albedo' (albedo is an option of the cuboid and the mesh, not of this stepped block)" in \
         problems({"name": "s", "scene": {"type": lab_module, "albedo": 0.5}})[0]
 
 

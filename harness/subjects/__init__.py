@@ -24,6 +24,8 @@ __all__ = ["BUILTIN", "FIRST_PART_ID", "PointTruth", "RIG_PARTS", "Subject", "Su
 BUILTIN = {
     "cuboid": "harness.subjects.cuboid:Cuboid",
     "dragonfly": "harness.subjects.dragonfly:Dragonfly",
+    "mesh": "harness.subjects.mesh:Mesh",
+    "photos": "harness.subjects.photos:Photos",
 }
 _DOTTED = re.compile(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*(?::[A-Za-z_]\w*)?")
 
@@ -89,7 +91,16 @@ def options_from_dict(data: dict) -> SubjectOptions:
     if unknown:
         raise SubjectError(f"options {', '.join(unknown)} are not the {cls.name or data.get('type')}'s "
                            f"(made by an older harness? render it again)")
-    return cls.Options(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    if data.get("targets") is not None:
+        from ..errors import ConfigError
+        from ..targets import parse_targets
+
+        try:
+            values["targets"] = parse_targets(data["targets"], "targets")
+        except ConfigError as exc:
+            raise SubjectError(f"its targets are not valid: {'; '.join(exc.problems[:3])}") from None
+    return cls.Options(**values)
 
 
 def other_subjects_with(key: str, but: str) -> list[str]:

@@ -56,6 +56,27 @@ class SubjectOptions:
     texture_scale_mm: float = opt(1.5, Spec(float, lo=0.05, hi=100.0))
     #: Pattern on the turntable disc, which rotates with the subject.
     turntable_texture: str = opt("speckle", Spec(str, choices=TEXTURES))
+    #: Coded targets and scale bars printed on the disc or the subject's faces: a targets file
+    #: (see harness.targets), given in a sweep as its path or inline; null for none.
+    targets: Any = field(default=None, metadata={"targets": True, "omit_default": True})
+
+
+@dataclass(frozen=True)
+class Face:
+    """A flat face of a subject: centre, half-extent vectors along u and v, outward normal
+    (``u x v`` points along it, so a marker on it reads the right way round from outside)."""
+
+    name: str
+    centre: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    normal: np.ndarray
+
+    def matrix(self) -> list[list[float]]:
+        """Mitsuba to_world of a rectangle covering the face."""
+        m = np.eye(4)
+        m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = self.u, self.v, self.normal, self.centre
+        return m.tolist()
 
 
 @dataclass(frozen=True)
@@ -102,8 +123,12 @@ class Subject:
     VERSION: ClassVar[int] = 1
     #: Names of the subject's labelled parts (the rig's are RIG_PARTS).
     parts: ClassVar[tuple[str, ...]] = ()
-    #: Lengths the model may be scaled to; the first is the default reference.
+    #: Lengths the model may be scaled to; the first is the default reference. A subject with
+    #: none (a mesh) is measured by its targets' scale bars alone.
     references: ClassVar[tuple[str, ...]] = ()
+    #: False for a subject that is photographed, not rendered (harness.subjects.photos): it has
+    #: no shapes and no ground truth, only images and targets.
+    rendered: ClassVar[bool] = True
 
     def __init__(self, options: SubjectOptions):
         self.options = options
@@ -152,6 +177,21 @@ class Subject:
         """Radius about the axis beyond which the turntable top is free of the subject (the
         ground-truth model samples the disc from there out)."""
         raise NotImplementedError
+
+    def disc_radius_mm(self) -> float:
+        """The turntable disc as rendered: the subject's own radius, widened (by 2 mm beyond the
+        farthest corner) to hold targets printed on it. Not for subclasses to override."""
+        radius = self.turntable_radius_mm()
+        targets = self.options.targets
+        if targets is not None:
+            from ..targets import disc_extent_mm
+
+            radius = max(radius, disc_extent_mm(targets) + 2.0)
+        return radius
+
+    def flat_faces(self) -> dict[str, Face]:
+        """Flat faces a target may be printed on, by name (each a part of the subject)."""
+        return {}
 
     # -- rendering ---------------------------------------------------------------------------
 
@@ -222,8 +262,10 @@ def class_problems(cls: type) -> list[str]:
         problems.append(f"its parts {parts!r} repeat a name or use one of the rig's ({', '.join(RIG_PARTS)})")
     elif len(parts) + FIRST_PART_ID > 255:
         problems.append(f"it has {len(parts)} parts; labels are 8-bit")
-    if not cls.references or not all(isinstance(r, str) for r in cls.references):
-        problems.append(f"its references {cls.references!r} are not a non-empty tuple of length names")
+    if not isinstance(cls.references, tuple) or not all(isinstance(r, str) for r in cls.references):
+        problems.append(f"its references {cls.references!r} are not a tuple of length names")
+    if not cls.rendered:
+        return problems
     for method in ("turntable_radius_mm", "look_at_mm", "diagonal_mm", "footprint_radius_mm", "shapes",
                    "known_lengths", "truth_points", "measure"):
         if getattr(cls, method, None) is getattr(Subject, method):

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..metrics import fit_plane, intersect_planes, mean_abs, scaled_percent_errors
 from ..options import TEXTURES, Spec, opt
-from .base import PointTruth, Subject, SubjectOptions, TruthPoints
+from .base import Face, PointTruth, Subject, SubjectOptions, TruthPoints
 from .textures import albedo_map, pattern
 
 LENGTH_NAMES = ("x1", "x2", "y1", "y2", "z1", "z2")
@@ -56,23 +56,6 @@ class CuboidOptions(SubjectOptions):
     texture_contrast: float = opt(0.8, Spec(float, lo=0.0, hi=1.0))
     #: Mean albedo of the faces.
     albedo: float = opt(0.6, Spec(float, lo=0.02, hi=0.98))
-
-
-@dataclass(frozen=True)
-class Face:
-    """A planar face: centre, half-extent vectors along u and v, outward normal."""
-
-    name: str
-    centre: np.ndarray
-    u: np.ndarray
-    v: np.ndarray
-    normal: np.ndarray
-
-    def matrix(self) -> list[list[float]]:
-        """Mitsuba to_world of a rectangle covering the face."""
-        m = np.eye(4)
-        m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = self.u, self.v, self.normal, self.centre
-        return m.tolist()
 
 
 def cuboid_lengths(planes: dict[str, tuple[np.ndarray, float]]) -> tuple[dict[str, float], dict[str, str]]:
@@ -117,6 +100,9 @@ class Cuboid(Subject):
             Face("top", np.array([0, 0, sz]), X * sx / 2, Y * sy / 2, Z),
         ]
 
+    def flat_faces(self) -> dict[str, Face]:
+        return {f.name: f for f in self.faces()}
+
     def turntable_radius_mm(self) -> float:
         sx, sy, _ = self.options.size_mm
         return 0.6 * math.hypot(sx, sy) + 5.0
@@ -157,13 +143,17 @@ class Cuboid(Subject):
         ids = self.part_ids()
         sx, sy, sz = self.options.size_mm
         tol = 1e-3 * max(sx, sy, sz)
+        if self.options.targets is not None:  # printed targets sit LIFT_MM above their surface
+            from ..targets import LIFT_MM
+
+            tol = max(tol, 2 * LIFT_MM)
         x, y, z = position[..., 0], position[..., 1], position[..., 2]
         hit = np.any(position != 0, axis=-1)
         within_x = np.abs(x) <= sx / 2 + tol
         within_y = np.abs(y) <= sy / 2 + tol
         within_z = (z >= -tol) & (z <= sz + tol)
         labels = np.where(hit, ids["backdrop"], ids["none"]).astype(np.uint8)
-        on_disc = (np.abs(z) < tol) & (x * x + y * y <= (self.turntable_radius_mm() + tol) ** 2)
+        on_disc = np.abs(z) < tol  # the only surface at z = 0 outside the cuboid (the table is lower)
         labels[on_disc & ~(within_x & within_y)] = ids["turntable"]
         labels[(np.abs(x - sx / 2) < tol) & within_y & within_z] = ids["+x"]
         labels[(np.abs(x + sx / 2) < tol) & within_y & within_z] = ids["-x"]
