@@ -366,10 +366,22 @@ def find(summary: pd.DataFrame, axis: AxisInfo, group: dict) -> AxisFinding:
     return f
 
 
+#: The axis of a list of scenes: a grouping (one optimum per subject), never a setting to pick.
+SUBJECT_AXIS = "scene"
+
+
+#: The scale bars' mean |%E|: a measure every subject carrying targets shares.
+BARS = "bars_mean_abs_pct_error"
+
+
 def findings(results: Results) -> list[AxisFinding]:
     metrics = [ERROR, *error_columns(results.table), *EARLY, "registered"]
+    if BARS in results.table.columns:
+        metrics.append(BARS)
     out = []
     for axis in results.axes:
+        if axis.path == SUBJECT_AXIS:
+            continue
         for group, sub in groups(results, axis):
             out.append(find(summarise(sub, axis, metrics), axis, group))
     return out

@@ -25,6 +25,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -51,11 +52,16 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
     import mitsuba
 
     optics = {k: v for k, v in dataclasses.asdict(capture).items() if k not in SENSOR_ONLY}
-    scene_key = to_jsonable(scene)
-    if getattr(scene, "targets", None) is not None:  # the markers are drawn; the bars' lengths are not
-        scene_key["targets"] = scene.targets.placement()
-    for key in getattr(get_subject(scene.type), "path_options", ()):  # a file's content, not its name
-        scene_key[f"{key}_sha256"] = file_sha256(getattr(scene, key))
+    # A scene without targets or files is keyed as it always was (stable_hash takes a dataclass
+    # inside a dict by its repr, in which targets does not appear), so old renders stay valid.
+    scene_key: Any = scene
+    files = getattr(get_subject(scene.type), "path_options", ())
+    if getattr(scene, "targets", None) is not None or files:
+        scene_key = to_jsonable(scene)
+        if scene.targets is not None:  # the markers are drawn; the bars' lengths are not
+            scene_key["targets"] = scene.targets.placement()
+        for key in files:  # a file's content, not its name
+            scene_key[f"{key}_sha256"] = file_sha256(getattr(scene, key))
     key = {"scene": scene_key, "subject_version": get_subject(scene.type).VERSION, "optics": optics,
            "mitsuba": mitsuba.__version__, "renderer": 4}
     return stable_hash(key)
@@ -340,7 +346,7 @@ def export_photos(capture: Path, out: Path) -> Path:
         doc = targets.__json__()
         doc["markers"] = [{"id": m["id"], "size_mm": m["size_mm"]} for m in doc["markers"]]
         for bar in doc["bars"]:
-            bar["length_mm"] = round(bar.get("length_mm", exact[bar["name"]]), 4)
+            bar["length_mm"] = round(float(bar.get("length_mm", exact[bar["name"]])), 9)
         atomic_write_text(out.parent / f"{out.name}-targets.yaml",
                           f"# exact bar lengths of {capture.name} (angle step {truth['capture']['angle_step']:g})\n"
                           + yaml.safe_dump(doc, sort_keys=False))

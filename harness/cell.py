@@ -29,7 +29,7 @@ from .config import Cell
 from .options import config_hash
 from .errors import CacheCorrupt, EnvironmentFault, is_environment_error
 from .layout import PROVENANCE_FILE, Layout, atomic_write_text
-from .measure import Truth, measure_reconstruction
+from .measure import Truth, measure_with_targets
 from .options import CaptureOptions, MeasurementOptions, PreprocessStep, ReconstructionOptions
 from .preprocess import preprocess_folder
 from .reconstruct import StageError
@@ -147,27 +147,16 @@ def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
     A subject with no lengths of its own (a mesh, photographs) takes the bars' mean |%E| as its
     error; photographs have no ground truth, so only the targets measure them.
     """
-    from .targets import measure_targets
-
     row = state.row
     t0 = time.perf_counter()
     scene = state.cell.config.scene
-    subject = get_subject(scene.type)
-    truth = None
-    if subject.rendered:
-        # The capture was verified when the cell started and is verified again when it ends.
-        truth = Truth(state.capture.path, verify=False)
-        row.update(measure_reconstruction(state.model, truth, options.reference))
-    if scene.targets is not None:
-        bars, detail = measure_targets(state.model, state.capture.path / "images", scene.targets,
-                                       options.target_gate_px, truth.target_corners if truth else None,
-                                       truth.project if truth else None)
-        row.update(bars)
+    # The capture was verified when the cell started and is verified again when it ends.
+    truth = Truth(state.capture.path, verify=False) if get_subject(scene.type).rendered else None
+    columns, detail = measure_with_targets(state.model, scene, state.capture.path, truth, options.reference,
+                                           options.target_gate_px)
+    row.update(columns)
+    if detail is not None:
         atomic_write_text(state.folder / "targets.json", json.dumps(detail, indent=1))
-        if not subject.references:
-            row["mean_abs_pct_error"] = bars["bars_mean_abs_pct_error"]
-            row["reference_length"] = scene.targets.reference
-            row["measure_notes"] = "; ".join(n for n in (row.get("measure_notes"), bars["bars_notes"]) if n)
     row["seconds_measure"] = time.perf_counter() - t0
     if state.n_models > 1:
         row["measure_notes"] = (row.get("measure_notes", "") + "; " if row.get("measure_notes") else "") + \

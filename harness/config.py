@@ -232,8 +232,8 @@ class _Parser:
             self.problem("scene.type", f"{_show(kind)} is not accepted; accepted: {accepted_subjects()}")
             return {}, merged
         if isinstance(kind, list):
-            self.problem("scene.type", f"{_show(kind)} cannot be swept; a sweep studies one subject "
-                                       f"(run one sweep per subject)")
+            self.problem("scene.type", f"{_show(kind)} cannot be swept; to run the grid on several "
+                                       f"subjects, list whole scenes: scene: [{{type: cuboid}}, {{type: dragonfly}}]")
             return {}, merged
         try:
             cls = get_subject(kind)
@@ -678,7 +678,8 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
     cells = _expand(name, tree, tuple(p.axes), groups, seeds, p.scenes)
     for scene in dict.fromkeys(c.config.scene for c in cells):  # combinations only the subject knows
         cls = get_subject(scene.type)
-        for key, message in cls.check(scene) + _target_problems(cls, scene):
+        own = cls.check(scene)  # where targets sit is only asked of a subject that is whole
+        for key, message in own + (_target_problems(cls, scene) if not own else []):
             p.problem(key, message)
     if p.problems:
         raise ConfigError(sorted(set(p.problems), key=p.problems.index))
@@ -691,6 +692,8 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
 def scene_label(raw: Any, checked: dict) -> str:
     """A scene's name in a list of scenes: its preset's name, else its subject's type (a mesh's
     by its file's name)."""
+    if isinstance(raw, dict) and isinstance(raw.get("label"), str):
+        return raw["label"]
     ref = raw if isinstance(raw, str) else raw.get("preset") if isinstance(raw, dict) else None
     if isinstance(ref, str) and ref:
         return Path(ref).stem
@@ -707,9 +710,16 @@ def _scene_list(p: _Parser, raw: list, base: Path | None) -> tuple[Any, list]:
     scenes, expanded, labels = {}, [], []
     for i, entry in enumerate(raw):
         n_axes, n_problems = len(p.axes), len(p.problems)
+        given = entry.get("label") if isinstance(entry, dict) else None
+        if isinstance(entry, dict) and "label" in entry:
+            entry = {k: v for k, v in entry.items() if k != "label"}
         checked, merged = p.scene(entry, base)
         p.problems[n_problems:] = [m.replace(f"{p.source}: scene", f"{p.source}: scene[{i}]", 1)
                                    for m in p.problems[n_problems:]]
+        if given is not None and not (isinstance(given, str) and re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,39}", given)):
+            p.problem(f"scene[{i}].label", f"{_show(given)} is not accepted; expected a name of up to 40 letters, "
+                                           f"digits, '_', '.', '+', '-'")
+            given = None
         if len(p.axes) > n_axes:
             swept = ", ".join(a.path for a in p.axes[n_axes:])
             del p.axes[n_axes:]
@@ -717,12 +727,13 @@ def _scene_list(p: _Parser, raw: list, base: Path | None) -> tuple[Any, list]:
                                      f"(list one scene per value instead)")
         if checked.get("type") and not get_subject(checked["type"]).rendered:
             p.problem(f"scene[{i}]", "photographs cannot be one of a list of scenes; run them as a sweep of their own")
-        label = scene_label(entry, checked)
+        label = given if isinstance(given, str) else scene_label(entry, checked)
         if label in scenes:
             label = f"{label}-{i}"
         labels.append(label)
         scenes[label] = checked
-        expanded.append(merged)
+        # The saved sweep names each scene as this one did, so its cells keep their ids.
+        expanded.append({"label": label, **merged} if isinstance(merged, dict) else merged)
     p.axes.insert(0, Axis("scene", tuple(labels)))
     p.scenes = scenes
     return scenes[labels[0]], expanded
@@ -755,8 +766,10 @@ def _target_problems(cls, scene) -> list[tuple[str, str]]:
 
     targets = scene.targets
     if targets is None:
-        return [] if cls.references else [("scene.targets", f"missing; a {cls.name} has no lengths of its own and "
-                                                            f"is measured by the scale bars of its targets")]
+        what = (f"a {cls.name} has no lengths of its own and is" if cls.rendered
+                else "photographs have no lengths of their own and are")
+        return [] if cls.references else [("scene.targets", f"missing; {what} measured by the scale bars of "
+                                                            f"targets (a targets file)")]
     if not cls.rendered:
         return [("scene.targets", f"bar {b.name}: no length_mm; on photographs every bar needs the calipers' "
                                   f"number") for b in targets.bars if b.length_mm is None]

@@ -188,6 +188,32 @@ def measure_reconstruction(rec, truth: Truth, reference: str | None = None) -> d
     return row
 
 
+def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, reference: str | None = None,
+                         gate_px: float = 2.0) -> tuple[dict, dict | None]:
+    """Everything measurable of a model of a capture: against ground truth where there is one
+    (a render), and by the scene's targets where it has any; ``(columns, targets detail)``.
+
+    A subject with no lengths of its own (a mesh, photographs) takes the scale bars' mean |%E|
+    as its ``mean_abs_pct_error``.
+    """
+    from .subjects import get_subject
+    from .targets import measure_targets
+
+    row: dict = {}
+    if truth is not None:
+        row.update(measure_reconstruction(rec, truth, reference))
+    detail = None
+    if scene.targets is not None:
+        bars, detail = measure_targets(rec, Path(capture_dir) / "images", scene.targets, gate_px,
+                                       truth.target_corners if truth else None, truth.project if truth else None)
+        row.update(bars)
+        if not get_subject(scene.type).references:
+            row["mean_abs_pct_error"] = bars["bars_mean_abs_pct_error"]
+            row["reference_length"] = scene.targets.reference
+            row["measure_notes"] = "; ".join(n for n in (row.get("measure_notes"), bars["bars_notes"]) if n)
+    return row, detail
+
+
 #: ``harness measure`` refuses a model whose points or cameras are this far from the render's
 #: ground truth: it was made from another scene. A real reconstruction is within a few tenths of
 #: a percent (docs/results); a 60 x 40 x 30 model against a 30 mm cube's render is 7-12 %.
@@ -290,7 +316,7 @@ def main(model_dir: Path, scene_dir: Path, reference: str | None = None, force: 
     why = check_belongs(rec, truth, origin)
     if why:
         raise ConfigError([f"{model_dir}: does not belong to {scene_dir}: {why}"])
-    row = measure_reconstruction(rec, truth, reference)
+    row, _ = measure_with_targets(rec, subject.options, scene_dir, truth, reference)
     if not force and not (origin and origin.get("capture_key") == truth.data.get("capture_key")):
         point = row.get("median_point_error_pct_diag", math.nan)
         centre = row.get("mean_centre_error_mm", math.nan) / truth.data["capture"]["distance_mm"] * 100

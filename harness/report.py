@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .analysis import ERROR, _jsonable, correlations, findings, load_results, value_label
+from .analysis import BARS, ERROR, SUBJECT_AXIS, _jsonable, correlations, findings, load_results, value_label
 from .layout import atomic_write_text, claim, figure_name
 from .plot import plot_results
 
@@ -33,6 +33,60 @@ class Analysis:
     report: Path
     summary: Path
     figures: list[Path]
+
+
+def _lowest(summary, column: str):
+    """``(value, its mean)`` of the lowest finite ``column`` of a finding's summary, or Nones."""
+    if column not in summary:
+        return None, math.nan
+    col = summary[column].astype(float)
+    if not col.notna().any():
+        return None, math.nan
+    i = int(col.idxmin())
+    return summary["value"].iloc[i], float(col.iloc[i])
+
+
+def per_subject(found) -> list[str]:
+    """The optimum of each setting per subject, side by side (a sweep over a list of scenes):
+    by each subject's own mean |%E| and, where they carry targets, by the scale bars' (a
+    measure every subject shares)."""
+    rows = [f for f in found if SUBJECT_AXIS in f.group]
+    if not rows:
+        return []
+    bars = any(BARS in f.summary for f in rows)
+    lines = ["## Optimum per subject", "",
+             "Does one optimum serve different calibration objects (seed 001, V)? Each row is one subject "
+             "along one setting, the other settings fixed as named: the lowest mean |%E| of its own "
+             "measurement (ok cells)" + (" and of its targets' scale bars (every cell whose bars measured)"
+                                          if bars else "") + ".", "",
+             "| setting | subject | other settings | lowest mean abs %E at | its mean abs %E | compromise picks | agree |"
+             + (" lowest bars abs %E at | its bars abs %E |" if bars else ""),
+             "|---|---|---|---|---|---|---|" + ("---|---|" if bars else "")]
+    own: dict = {}
+    shared: dict = {}
+    for f in rows:
+        others = {k: v for k, v in f.group.items() if k != SUBJECT_AXIS}
+        key = (f.axis, tuple(sorted((k, str(v)) for k, v in others.items())))
+        pick = value_label(f.compromise_value) if f.compromise_value is not None else "–"
+        best = value_label(f.lowest_error_value) if f.lowest_error_value is not None else "–"
+        line = (f"| `{f.axis}` | {value_label(f.group[SUBJECT_AXIS])} | {_group_text(others) or '–'} | {best} | "
+                f"{_fmt(f.lowest_error, digits=3)} | {pick} | {({True: 'yes', False: 'no', None: '–'})[f.agrees]} |")
+        if f.lowest_error_value is not None:
+            own.setdefault(key, set()).add(value_label(f.lowest_error_value))
+        if bars:
+            value, error = _lowest(f.summary, BARS)
+            line += f" {value_label(value) if value is not None else '–'} | {_fmt(error, digits=3)} |"
+            if value is not None:
+                shared.setdefault(key, set()).add(value_label(value))
+        lines.append(line)
+    unmeasured = sorted({value_label(f.group[SUBJECT_AXIS]) for f in rows if f.lowest_error_value is None})
+    lines += ["", f"- One optimum of their own mean |%E| for every measured subject: "
+                  f"**{'yes' if own and all(len(v) == 1 for v in own.values()) else 'no'}**"
+              + (f" (no ok cell: {', '.join(unmeasured)})" if unmeasured else "") + "."]
+    if bars:
+        lines.append(f"- One optimum of the scale bars for every subject: "
+                     f"**{'yes' if shared and all(len(v) == 1 for v in shared.values()) else 'no'}**.")
+    return lines + [""]
 
 
 def analyze(directory: Path, out: Path | None = None) -> Analysis:
@@ -76,6 +130,7 @@ def analyze(directory: Path, out: Path | None = None) -> Analysis:
             if fig in figures and f"figures/{fig.name}" not in "\n".join(lines):
                 lines.append(f"![{kind} against {f.axis}](figures/{fig.name})")
         lines.append("")
+    lines += per_subject(found)
     for fig in figures:
         if fig.suffix == ".png" and fig.stem.startswith("heatmap_"):
             lines += [f"![mean |%E| heat map](figures/{fig.name})", ""]

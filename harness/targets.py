@@ -498,7 +498,7 @@ def triangulate(views: list[View], uv: np.ndarray, gate_px: float = 2.0) -> Tria
                 out.append(np.asarray(v.camera.img_from_cam(xc[None]))[0] - q if xc[2] > 1e-12 else [1e6, 1e6])
             return np.concatenate(out)
 
-        X = least_squares(residual, X, method="lm").x
+        X = least_squares(residual, X, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12).x
         inliers = _reprojection(views, uv, X) < gate_px
     if inliers.sum() < 2:
         return Triangulated(np.full(3, np.nan), (), math.nan,

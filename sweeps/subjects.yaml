@@ -11,8 +11,8 @@ scene:
   - stepped-block
   - cylinder
 capture:
-  angle_step: 12
-  resolution: [800, 600]
+  angle_step: 9
+  resolution: [1024, 768]
   spp: 8
 preprocess:
   - {op: clahe, clip_limit: [1.0, 2.0, 4.0]}

@@ -32,7 +32,7 @@ def tiny_render(cache_layout, tiny_scene, tiny_capture):
 
 
 #: Fixtures that render with Mitsuba: a test that uses one (directly or through another) is slow.
-RENDERING_FIXTURES = {"tiny_render", "render", "two_scenes", "video", "captured"}
+RENDERING_FIXTURES = {"tiny_render", "render", "two_scenes", "video", "captured", "rig", "photographed"}
 
 
 def pytest_collection_modifyitems(config, items):

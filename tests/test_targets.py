@@ -250,3 +250,36 @@ def test_targets_commands_check_and_refuse(tmp_path, capsys):
     assert "reference: 'zz' is not one of the bars" in capsys.readouterr().err
     assert not (tmp_path / "x.pdf").exists()
     assert main(["targets", "print", str(good), "--out", str(tmp_path / "x.svg")]) == 2
+
+
+@pytest.mark.slow
+def test_a_marker_printed_on_a_face_renders_where_its_truth_says():
+    from harness.geometry import project
+    from harness.options import CaptureOptions
+    from harness.rig import Renderer, camera_pose, intrinsics
+    from harness.capture import sensor
+    from harness.subjects.cuboid import Cuboid
+
+    targets = parse_targets({"dictionary": "DICT_APRILTAG_36h11",
+                             "markers": [{"id": 5, "size_mm": 16.0, "on": "-y", "at_mm": [4.0, 0.0], "rotation_deg": 20},
+                                         {"id": 6, "size_mm": 12.0, "on": "top", "at_mm": [-12.0, 4.0]}],
+                             "bars": [{"name": "a", "from": 5, "to": 6}, {"name": "b", "from": 6, "to": 5, "to_corner": 0}],
+                             "reference": "a"})
+    subject = Cuboid(Cuboid.Options(size_mm=(60.0, 40.0, 30.0), targets=targets))
+    capture = CaptureOptions(resolution=(640, 480), spp=4, noise=0.0, full_well=0.0, elevation_deg=45.0)
+    renderer = Renderer(subject, capture)
+    try:
+        rgb, position, labels = renderer.render(0.0)
+    finally:
+        renderer.close()
+    image = sensor(rgb, capture, np.random.default_rng(0))[..., ::-1]
+    found = detect_markers(image, targets.dictionary)
+    R, t = camera_pose(subject, capture, 0.0)
+    corners = true_corners(targets, subject.flat_faces())
+    assert sorted(found) == [5, 6]
+    for mid in (5, 6):
+        uv = project(intrinsics(capture), R, t, corners[mid])[0]
+        assert np.abs(found[mid] - uv).max() < 1.0, (mid, found[mid], uv)
+    ids = subject.part_ids()
+    u, v = np.rint(project(intrinsics(capture), R, t, corners[5].mean(0)[None])[0][0]).astype(int)
+    assert labels[v, u] == ids["-y"]  # a marker on a face is labelled as that face

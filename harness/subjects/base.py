@@ -58,7 +58,7 @@ class SubjectOptions:
     turntable_texture: str = opt("speckle", Spec(str, choices=TEXTURES))
     #: Coded targets and scale bars printed on the disc or the subject's faces: a targets file
     #: (see harness.targets), given in a sweep as its path or inline; null for none.
-    targets: Any = field(default=None, metadata={"targets": True, "omit_default": True})
+    targets: Any = field(default=None, repr=False, metadata={"targets": True, "omit_default": True})
 
 
 @dataclass(frozen=True)
