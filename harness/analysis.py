@@ -313,6 +313,11 @@ def error_columns(table: pd.DataFrame) -> list[str]:
     return [c for c in table.columns if c.startswith("pct_error_")]
 
 
+def bar_columns(table: pd.DataFrame) -> list[str]:
+    """Per-scale-bar %E columns (targets), in the order the table has them."""
+    return [c for c in table.columns if c.startswith("bar_") and c.endswith("_pct_error")]
+
+
 @dataclass
 class AxisFinding:
     """What the analysis found along one axis within one group of the other axes."""

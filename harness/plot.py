@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import EARLY, ERROR, AxisInfo, Results, error_columns, groups, summarise, value_key, value_label
+from .analysis import BARS, EARLY, ERROR, AxisInfo, Results, bar_columns, error_columns, groups, summarise, value_key, value_label
 from .layout import figure_name
 
 COLUMN_WIDTH_IN = 3.5  # one column of a two-column paper
@@ -124,7 +124,8 @@ def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
     """The three figures of one axis; returns the files written."""
     plt = _style()
     lengths = error_columns(results.table)
-    metrics = [ERROR, *lengths, *EARLY]
+    bars = bar_columns(results.table)
+    metrics = [ERROR, *lengths, *bars, *([BARS] if bars else []), *EARLY]
     panels = [(g, summarise(sub, axis, metrics)) for g, sub in groups(results, axis)]
     ticks = [_x(axis, s)[1] for _, s in panels]
 
@@ -145,6 +146,12 @@ def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
         for k, col in enumerate(lengths):  # dodged sideways so the error bars stay apart
             _series(ax, x, s, col, col.replace("pct_error_", ""), marker="o", markersize=2.5,
                     dodge=0.06 * step * (k - (len(lengths) - 1) / 2), linewidth=0.8)
+        for col in bars:  # scale bars: dashed, so a subject's own lengths stand apart
+            _series(ax, x, s, col, "bar " + col[len("bar_"):-len("_pct_error")], linestyle="--", marker=".",
+                    linewidth=0.7)
+        if bars and ERROR in s and BARS in s and not np.allclose(s[ERROR], s[BARS], equal_nan=True):
+            _series(ax, x, s, BARS, "bars mean |%E|", color="0.35", linewidth=1.2, linestyle="--", marker="D",
+                    markersize=3)
         _series(ax, x, s, ERROR, "mean |%E|", color="black", linewidth=1.6, marker="s")
         ax.axhline(0, color="0.5", linewidth=0.5)
 
