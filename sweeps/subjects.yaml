@@ -5,8 +5,8 @@
 # AprilTags on the turntable (scenes/targets/turntable-ring.yaml), so each gets scale-bar
 # errors; the meshes are measured by those alone. The dragonfly carries none: beside the tags
 # its dot markers lose their matches (160 points on marker A without the ring, 13 with it at
-# 1024 x 768: a tag's black cells look like the dots, and Lowe's ratio test then rejects a dot's
-# match), and its own measurement fails. 13.5 minutes on 2 cores with --jobs 2 from cold
+# 1024 x 768; likely because a tag's black cells look like the dots and Lowe's ratio test then
+# rejects a dot's match), and its own measurement fails. 13.5 minutes on 2 cores with --jobs 2 from cold
 # (docs/results/subjects-1024).
 name: subjects
 scene:

@@ -64,7 +64,7 @@ def test_every_cell_measures_its_bars_and_the_corners_against_truth(rig):
     assert (t.targets_corners_triangulated == 16).all()
     assert (t.bars_mean_abs_pct_error < 0.6).all(), t.bars_mean_abs_pct_error.tolist()
     assert (t.targets_corner_error_mm < 0.5).all(), t.targets_corner_error_mm.tolist()
-    assert (t.targets_detection_error_px < 1.5).all(), t.targets_detection_error_px.tolist()
+    assert (t.targets_detection_error_px < 0.6).all(), t.targets_detection_error_px.tolist()
     # The cuboid keeps its own lengths beside the bars; the mesh has only the bars.
     cub, mesh = t[t.scene == "cuboid"], t[t.scene == "mesh-cylinder"]
     assert cub.pct_error_x1.notna().all() and (cub.mean_abs_pct_error != cub.bars_mean_abs_pct_error).all()

@@ -103,6 +103,37 @@ def test_detection_finds_the_drawn_corners_to_a_tenth_of_a_pixel():
     assert np.abs(found[7] - expected).max() < 0.1
 
 
+def test_edge_lines_find_the_corners_of_a_foreshortened_marker_better_than_corner_refinement():
+    """A marker seen at a slant (a homography), drawn at 8x and area-averaged down, as a
+    camera's pixels average a scene: the edge-line corners are within 0.1 px of the truth."""
+    import cv2
+
+    from harness.targets import refine_corners
+
+    k, px = 8, 10
+    bitmap = marker_bitmap("DICT_APRILTAG_36h11", 3, px)  # 100 x 100 with the quiet zone
+    src = np.array([[px, px], [9 * px, px], [9 * px, 9 * px], [px, 9 * px]], float)  # outer black square
+    dst = np.array([[60.3, 40.7], [131.9, 52.2], [124.6, 88.1], [52.8, 70.4]])  # slanted, sub-pixel
+    # Coordinates with pixel edges at integers (COLMAP's, what detect_markers returns); OpenCV's
+    # warp puts pixel centres at integers, hence the half-pixel shifts.
+    H = cv2.getPerspectiveTransform((src - 0.5).astype(np.float32), (dst * k - 0.5).astype(np.float32))
+    big = cv2.warpPerspective(bitmap, H, (200 * k, 140 * k), flags=cv2.INTER_NEAREST, borderValue=255)
+    img = cv2.resize(big, (200, 140), interpolation=cv2.INTER_AREA)
+    truth = dst
+    found = detect_markers(img, "DICT_APRILTAG_36h11")
+    assert list(found) == [3]
+    assert np.abs(found[3] - truth).max() < 0.1, found[3] - truth
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    corners, _, _ = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11),
+                                            params).detectMarkers(img)
+    subpix = corners[0].reshape(4, 2) + 0.5
+    assert np.abs(found[3] - truth).mean() < np.abs(subpix - truth).mean()
+    square = np.array([[10.0, 10.0], [40.0, 10.0], [40.0, 40.0], [10.0, 40.0]])
+    flat = np.full((50, 50), 128, np.uint8)  # no edges to fit: the corners come back as given
+    assert np.array_equal(refine_corners(flat, square, 8), square)
+
+
 # --------------------------------------------------------------------------------------------
 # Known answers on exact cameras
 
@@ -279,7 +310,7 @@ def test_a_marker_printed_on_a_face_renders_where_its_truth_says():
     assert sorted(found) == [5, 6]
     for mid in (5, 6):
         uv = project(intrinsics(capture), R, t, corners[mid])[0]
-        assert np.abs(found[mid] - uv).max() < 1.0, (mid, found[mid], uv)
+        assert np.abs(found[mid] - uv).max() < 0.6, (mid, found[mid], uv)
     ids = subject.part_ids()
     u, v = np.rint(project(intrinsics(capture), R, t, corners[5].mean(0)[None])[0][0]).astype(int)
     assert labels[v, u] == ids["-y"]  # a marker on a face is labelled as that face
