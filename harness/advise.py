@@ -37,7 +37,7 @@ from .reconstruct import extract, match_pairs, redirect_native_stderr
 from .preprocess import describe_steps
 from .stats import database_counts, summarise_pairs
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+from .subjects.photos import IMAGE_SUFFIXES  # noqa: E402 - one list of photograph suffixes
 #: The app prompted for a new photo when matches fell between these fractions of its reference.
 PROMPT_BAND = (0.30, 0.50)
 

@@ -38,7 +38,7 @@ from .integrity import (atomic_write_bytes, is_complete, load_npz, save_npz, ver
 from .layout import Layout, atomic_write_text, render_file, view_name
 from .options import CaptureOptions, stable_hash, to_jsonable
 from .rig import Renderer, camera_pose, intrinsics
-from .targets import true_corners
+from .targets import detect_capture, true_corners
 from .subjects import Subject, SubjectOptions, TruthPoints, get_subject, subject_for
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
@@ -67,20 +67,18 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
     return stable_hash(key)
 
 
-def file_sha256(path: str) -> str:
-    """A file's content hash, read again only when its size or modification time changes."""
-    p = Path(path)
-    st = p.stat()
-    return _file_sha256(str(p), st.st_size, st.st_mtime_ns)
+def file_sha256(path) -> str:
+    """A file's content hash (:func:`harness.cache.file_digest`), read again only when its
+    size or modification time changes."""
+    st = Path(path).stat()
+    return _file_digest(str(path), st.st_size, st.st_mtime_ns)
 
 
-@functools.lru_cache(maxsize=256)
-def _file_sha256(path: str, size: int, mtime_ns: int) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+@functools.lru_cache(maxsize=4096)
+def _file_digest(path: str, size: int, mtime_ns: int) -> str:
+    from .cache import file_digest
+
+    return file_digest(Path(path))
 
 
 def is_rendered(scene: SubjectOptions) -> bool:
@@ -89,9 +87,11 @@ def is_rendered(scene: SubjectOptions) -> bool:
 
 def capture_key(scene: SubjectOptions, capture: CaptureOptions, seed: int) -> str:
     if not is_rendered(scene):  # photographs: which ones, by content; no sensor model, no seed
-        from .subjects.photos import folder_digest
+        from .subjects.photos import photo_files
 
-        return stable_hash({"photos": folder_digest(scene.images), "folder_step": scene.angle_step,
+        photos = [(f.name, file_sha256(f)) for f in photo_files(Path(scene.images))]
+        return stable_hash({"photos": photos, "folder_step": scene.angle_step,
+                            "dictionary": scene.targets.dictionary if scene.targets else None,
                             "angle_step": capture.angle_step, "photo_capture": 1})
     return stable_hash({"render": render_key(scene, capture), "capture": capture, "seed": seed,
                         "sensor_model": 2})
@@ -279,6 +279,8 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
         "capture_key": key,
     }
     atomic_write_text(folder / "ground_truth.json", json.dumps(truth, indent=1, sort_keys=True))
+    if scene.targets is not None:  # once per capture, not once per cell
+        detect_capture(folder, scene.targets.dictionary)
     # Written last: its presence marks the folder complete, and its checksums guard every file.
     write_manifest(folder, {"capture_key": key})
     logger.debug("capture %s: %d views (%d rendered)", folder.name, n, rendered)
@@ -319,6 +321,8 @@ def _photo_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture:
         {"images": scene.images, "folder_step": scene.angle_step, "angle_step": capture.angle_step,
          "width": int(size[1]), "height": int(size[0]), "focal_px": focal, "views": views, "capture_key": key},
         indent=1))
+    if scene.targets is not None:  # once per capture, not once per cell
+        detect_capture(folder, scene.targets.dictionary)
     write_manifest(folder, {"capture_key": key})
     return CaptureResult(folder, len(views), 0, time.perf_counter() - t0)
 

@@ -187,7 +187,15 @@ def _limits(args) -> Limits:
 
 
 def _load(args, path: Path):
-    return load_sweep(path, getattr(args, "set", None), _limits(args) if hasattr(args, "max_cells") else None)
+    sweep = load_sweep(path, getattr(args, "set", None), _limits(args) if hasattr(args, "max_cells") else None)
+    from .advise import check_images
+    from .subjects import get_subject
+
+    for scene in dict.fromkeys(c.config.scene for c in sweep.cells):  # once here, not in every worker
+        files = get_subject(scene.type).input_files(scene)
+        if files:
+            check_images(files, at_least=1)
+    return sweep
 
 
 def cmd_sweep(args) -> int:

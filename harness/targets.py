@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
+from .options import Spec
 from .metrics import mean_abs, scaled_percent_errors
 
 #: The dictionaries a targets file may name (OpenCV's predefined ones).
@@ -127,29 +128,18 @@ class Targets:
 # Parsing
 
 
-def _number(problems, path, v, lo=None, positive=False) -> float | None:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        problems.append(f"{path}: {v!r} is not accepted; expected a number")
+def _checked(problems: list[str], path: str, value: Any, spec: Spec) -> Any:
+    """``value`` checked by ``spec`` (as every sweep option is), or None with the problem noted."""
+    out, why = spec.coerce(value)
+    if why:
+        problems.append(f"{path}: {value!r} is not accepted; {why}")
         return None
-    if positive and v <= 0 or lo is not None and v < lo:
-        problems.append(f"{path}: {v!r} is not accepted; expected a number {'> 0' if positive else f'>= {lo}'}")
-        return None
-    return float(v)
+    return out
 
 
-def _integer(problems, path, v, lo, hi) -> int | None:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or float(v) != int(v) or not lo <= v <= hi:
-        problems.append(f"{path}: {v!r} is not accepted; expected an integer in [{lo}, {hi}]")
-        return None
-    return int(v)
-
-
-def _vector(problems, path, v, n) -> tuple | None:
-    if not isinstance(v, (list, tuple)) or len(v) != n:
-        problems.append(f"{path}: {v!r} is not accepted; expected a list of {n} numbers")
-        return None
-    out = [_number(problems, f"{path}[{i}]", x) for i, x in enumerate(v)]
-    return None if any(x is None for x in out) else tuple(out)
+NUMBER = Spec(float)
+POSITIVE = Spec(float, lo=0.0, lo_open=True)
+CORNER = Spec(int, lo=0, hi=3)
 
 
 def _keys(problems, path, raw, allowed, required) -> bool:
@@ -194,9 +184,9 @@ def parse_targets(doc: Any, source: str = "<targets>") -> Targets:
             m = {("on" if k is True else k): v for k, v in m.items()}
         if not _keys(problems, path, m, ("id", "size_mm", "on", "at_mm", "rotation_deg", "normal"), ("id", "size_mm")):
             continue
-        mid = _integer(problems, f"{path}.id", m.get("id"), 0, (size or 10**6) - 1)
-        side = _number(problems, f"{path}.size_mm", m.get("size_mm"), positive=True)
-        rot = _number(problems, f"{path}.rotation_deg", m.get("rotation_deg", 0.0))
+        mid = _checked(problems, f"{path}.id", m.get("id"), Spec(int, lo=0, hi=(size or 10**6) - 1))
+        side = _checked(problems, f"{path}.size_mm", m.get("size_mm"), POSITIVE)
+        rot = _checked(problems, f"{path}.rotation_deg", m.get("rotation_deg", 0.0), NUMBER)
         on, at, normal = m.get("on"), None, None
         if on is not None:
             if not isinstance(on, str) or not on:
@@ -204,10 +194,10 @@ def parse_targets(doc: Any, source: str = "<targets>") -> Targets:
                 on = None
             else:
                 n = 3 if on == "pose" else 2
-                at = _vector(problems, f"{path}.at_mm", m.get("at_mm"), n) if "at_mm" in m else \
+                at = _checked(problems, f"{path}.at_mm", m.get("at_mm"), Spec(float, n=n)) if "at_mm" in m else \
                     problems.append(f"{path}.at_mm: missing; a marker on {on} needs its position ({n} numbers)")
                 if on == "pose":
-                    normal = _vector(problems, f"{path}.normal", m.get("normal"), 3) if "normal" in m else \
+                    normal = _checked(problems, f"{path}.normal", m.get("normal"), Spec(float, n=3)) if "normal" in m else \
                         problems.append(f"{path}.normal: missing; a marker at a pose needs its normal")
                     if normal is not None and np.linalg.norm(normal) < 1e-9:
                         problems.append(f"{path}.normal: {list(normal)} has no direction")
@@ -243,8 +233,8 @@ def parse_targets(doc: Any, source: str = "<targets>") -> Targets:
             ends.append(v)
         if ends[0] == ends[1] and ends[0] in ids and b.get("from_corner") == b.get("to_corner"):
             problems.append(f"{path}: joins marker {ends[0]} to itself")
-        length = _number(problems, f"{path}.length_mm", b["length_mm"], positive=True) if "length_mm" in b else None
-        corners = [_integer(problems, f"{path}.{k}", b[k], 0, 3) if k in b else None
+        length = _checked(problems, f"{path}.length_mm", b["length_mm"], POSITIVE) if "length_mm" in b else None
+        corners = [_checked(problems, f"{path}.{k}", b[k], CORNER) if k in b else None
                    for k in ("from_corner", "to_corner")]
         bars.append(Bar(name, ends[0], ends[1], length, corners[0], corners[1]))
     names = [b.name for b in bars]
@@ -652,6 +642,43 @@ def detections(image_dir: Path, names: list[str], dictionary: str) -> dict[str, 
     return out
 
 
+#: A capture's markers, detected once when it is made (every cell of the capture reads them).
+DETECTIONS_FILE = "targets_detected.json"
+#: Bump with any change to :func:`detect_markers`: older files are then detected again.
+DETECTOR = 2
+
+
+def detect_capture(folder: Path, dictionary: str) -> None:
+    """Detect the markers of every image of a capture folder into its DETECTIONS_FILE (written
+    before the folder's manifest, so its checksum guards it)."""
+    import json
+
+    from .layout import atomic_write_text
+
+    names = sorted(p.name for p in (Path(folder) / "images").glob("*.png"))
+    found = detections(Path(folder) / "images", names, dictionary)
+    atomic_write_text(Path(folder) / DETECTIONS_FILE, json.dumps({
+        "detector": DETECTOR, "dictionary": dictionary,
+        "images": {n: {"size": list(size), "markers": {str(i): c.tolist() for i, c in marks.items()}}
+                   for n, (marks, size) in found.items()}}))
+
+
+def capture_detections(image_dir: Path, names: list[str], dictionary: str) -> dict[str, tuple[dict, tuple[int, int]]]:
+    """The detections of ``names``: from their capture's DETECTIONS_FILE when it holds them for
+    this detector and dictionary, else detected now (a capture made before it existed)."""
+    import json
+
+    try:
+        data = json.loads((Path(image_dir).parent / DETECTIONS_FILE).read_text())
+        if data["detector"] == DETECTOR and data["dictionary"] == dictionary:
+            images = data["images"]
+            return {n: ({int(i): np.array(c, float).reshape(4, 2) for i, c in images[n]["markers"].items()},
+                        tuple(int(x) for x in images[n]["size"])) for n in names}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass
+    return detections(image_dir, names, dictionary)
+
+
 def triangulate_corners(views: list[View], found: dict[str, tuple[dict, tuple[int, int]]],
                         targets: Targets, gate_px: float) -> dict[tuple[int, int], Triangulated]:
     """Every corner of every marker from the views it was detected in (pixels scaled to each
@@ -680,7 +707,7 @@ def measure_targets(rec, image_dir: Path, targets: Targets, gate_px: float = 2.0
     the RMS distance of the detected corners from where the true camera sees them.
     """
     views = registered_views(rec)
-    found = detections(image_dir, [v.name for v in views], targets.dictionary)
+    found = capture_detections(image_dir, [v.name for v in views], targets.dictionary)
     points = triangulate_corners(views, found, targets, gate_px)
     measured, reasons = bar_lengths(targets, points)
     true_lengths = true_bar_lengths(targets, truth_corners) if truth_corners else None

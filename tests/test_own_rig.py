@@ -86,6 +86,14 @@ def test_the_exact_model_reads_the_bars_from_the_rendered_images(rig):
     assert row["targets_corners_triangulated"] == 16
     assert row["targets_corner_error_mm"] < 0.3 and row["bars_mean_abs_pct_error"] < 0.3, row
     assert len(detail["corners"]) == 16 and all(len(c["views"]) >= 2 for c in detail["corners"])
+    # The markers were detected once, with the capture, and are read back, not detected again.
+    from harness.targets import DETECTIONS_FILE, capture_detections, detections
+
+    assert (capture / DETECTIONS_FILE).is_file()
+    names = sorted(truth.views)[:3]
+    stored, fresh = capture_detections(capture / "images", names, RING["dictionary"]), \
+        detections(capture / "images", names, RING["dictionary"])
+    assert all(np.allclose(stored[n][0][m], fresh[n][0][m]) for n in names for m in fresh[n][0])
 
 
 def test_harness_measure_adds_the_bars_of_a_render_with_targets(rig, capsys):

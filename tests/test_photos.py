@@ -165,3 +165,19 @@ def test_new_options_leave_old_keys_alone():
     assert "targets" not in to_jsonable(CuboidOptions()) and "targets" not in repr(CuboidOptions())
     assert to_jsonable(MeasurementOptions()) == {"reference": None}
     assert to_jsonable(MeasurementOptions(target_gate_px=3.0))["target_gate_px"] == 3.0
+
+
+def test_a_truncated_photograph_is_refused_at_the_front_door(tmp_path, capsys):
+    """Its header reads, so the cheap check every worker repeats passes; the commands decode every
+    byte once before any work and refuse it, naming the file."""
+    photos = _folder(tmp_path / "photos", size=(320, 240))
+    data = (photos / "IMG_4.JPG").read_bytes()
+    (photos / "IMG_4.JPG").write_bytes(data[: len(data) // 2])
+    doc = _sweep(tmp_path)
+    parse_sweep(doc, "s.yaml", base=tmp_path)  # the header is fine
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(doc))
+    before = snapshot(tmp_path)
+    assert main(["sweep", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "out"), "--cache",
+                 str(tmp_path / "cache"), "--dry-run"]) == 2
+    assert "IMG_4.JPG: not a complete image" in capsys.readouterr().err
+    assert snapshot(tmp_path) == before

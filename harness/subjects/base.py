@@ -140,6 +140,12 @@ class Subject:
         """Problems of a combination of options each valid on its own, as ``(key, message)``."""
         return []
 
+    @classmethod
+    def input_files(cls, options: SubjectOptions) -> list:
+        """Photographs the subject reads, which the commands decode completely once before any
+        work (a truncated file is refused there, not in a cell); none for a rendered subject."""
+        return []
+
     # -- part labels ------------------------------------------------------------------------
 
     @classmethod

@@ -192,10 +192,8 @@ class Mesh(Subject):
         v, f = np.asarray(m.vertices, float), np.asarray(m.faces)
         target = o.texture_scale_mm / 3.0
         while True:
-            edges = np.linalg.norm(v[f[:, 0]] - v[f[:, 1]], axis=1).max(initial=0)
-            edges = max(edges, np.linalg.norm(v[f[:, 1]] - v[f[:, 2]], axis=1).max(initial=0),
-                        np.linalg.norm(v[f[:, 2]] - v[f[:, 0]], axis=1).max(initial=0))
-            if edges <= target or 4 * len(f) > MAX_FACES:
+            longest = np.linalg.norm(v[f] - v[np.roll(f, 1, axis=1)], axis=2).max(initial=0)
+            if longest <= target or 4 * len(f) > MAX_FACES:
                 break
             v, f = trimesh.remesh.subdivide(v, f)
         p = solid_pattern(o.texture, v, o.texture_scale_mm, o.texture_seed)

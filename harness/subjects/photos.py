@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -26,8 +25,9 @@ import numpy as np
 from ..options import Spec, opt
 from .base import Subject, SubjectOptions
 
-#: Files taken as photographs (case-insensitive); anything else in the folder is ignored.
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
+#: Files taken as photographs (case-insensitive), here and by the advisor; anything else in
+#: the folder is ignored.
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 MIN_PHOTOS = 3
 #: Capture options that mean something for a photographed subject (the rest describe a render).
 CAPTURE_KEYS = ("angle_step",)
@@ -64,8 +64,9 @@ def revolution(step: float) -> int:
 
 
 def scan(folder: str, step: float | None) -> tuple[list[Path], tuple[int, int] | None, list[str]]:
-    """``(photographs, their size, problems)``: each file opened (its header read and checked by
-    Pillow), all of one size, as many as one revolution at ``step`` degrees."""
+    """``(photographs, their size, problems)``: each file's header read by Pillow, all of one
+    size, as many as one revolution at ``step`` degrees. Cheap, as every worker re-reads the
+    sweep; the front door decodes every byte once (:meth:`Photos.input_files`)."""
     from PIL import Image, UnidentifiedImageError
 
     if not folder:
@@ -80,7 +81,6 @@ def scan(folder: str, step: float | None) -> tuple[list[Path], tuple[int, int] |
         try:
             with Image.open(f) as im:
                 size = im.size
-                im.verify()
         except (OSError, UnidentifiedImageError, SyntaxError, ValueError) as exc:
             problems.append(f"images: {f}: not a readable image ({type(exc).__name__}: {exc})"[:300])
             continue
@@ -100,25 +100,6 @@ def scan(folder: str, step: float | None) -> tuple[list[Path], tuple[int, int] |
                         f"{revolution(step)}; give the folder's angle_step, or one photograph per step")
     size = next(iter(sizes)) if len(sizes) == 1 else None
     return files, size, problems
-
-
-@lru_cache(maxsize=64)
-def _digest(files: tuple[tuple[str, int, int], ...]) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    for name, _, _ in files:
-        with open(name, "rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(chunk)
-        h.update(name.encode())
-    return h.hexdigest()[:16]
-
-
-def folder_digest(folder: str) -> str:
-    """A hash of the photographs' content and names (re-read only when a file changes)."""
-    files = photo_files(Path(folder))
-    return _digest(tuple((str(f), f.stat().st_size, f.stat().st_mtime_ns) for f in files))
 
 
 def exif_focal_px(path: Path, width: int, height: int) -> float | None:
@@ -165,6 +146,10 @@ class Photos(Subject):
         _, _, problems = scan(options.images, options.angle_step)
         out += [("scene." + p.split(":", 1)[0], p.split(":", 1)[1].strip()) for p in problems]
         return out
+
+    @classmethod
+    def input_files(cls, options: PhotosOptions) -> list[Path]:
+        return photo_files(Path(options.images)) if options.images and Path(options.images).is_dir() else []
 
     def diagonal_mm(self) -> float:
         return math.nan
