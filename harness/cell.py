@@ -2,8 +2,9 @@
 
 The stages (:data:`STAGES`) run in order by one small loop: ``capture`` (Mitsuba renders and the
 sensor model), ``preprocess`` (the image chain), ``reconstruction`` (pycolmap's extraction,
-matching and mapping, and the model's statistics) and ``measurement`` (the subject's lengths and
-the alignment to ground truth). Each stage is a function of the cell's state and its own
+matching and mapping, and the model's statistics), ``dense`` (depth maps fused into a dense
+cloud, when the sweep turns it on) and ``measurement`` (the subject's lengths and the alignment
+to ground truth, on the sparse points and on the dense cloud). Each stage is a function of the cell's state and its own
 options, and adds its columns to the row.
 
 Failure is data: a stage that raises gives a row with status ``failed``, its stage and reason,
@@ -29,8 +30,8 @@ from .config import Cell
 from .options import config_hash
 from .errors import CacheCorrupt, EnvironmentFault, is_environment_error
 from .layout import PROVENANCE_FILE, Layout, atomic_write_text
-from .measure import Truth, measure_with_targets
-from .options import CaptureOptions, MeasurementOptions, PreprocessStep, ReconstructionOptions
+from .measure import Truth, measure_dense, measure_with_targets
+from .options import CaptureOptions, DenseOptions, MeasurementOptions, PreprocessStep, ReconstructionOptions
 from .preprocess import preprocess_folder
 from .reconstruct import StageError
 from .reconstruct import main as reconstruct
@@ -71,6 +72,7 @@ class CellState:
     preprocessed: Path | None = None
     model: Any = None  # the measured pycolmap.Reconstruction
     n_models: int = 0
+    dense: Any = None  # the dense cloud (harness.dense.DenseCloud) when the dense stage ran
 
     @property
     def folder(self) -> Path:
@@ -140,6 +142,30 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
     row.update(model_statistics(state.model))
 
 
+def dense_stage(state: CellState, options: DenseOptions) -> None:
+    """Depth maps of every registered view fused into ``dense.ply`` (harness.dense), cached by
+    model, images and options; nothing when the sweep leaves the stage off."""
+    if not options.enabled:
+        return
+    from . import dense
+    from .capture import preprocess_key
+
+    t0 = time.perf_counter()
+    model_dir = Path(state.row["model_dir"])
+    try:
+        cloud = dense.main(state.model, model_dir, state.preprocessed / "images", state.folder, options,
+                           preprocess_key(state.cell.config), state.layout.cache if state.cache else None)
+    except dense.DenseError as exc:
+        raise StageError("dense", str(exc)) from None
+    state.dense = cloud
+    row = state.row
+    row["dense_backend"] = cloud.backend
+    row["dense_points"] = len(cloud)
+    for k, v in cloud.seconds.items():
+        row[f"seconds_{k}"] = v
+    row["seconds_dense"] = time.perf_counter() - t0
+
+
 def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
     """The subject's lengths and the alignment to ground truth, and the scale bars of its
     targets; a model too partial to measure is a failed cell, not an ok row with a blank error.
@@ -155,14 +181,16 @@ def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
     columns, detail = measure_with_targets(state.model, scene, state.capture.path, truth, options.reference,
                                            options.target_gate_px)
     row.update(columns)
+    if state.dense is not None and truth is not None:
+        row.update(measure_dense(state.dense, truth, options.reference))
     if detail is not None:
         atomic_write_text(state.folder / "targets.json", json.dumps(detail, indent=1))
     row["seconds_measure"] = time.perf_counter() - t0
     if state.n_models > 1:
         row["measure_notes"] = (row.get("measure_notes", "") + "; " if row.get("measure_notes") else "") + \
             f"split reconstruction: {state.n_models} models, the largest measured"
-    error = row.get("mean_abs_pct_error")
-    if not math.isfinite(error if error is not None else math.nan):
+    errors = [row.get("mean_abs_pct_error"), row.get("dense_mean_abs_pct_error")]
+    if not any(math.isfinite(e) for e in errors if e is not None):
         row.update(status="failed", failure_stage="measurement", failure_kind="scientific",
                    failure_reason=f"lengths unmeasurable, {row.get('registered', 0)} of "
                                   f"{state.cell.config.capture.n_views} views registered: "
@@ -183,6 +211,7 @@ STAGES = (
     Stage("capture", "capture", capture_stage),
     Stage("preprocess", "preprocess", preprocess_stage),
     Stage("reconstruction", "reconstruction", reconstruction_stage),
+    Stage("dense", "dense", dense_stage),
     Stage("measurement", "measurement", measurement_stage),
 )
 

@@ -24,7 +24,7 @@ import yaml
 
 from . import preprocess as _preprocess
 from .errors import ConfigError
-from .options import (_PYCOLMAP_SECTIONS, MAX_SEED, CaptureOptions, CellConfig, MeasurementOptions, PreprocessStep,
+from .options import (_PYCOLMAP_SECTIONS, MAX_SEED, CaptureOptions, CellConfig, DenseOptions, MeasurementOptions, PreprocessStep,
                       ReconstructionOptions, Spec, config_hash)
 from .subjects import SubjectError, get_subject, other_subjects_with
 from .subjects import accepted as accepted_subjects
@@ -125,8 +125,9 @@ _SECTION_CLASSES = {
     "capture": CaptureOptions,
     "reconstruction": ReconstructionOptions,
     "measurement": MeasurementOptions,
+    "dense": DenseOptions,
 }
-_TOP_KEYS = ("name", "scene", "capture", "preprocess", "reconstruction", "measurement", "seeds", "zip")
+_TOP_KEYS = ("name", "scene", "capture", "preprocess", "reconstruction", "dense", "measurement", "seeds", "zip")
 
 
 class _Parser:
@@ -642,7 +643,10 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
     else:
         tree["scene"], expanded = p.scene(raw_scene, base)
     for key, cls in _SECTION_CLASSES.items():
-        tree[key] = p.section(cls, document.get(key), key)
+        raw = document.get(key)
+        if key == "dense" and isinstance(raw, (bool, list)):  # ``dense: true`` (or a list: an axis)
+            raw = {"enabled": raw}
+        tree[key] = p.section(cls, raw, key)
     tree["preprocess"] = p.preprocess(document.get("preprocess"))
     _check_reference(p, tree)
     _check_photographed(p, tree, document.get("capture"))
@@ -891,6 +895,7 @@ def _build(name: str, tree: dict, seed: int, scenes: dict | None = None) -> Cell
         ),
         reconstruction=ReconstructionOptions(**rec),
         measurement=MeasurementOptions(**tree["measurement"]),
+        dense=DenseOptions(**tree["dense"]),
         seed=seed,
     )
 

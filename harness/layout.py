@@ -34,7 +34,7 @@ def default_cache() -> Path:
 
 
 #: The stage cache's subfolders, one per kind of entry (``harness cache clear --kind``).
-CACHE_KINDS = ("renders", "captures", "preprocessed", "features", "matches", "locks")
+CACHE_KINDS = ("renders", "captures", "preprocessed", "features", "matches", "dense", "locks")
 
 
 def cache_entry(cache: Path, kind: str, key: str) -> Path:

@@ -140,26 +140,81 @@ def label_points(rec, truth: Truth) -> PointTruth:
                       np.array(gts, float).reshape(-1, 3), np.array(votes), dict(truth.part_ids))
 
 
+def label_dense(cloud, truth: Truth) -> PointTruth:
+    """Label each dense point by the part seen at the pixel it was measured from (its view's
+    label map, read where the point's source pixel falls at the render's resolution), and look up
+    its true position there (bilinear between pixel centres that all see that part)."""
+    n = len(cloud)
+    part = np.full(n, truth.part_ids["none"], int)
+    gt = np.full((n, 3), np.nan)
+    sx, sy = truth.width / cloud.image_size[0], truth.height / cloud.image_size[1]
+    skip = (truth.part_ids["none"], truth.part_ids["backdrop"])
+    for k, name in enumerate(cloud.names):
+        idx = np.flatnonzero(cloud.view == k)
+        if not len(idx) or name not in truth.views:
+            continue
+        u = cloud.pixel[idx, 0].astype(float) * sx
+        v = cloud.pixel[idx, 1].astype(float) * sy
+        ok = np.isfinite(u) & np.isfinite(v)
+        idx, u, v = idx[ok], u[ok], v[ok]
+        col = np.clip(u.astype(int), 0, truth.width - 1)
+        row = np.clip(v.astype(int), 0, truth.height - 1)
+        labels, pos = truth.labels(name), truth.positions(name)
+        lab = labels[row, col].astype(int)
+        part[idx] = lab
+        x, y = u - 0.5, v - 0.5
+        c0 = np.clip(np.floor(x).astype(int), 0, truth.width - 2)
+        r0 = np.clip(np.floor(y).astype(int), 0, truth.height - 2)
+        same = np.ones(len(idx), bool)
+        for dr in (0, 1):
+            for dc in (0, 1):
+                same &= labels[r0 + dr, c0 + dc] == lab
+        a = np.clip(x - c0, 0, 1)[:, None]
+        b = np.clip(y - r0, 0, 1)[:, None]
+        p = pos.astype(float)
+        bilinear = ((1 - a) * (1 - b) * p[r0, c0] + a * (1 - b) * p[r0, c0 + 1]
+                    + (1 - a) * b * p[r0 + 1, c0] + a * b * p[r0 + 1, c0 + 1])
+        here = np.where(same[:, None], bilinear, p[row, col])
+        keep = ~np.isin(lab, skip)
+        gt[idx[keep]] = here[keep]
+    return PointTruth(np.arange(n), np.asarray(cloud.xyz, float), part, gt, np.ones(n), dict(truth.part_ids))
+
+
+#: The dense cloud is aligned to the ground truth on at most this many of its points.
+DENSE_ALIGN_POINTS = 20000
+
+
+def point_errors(points: PointTruth, truth: Truth, max_fit: int | None = None) -> dict:
+    """Robust similarity of reconstructed points to their true positions: RMS and median point
+    error as % of the subject's diagonal (fitted on ``max_fit`` evenly spaced points at most)."""
+    ok = np.flatnonzero(np.all(np.isfinite(points.gt_xyz), axis=1))
+    out = {"aligned_points": int(len(ok)), "rms_point_error_pct_diag": math.nan,
+           "median_point_error_pct_diag": math.nan}
+    if len(ok) < 3:
+        return out
+    fit = ok if not max_fit or len(ok) <= max_fit else ok[np.linspace(0, len(ok) - 1, max_fit).astype(int)]
+    sim, inliers = robust_similarity(points.xyz[fit], points.gt_xyz[fit])
+    r = np.linalg.norm(sim.apply(points.xyz[ok]) - points.gt_xyz[ok], axis=1)
+    diag = truth.diagonal_mm
+    out["rms_point_error_pct_diag"] = float(np.sqrt(np.mean(r ** 2)) / diag * 100)
+    out["median_point_error_pct_diag"] = float(np.median(r) / diag * 100)
+    out["alignment_inlier_pct"] = float(100 * inliers.mean())
+    out["_similarity"] = sim
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # The measurement
 
 
 def alignment_errors(rec, points: PointTruth, truth: Truth) -> dict:
     """Robust similarity alignment of reconstructed to true points; point and camera errors."""
-    ok = np.all(np.isfinite(points.gt_xyz), axis=1)
-    out = {"aligned_points": int(ok.sum()), "rms_point_error_pct_diag": math.nan,
-           "median_point_error_pct_diag": math.nan, "mean_rotation_error_deg": math.nan,
-           "max_rotation_error_deg": math.nan, "mean_centre_error_mm": math.nan}
-    if ok.sum() < 3:
+    out = {"aligned_points": 0, "rms_point_error_pct_diag": math.nan, "median_point_error_pct_diag": math.nan,
+           "mean_rotation_error_deg": math.nan, "max_rotation_error_deg": math.nan, "mean_centre_error_mm": math.nan}
+    out.update(point_errors(points, truth))
+    sim = out.pop("_similarity", None)
+    if sim is None:
         return out
-    sim, inliers = robust_similarity(points.xyz[ok], points.gt_xyz[ok])
-    r = np.linalg.norm(sim.apply(points.xyz[ok]) - points.gt_xyz[ok], axis=1)
-    diag = truth.diagonal_mm
-    # RMS over all aligned points (outliers included: they are part of the model's error);
-    # the median is the robust figure.
-    out["rms_point_error_pct_diag"] = float(np.sqrt(np.mean(r ** 2)) / diag * 100)
-    out["median_point_error_pct_diag"] = float(np.median(r) / diag * 100)
-    out["alignment_inlier_pct"] = float(100 * inliers.mean())
     rot, cen = [], []
     for im in rec.images.values():
         if not im.has_pose or im.name not in truth.views:
@@ -185,6 +240,57 @@ def measure_reconstruction(rec, truth: Truth, reference: str | None = None) -> d
     points = label_points(rec, truth)
     row = subject.measure(points, truth.known_lengths, reference or (subject.references or (None,))[0])
     row.update(alignment_errors(rec, points, truth))
+    return row
+
+
+#: A part's ground-truth surface sample counts as covered when a dense point (aligned to the
+#: truth) lies within this share of the subject's diagonal of it.
+COVERAGE_PCT_DIAG = 1.0
+#: Columns of a subject's measurement that are the same whichever points it ran on.
+_SHARED = ("reference_length",)
+
+
+def dense_coverage(points: PointTruth, truth: Truth, similarity) -> dict:
+    """Per part, the share (%) of the subject's ground-truth surface samples that have an aligned
+    dense point within ``COVERAGE_PCT_DIAG`` % of the diagonal."""
+    from scipy.spatial import cKDTree
+
+    samples = truth.subject.truth_points()
+    aligned = similarity.apply(points.xyz[points.part != points.part_ids["none"]])
+    out = {}
+    if not len(aligned):
+        return {f"dense_coverage_{p}_pct": 0.0 for p in truth.subject.parts}
+    tree = cKDTree(aligned)
+    dist, _ = tree.query(samples.points, k=1, distance_upper_bound=COVERAGE_PCT_DIAG / 100 * truth.diagonal_mm)
+    names = np.array(samples.parts)
+    for part in truth.subject.parts:
+        sel = names == part
+        if sel.any():
+            out[f"dense_coverage_{part}_pct"] = float(100 * np.isfinite(dist[sel]).mean())
+    return out
+
+
+def measure_dense(cloud, truth: Truth, reference: str | None = None) -> dict:
+    """The subject's measurement on the dense cloud, labelled by the render's ground truth:
+    every column of the sparse measurement prefixed ``dense_``, the points per part, their
+    alignment to the truth and the coverage of each part."""
+    subject = truth.subject
+    points = label_dense(cloud, truth)
+    row = {"dense_points": len(cloud)}
+    measured = subject.measure(points, truth.known_lengths, reference or (subject.references or (None,))[0])
+    for k, v in measured.items():
+        if k not in _SHARED and not k.startswith("points_"):
+            row[f"dense_{k}"] = v
+    names = {v: k for k, v in points.part_ids.items()}
+    counts = np.bincount(points.part, minlength=max(names) + 1)
+    for pid, name in sorted(names.items()):
+        if name not in ("none", "backdrop"):
+            row[f"dense_points_{name}"] = int(counts[pid])
+    errors = point_errors(points, truth, DENSE_ALIGN_POINTS)
+    sim = errors.pop("_similarity", None)
+    row.update({f"dense_{k}": v for k, v in errors.items()})
+    if sim is not None:
+        row.update(dense_coverage(points, truth, sim))
     return row
 
 

@@ -205,6 +205,38 @@ class MeasurementOptions:
     target_gate_px: float = opt(2.0, Spec(float, lo=0.05, hi=100.0), omit_default=True)
 
 
+@dataclass(frozen=True, kw_only=True)
+class DenseOptions:
+    """The dense stage (harness.dense): depth maps of every registered view, fused into a point
+    cloud that every subject is measured on beside its sparse points."""
+
+    #: Run the dense stage and measure on its cloud too (``dense_*`` columns).
+    enabled: bool = opt(False, Spec(bool))
+    #: ``auto``: COLMAP's PatchMatch where pycolmap has CUDA and a device, else ``sgbm``
+    #: (OpenCV's semi-global matching on the CPU).
+    backend: str = opt("auto", Spec(str, choices=("auto", "sgbm", "patchmatch")))
+    #: Each view's stereo partner: the registered view whose optical axis is nearest this angle.
+    pair_angle_deg: float = opt(10.0, Spec(float, lo=1.0, hi=60.0))
+    #: Matching block of the semi-global matcher, pixels (odd).
+    block_size: int = opt(5, Spec(int, lo=1, hi=21, check=odd_positive))
+    #: SGBM's uniqueness margin, percent: the best cost must beat the second best by this much.
+    uniqueness: int = opt(10, Spec(int, lo=0, hi=100))
+    #: SGBM's speckle filter: connected disparity blobs smaller than this many pixels are dropped.
+    speckle_window: int = opt(100, Spec(int, lo=0, hi=10000))
+    #: A pixel is matched only where its neighbourhood (2 x block_size + 1 square) varies by
+    #: more than this many times the image's noise (standard deviation); 0 matches everywhere.
+    #: Plain surfaces carry no signal to match: without it, SGBM fills them in by smoothness.
+    min_texture: float = opt(2.0, Spec(float, lo=0.0, hi=100.0))
+    #: A pixel's point is kept when this many depth maps (its own included) agree on it.
+    min_views: int = opt(3, Spec(int, lo=1, hi=20))
+    #: Views each way around the ring whose depth maps are checked against a view's.
+    window: int = opt(2, Spec(int, lo=1, hi=10))
+    #: Agreement: depths within this fraction of each other.
+    depth_tolerance: float = opt(0.01, Spec(float, lo=1e-4, hi=0.5))
+    #: Every stride-th pixel of each view (each way) becomes a point.
+    stride: int = opt(2, Spec(int, lo=1, hi=32))
+
+
 @dataclass(frozen=True)
 class PreprocessStep:
     """One image operation of the chain, by registered name, with its parameters."""
@@ -227,6 +259,8 @@ class CellConfig:
     reconstruction: ReconstructionOptions
     measurement: MeasurementOptions
     seed: int
+    #: Left out of the hash while off, so results made before the dense stage keep their keys.
+    dense: DenseOptions = field(default=DenseOptions(), metadata={"omit_default": True})
 
     def to_dict(self) -> dict:
         return to_jsonable(self)

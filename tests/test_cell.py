@@ -23,8 +23,8 @@ def one(tmp_path):
 
 
 def test_the_stages_run_in_order_each_with_its_own_options():
-    assert [s.name for s in STAGES] == ["capture", "preprocess", "reconstruction", "measurement"]
-    assert [s.section for s in STAGES] == ["capture", "preprocess", "reconstruction", "measurement"]
+    assert [s.name for s in STAGES] == ["capture", "preprocess", "reconstruction", "dense", "measurement"]
+    assert [s.section for s in STAGES] == ["capture", "preprocess", "reconstruction", "dense", "measurement"]
 
 
 def test_each_stage_gets_its_options_and_the_first_failure_names_its_stage(one, monkeypatch):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..metrics import fit_plane, intersect_planes, mean_abs, scaled_percent_errors
+from ..metrics import fit_plane, flatness, intersect_planes, mean_abs, scaled_percent_errors
 from ..options import TEXTURES, Spec, opt
 from .base import Face, PointTruth, Subject, SubjectOptions, TruthPoints
 from .textures import albedo_map, pattern
@@ -183,6 +183,26 @@ class Cuboid(Subject):
 
     # -- measurement -------------------------------------------------------------------------
 
+    def flatness_columns(self, points: PointTruth, scale: float) -> dict:
+        """VDI/VDE 2634-2 flatness measurement error of each visible face (range and RMS of the
+        residuals to its least-squares plane, 0.3 % of points left out), in mm (the model scaled
+        by ``scale``) and as % of the face's diagonal; ``flatness_max_pct``: the worst face's."""
+        row, worst = {}, []
+        for face in self.faces():
+            sel = points.of(face.name)
+            rng = rms = math.nan
+            if len(sel) >= MIN_PLANE_POINTS and math.isfinite(scale):
+                rng, rms = (scale * v for v in flatness(sel))
+            diag = 2 * math.hypot(np.linalg.norm(face.u), np.linalg.norm(face.v))
+            row[f"flatness_{face.name}_mm"] = rng
+            row[f"flatness_{face.name}_rms_mm"] = rms
+            row[f"flatness_{face.name}_pct"] = rng / diag * 100
+            row[f"flatness_{face.name}_rms_pct"] = rms / diag * 100
+            worst.append(rng / diag * 100)
+        finite = [w for w in worst if math.isfinite(w)]
+        row["flatness_max_pct"] = max(finite) if finite else math.nan
+        return row
+
     def measure(self, points: PointTruth, known: dict[str, float], reference: str) -> dict:
         """The six lengths from planes fitted to each face's points (units arbitrary)."""
         planes, notes = {}, []
@@ -208,6 +228,7 @@ class Cuboid(Subject):
         row["reference_length"] = reference
         for plane, count in plane_counts.items():
             row[f"points_{plane}"] = count
+        row.update(self.flatness_columns(points, scale))
         why = [f"{name}: {reasons[name]}" for name in LENGTH_NAMES if name in reasons]
         if not math.isfinite(scale):
             why.append(f"reference {reference} unmeasurable")
