@@ -182,7 +182,8 @@ def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
                                            options.target_gate_px)
     row.update(columns)
     if state.dense is not None and truth is not None:
-        row.update(measure_dense(state.dense, truth, options.reference))
+        row.update(measure_dense(state.dense, truth, options.reference,
+                                 detail.get("scale_mm_per_unit") if detail else None))
     if detail is not None:
         atomic_write_text(state.folder / "targets.json", json.dumps(detail, indent=1))
     row["seconds_measure"] = time.perf_counter() - t0

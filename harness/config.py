@@ -197,6 +197,8 @@ class _Parser:
             elif f.metadata.get("targets"):  # a preset's targets file is found beside the preset
                 where = Path(origin[key]).parent if origin and key in origin else self.base
                 out[key] = self.targets(f"{path}.{key}", v, where)
+            elif f.metadata.get("spheres"):
+                out[key] = self.spheres(f"{path}.{key}", v)
         if origin:  # say where a preset's key was set
             for i in range(problems, len(self.problems)):
                 m = re.match(re.escape(f"{self.source}: {path}.") + r"([A-Za-z_0-9]+)", self.problems[i])
@@ -258,6 +260,32 @@ class _Parser:
 
             merged["targets"] = to_jsonable(out["targets"])
         return out, merged
+
+    def spheres(self, path: str, raw: Any) -> tuple:
+        """Calibrated spheres, each ``{centre_mm: [x, y, z], diameter_mm: d}``, as a tuple of
+        ``(x, y, z, d)``; () (with the problems noted) when not valid."""
+        if raw is None:
+            return ()
+        if not isinstance(raw, list):
+            self.problem(path, f"{_show(raw)} is not accepted; expected a list of spheres, each "
+                               f"{{centre_mm: [x, y, z], diameter_mm: d}}")
+            return ()
+        out = []
+        for i, s in enumerate(raw):
+            where = f"{path}[{i}]"
+            if not isinstance(s, dict) or set(s) != {"centre_mm", "diameter_mm"}:
+                self.problem(where, f"{_show(s)} is not accepted; expected {{centre_mm: [x, y, z], diameter_mm: d}}")
+                continue
+            centre, why = Spec(float, n=3, lo=-1000.0, hi=1000.0).coerce(s["centre_mm"])
+            if why:
+                self.problem(f"{where}.centre_mm", f"{_show(s['centre_mm'])} is not accepted; {why}")
+                continue
+            d, why = Spec(float, lo=0.1, hi=1000.0).coerce(s["diameter_mm"])
+            if why:
+                self.problem(f"{where}.diameter_mm", f"{_show(s['diameter_mm'])} is not accepted; {why}")
+                continue
+            out.append((*centre, d))
+        return tuple(out)
 
     def targets(self, path: str, raw: Any, base: Path | None):
         """A targets file by path (looked up like a preset, and in scenes/targets/) or inline;

@@ -280,6 +280,38 @@ def textured(image: np.ndarray, window: int, sigma: float, factor: float) -> np.
     return np.sqrt(np.maximum(var, 0)) > factor * sigma
 
 
+#: Neighbouring pixels whose disparities differ by more than this are a depth discontinuity.
+#: A smooth surface's step per pixel does not depend on the resolution; at the rig's 25 degrees
+#: of elevation the turntable and the cuboid's top step by up to 2.6 px (99th percentile), a
+#: silhouette by tens.
+DISCONTINUITY_PX = 3.0
+
+
+def near_discontinuity(disp: np.ndarray, rejected: np.ndarray, margin: int) -> np.ndarray:
+    """Pixels within ``margin`` of a depth discontinuity (neighbours whose disparities differ by
+    more than DISCONTINUITY_PX) or of a region the matcher rejected (``rejected``: occlusions
+    beside a silhouette fail the left-right check; isolated pixels aside). Where a block
+    straddles two surfaces SGBM gives the nearer one's disparity to pixels of the farther
+    (foreground fattening), so a silhouette grows a fringe of points at the wrong depth.
+    Pixels left unmatched for want of texture are not a discontinuity: a plain face's edges are
+    where its only good points are."""
+    import cv2
+
+    known = np.isfinite(disp)
+    d = np.where(known, disp, 0)
+    step = np.zeros(disp.shape, bool)
+    dx = (np.abs(np.diff(d, axis=1)) > DISCONTINUITY_PX) & known[:, 1:] & known[:, :-1]
+    dy = (np.abs(np.diff(d, axis=0)) > DISCONTINUITY_PX) & known[1:] & known[:-1]
+    step[:, 1:] |= dx
+    step[:, :-1] |= dx
+    step[1:] |= dy
+    step[:-1] |= dy
+    square = np.ones((3, 3), np.uint8)
+    regions = cv2.morphologyEx(rejected.astype(np.uint8), cv2.MORPH_OPEN, square) > 0  # regions, not specks
+    bad = (step | regions).astype(np.uint8)
+    return cv2.dilate(bad, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8)) > 0
+
+
 def depth_map(a: _View, b: _View, image_a: np.ndarray, image_b: np.ndarray, options: DenseOptions) -> np.ndarray:
     """View ``a``'s depth (camera-frame z, NaN where unknown) in its own pixel grid, from the
     semi-global disparities of the rectified pair (a, b)."""
@@ -308,7 +340,10 @@ def depth_map(a: _View, b: _View, image_a: np.ndarray, image_b: np.ndarray, opti
                                  speckleWindowSize=options.speckle_window, speckleRange=2,
                                  mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
     disp = sgbm.compute(left, right).astype(np.float32) / 16.0
-    disp[(disp < lo) | ~valid] = np.nan  # SGBM marks a rejected pixel lo - 1
+    rejected = (disp < lo) & valid  # SGBM marks a pixel it rejects (occluded, ambiguous) lo - 1
+    disp[(disp < lo) | ~valid] = np.nan
+    if options.edge_margin:
+        disp[near_discontinuity(disp, rejected, options.edge_margin)] = np.nan
     if rect.mirrored:
         disp = disp[:, ::-1]
     # Each own pixel -> its place in the rectified image -> the disparity there -> depth.

@@ -233,11 +233,13 @@ def alignment_errors(rec, points: PointTruth, truth: Truth) -> dict:
     return out
 
 
-def measure_reconstruction(rec, truth: Truth, reference: str | None = None) -> dict:
+def measure_reconstruction(rec, truth: Truth, reference: str | None = None,
+                           points: PointTruth | None = None) -> dict:
     """Every measurement of a pycolmap Reconstruction against a render's ground truth: the
-    subject's lengths scaled to ``reference`` (None: the subject's default) and the alignment."""
+    subject's lengths scaled to ``reference`` (None: the subject's default) and the alignment
+    (``points``: the model's points labelled by :func:`label_points`, when already done)."""
     subject = truth.subject
-    points = label_points(rec, truth)
+    points = label_points(rec, truth) if points is None else points
     row = subject.measure(points, truth.known_lengths, reference or (subject.references or (None,))[0])
     row.update(alignment_errors(rec, points, truth))
     return row
@@ -270,14 +272,16 @@ def dense_coverage(points: PointTruth, truth: Truth, similarity) -> dict:
     return out
 
 
-def measure_dense(cloud, truth: Truth, reference: str | None = None) -> dict:
+def measure_dense(cloud, truth: Truth, reference: str | None = None, scale_mm: float | None = None) -> dict:
     """The subject's measurement on the dense cloud, labelled by the render's ground truth:
-    every column of the sparse measurement prefixed ``dense_``, the points per part, their
-    alignment to the truth and the coverage of each part."""
+    every column of the sparse measurement prefixed ``dense_`` (with the figures that need the
+    targets' scale, ``scale_mm`` mm per model unit), the points per part, their alignment to the
+    truth and the coverage of each part."""
     subject = truth.subject
     points = label_dense(cloud, truth)
     row = {"dense_points": len(cloud)}
     measured = subject.measure(points, truth.known_lengths, reference or (subject.references or (None,))[0])
+    measured.update(subject.vdi(points, math.nan if scale_mm is None else scale_mm))
     for k, v in measured.items():
         if k not in _SHARED and not k.startswith("points_"):
             row[f"dense_{k}"] = v
@@ -306,8 +310,9 @@ def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, ref
     from .targets import measure_targets
 
     row: dict = {}
+    points = label_points(rec, truth) if truth is not None else None
     if truth is not None:
-        row.update(measure_reconstruction(rec, truth, reference))
+        row.update(measure_reconstruction(rec, truth, reference, points))
     detail = None
     if scene.targets is not None:
         bars, detail = measure_targets(rec, Path(capture_dir) / "images", scene.targets, gate_px,
@@ -317,6 +322,9 @@ def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, ref
             row["mean_abs_pct_error"] = bars["bars_mean_abs_pct_error"]
             row["reference_length"] = scene.targets.reference
             row["measure_notes"] = "; ".join(n for n in (row.get("measure_notes"), bars["bars_notes"]) if n)
+    if truth is not None:
+        scale = detail.get("scale_mm_per_unit") if detail else None
+        row.update(truth.subject.vdi(points, math.nan if scale is None else scale))
     return row, detail
 
 

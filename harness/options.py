@@ -227,6 +227,10 @@ class DenseOptions:
     #: more than this many times the image's noise (standard deviation); 0 matches everywhere.
     #: Plain surfaces carry no signal to match: without it, SGBM fills them in by smoothness.
     min_texture: float = opt(2.0, Spec(float, lo=0.0, hi=100.0))
+    #: Pixels this close to a depth discontinuity (a disparity step over 3 px) or to an
+    #: unmatched pixel are dropped: SGBM's blocks spread the nearer surface's depth across a
+    #: silhouette. 0 keeps them.
+    edge_margin: int = opt(3, Spec(int, lo=0, hi=50))
     #: A pixel's point is kept when this many depth maps (its own included) agree on it.
     min_views: int = opt(3, Spec(int, lo=1, hi=20))
     #: Views each way around the ring whose depth maps are checked against a view's.

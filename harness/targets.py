@@ -722,7 +722,10 @@ def measure_targets(rec, image_dir: Path, targets: Targets, gate_px: float = 2.0
         row["targets_corner_error_mm"] = corner_error_mm(points, truth_corners)
         if truth_project is not None:
             row["targets_detection_error_px"] = detection_error_px(found, truth_corners, truth_project)
+    ref = measured.get(targets.reference, math.nan)
+    scale = known[targets.reference] / ref if ref and math.isfinite(ref) else math.nan
     detail = {"dictionary": targets.dictionary, "gate_px": gate_px, "known_mm": known,
+              "scale_mm_per_unit": scale if math.isfinite(scale) else None,
               "corners": [{"marker": mid, "corner": k, "xyz": [float(x) for x in p.xyz] if np.all(np.isfinite(p.xyz))
                            else None, "views": list(p.views), "rms_px": p.rms_px if math.isfinite(p.rms_px) else None,
                            "reason": p.reason} for (mid, k), p in sorted(points.items())],

@@ -1,5 +1,5 @@
 """Write the shipped meshes of scenes/meshes/ (run from the project root; the files are
-committed, this says how they were made): a stepped block and a cylinder, in mm, z up, resting
+committed, this says how they were made): a stepped block, a cylinder and a ball bar, in mm, z up, resting
 on the turntable at z = 0 and centred on its axis."""
 
 from pathlib import Path
@@ -33,9 +33,27 @@ def cylinder(radius=15.0, height=35.0, sections=96) -> trimesh.Trimesh:
     return mesh
 
 
+def ball_bar(diameter=20.0, spacing=60.0, height=22.0, bar_radius=3.0, post_radius=4.0) -> trimesh.Trimesh:
+    """A ball bar (VDI/VDE 2634-2's sphere-spacing artefact): two spheres of ``diameter``,
+    centres ``spacing`` apart along x at ``height``, joined by a bar and each on a post down to
+    the turntable. The parts overlap (not a boolean union): only what the camera sees matters."""
+    parts = []
+    for x in (-spacing / 2, spacing / 2):
+        ball = trimesh.creation.icosphere(subdivisions=5, radius=diameter / 2)
+        ball.apply_translation([x, 0, height])
+        post_h = height - diameter / 2 + 1.0
+        post = trimesh.creation.cylinder(radius=post_radius, height=post_h, sections=48)
+        post.apply_translation([x, 0, post_h / 2])
+        parts += [ball, post]
+    bar = trimesh.creation.cylinder(radius=bar_radius, height=spacing - diameter + 2.0, sections=48)
+    bar.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    bar.apply_translation([0, 0, height])
+    return trimesh.util.concatenate(parts + [bar])
+
+
 if __name__ == "__main__":
     OUT.mkdir(parents=True, exist_ok=True)
-    for name, mesh in (("stepped-block", stepped_block()), ("cylinder", cylinder())):
-        assert mesh.is_watertight, name
+    for name, mesh in (("stepped-block", stepped_block()), ("cylinder", cylinder()), ("ball-bar", ball_bar())):
+        assert mesh.is_watertight or name == "ball-bar", name
         mesh.export(OUT / f"{name}.ply", encoding="ascii")
         print(OUT / f"{name}.ply", len(mesh.vertices), "vertices", len(mesh.faces), "faces", mesh.bounds.tolist())

@@ -267,7 +267,7 @@ def test_the_dense_stage_measures_a_plain_cuboid_the_sparse_model_cannot(tmp_pat
     assert math.isnan(row.mean_abs_pct_error)  # too few sparse points on the plain faces
     assert "unmeasurable" in row.measure_notes
     assert row.dense_mean_abs_pct_error < 15
-    assert all(row[f"dense_points_{f}"] > 200 for f in ("+x", "-x", "+y", "-y", "top"))
+    assert all(row[f"dense_points_{f}"] > 20 for f in ("+x", "-x", "+y", "-y", "top"))  # the faces' edges
     cell = next((out / "cells").iterdir())
     cloud = dense.read_ply(cell / "dense.ply")
     assert len(cloud) == row.dense_points
@@ -315,3 +315,77 @@ def test_a_sweep_without_the_stage_keeps_its_cell_ids():
     assert off.cells[0].cell_id == _sweep("dense: false").cells[0].cell_id
     assert "dense" not in off.cells[0].config.to_dict()
     assert off.cells[0].cell_id != on.cells[0].cell_id
+
+
+def test_silhouette_fringes_are_dropped_and_plain_regions_are_not_discontinuities():
+    disp = np.full((40, 60), 20.0)
+    disp[:, 30:] = 5.0  # a silhouette: 15 px of disparity jump at column 30
+    disp[5, 5] = np.nan  # an isolated unmatched pixel is no region
+    rejected = np.zeros(disp.shape, bool)
+    rejected[20:30, 10:20] = True  # an occlusion the matcher rejected
+    plain = np.zeros(disp.shape, bool)
+    bad = dense.near_discontinuity(disp, rejected, 2)
+    cols = np.flatnonzero(bad[0])
+    assert cols.tolist() == [27, 28, 29, 30, 31, 32]
+    assert bad[18:32, 8:22].all() and not bad[10, 10] and not bad[5, 8]
+    smooth = np.tile(np.arange(60) * 2.5, (40, 1))  # a slanted surface steps 2.5 px per pixel
+    assert not dense.near_discontinuity(smooth, plain, 2).any()
+
+
+def _ball_bar(spheres):
+    from harness.subjects.mesh import Mesh, MeshOptions
+    from harness.config import SCENES_DIR
+
+    return Mesh(MeshOptions(mesh=str(SCENES_DIR / "meshes" / "ball-bar.ply"), spheres=spheres))
+
+
+def test_ball_bar_figures_from_points_on_its_spheres():
+    from harness.subjects.base import PointTruth
+
+    spheres = ((-30.0, 0.0, 22.0, 20.0), (30.0, 0.0, 22.0, 20.0))
+    rng = np.random.default_rng(0)
+    pts, gts = [], []
+    for x, y, z, d in spheres:
+        v = rng.normal(size=(500, 3))
+        v = v[v[:, 2] > -0.5]  # the camera sees the upper part
+        p = np.array([x, y, z]) + d / 2 * v / np.linalg.norm(v, axis=1, keepdims=True)
+        pts.append(p)
+        gts.append(p)
+    bar = np.c_[rng.uniform(-18, 18, 200), np.zeros(200), np.full(200, 25.0)]  # the bar's top: no sphere's
+    xyz = np.concatenate(pts + [bar])
+    gt = np.concatenate(gts + [bar])
+    ids = {"none": 0, "turntable": 1, "backdrop": 2, "mesh": 3}
+
+    def measured(model):
+        return _ball_bar(spheres).vdi(PointTruth(np.arange(len(xyz)), model, np.full(len(xyz), 3), gt,
+                                                 np.ones(len(xyz)), ids), 2.0)
+
+    exact = measured(xyz / 2.0)  # a model at half scale: 2 mm per unit
+    assert exact["sphere_0_points"] == len(pts[0]) and exact["sphere_1_points"] == len(pts[1])
+    for k in (0, 1):
+        assert exact[f"sphere_{k}_form_mm"] == pytest.approx(0, abs=1e-9)
+        assert exact[f"sphere_{k}_size_mm"] == pytest.approx(0, abs=1e-9)
+    assert exact["sphere_spacing_0_1_mm"] == pytest.approx(0, abs=1e-9)
+    moved = xyz.copy()
+    moved[len(pts[0]):len(pts[0]) + len(pts[1]), 0] += 0.5  # sphere 1 reconstructed 0.5 mm further out
+    assert measured(moved / 2.0)["sphere_spacing_0_1_mm"] == pytest.approx(0.5, abs=1e-9)
+    assert math.isnan(_ball_bar(spheres).vdi(PointTruth(np.arange(3), xyz[:3], np.full(3, 3), gt[:3],
+                                                        np.ones(3), ids), 2.0)["sphere_0_form_mm"])
+
+
+def test_spheres_are_checked_where_the_sweep_gives_them():
+    from harness.errors import ConfigError
+
+    base = "name: b\nscene: {preset: scenes/ball-bar.yaml, spheres: %s}\n"
+    import yaml
+
+    from harness.config import parse_sweep
+
+    ok = parse_sweep(yaml.safe_load(base % "[{centre_mm: [-30, 0, 22], diameter_mm: 20}]"))
+    assert ok.cells[0].config.scene.spheres == ((-30.0, 0.0, 22.0, 20.0),)
+    for bad, key in (("[{centre_mm: [0, 0], diameter_mm: 20}]", r"spheres\[0\]\.centre_mm"),
+                     ("[{centre_mm: [0, 0, 22], diameter_mm: -1}]", r"spheres\[0\]\.diameter_mm"),
+                     ("[{centre: [0, 0, 22]}]", r"spheres\[0\]"),
+                     ("[{centre_mm: [0, 0, 200], diameter_mm: 20}]", r"spheres\[0\].*does not fit")):
+        with pytest.raises(ConfigError, match=key):
+            parse_sweep(yaml.safe_load(base % bad))

@@ -91,7 +91,10 @@ def options_from_dict(data: dict) -> SubjectOptions:
     if unknown:
         raise SubjectError(f"options {', '.join(unknown)} are not the {cls.name or data.get('type')}'s "
                            f"(made by an older harness? render it again)")
-    values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    def frozen(v):
+        return tuple(frozen(x) for x in v) if isinstance(v, list) else v
+
+    values = {k: frozen(v) for k, v in data.items()}
     if data.get("targets") is not None:
         from ..errors import ConfigError
         from ..targets import parse_targets

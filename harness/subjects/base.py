@@ -248,6 +248,13 @@ class Subject:
         ``measure_notes`` (why a length is missing)."""
         raise NotImplementedError
 
+    def vdi(self, points: PointTruth, scale_mm: float) -> dict:
+        """Accuracy figures that need the model's scale from outside the subject (its targets'
+        reference bar, ``scale_mm`` mm per model unit; NaN when there is none), such as a ball
+        bar's VDI/VDE 2634-2 sphere errors. None by default; a subject that scales itself (the
+        cuboid's flatness) reports them in :meth:`measure`."""
+        return {}
+
 
 def class_problems(cls: type) -> list[str]:
     """Why ``cls`` cannot serve as a subject (empty when it can)."""

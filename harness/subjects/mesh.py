@@ -16,7 +16,7 @@ them, so self-occlusion is handled).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -33,6 +33,9 @@ MIN_SIZE_MM, MAX_SIZE_MM = 1.0, 2000.0
 #: Subdivision for a procedural surface stops at this many faces.
 MAX_FACES = 2_000_000
 GT_POINTS = 6000
+#: A point belongs to a calibrated sphere when its true position is this close to its surface.
+SPHERE_TOLERANCE_MM = 0.05
+MIN_SPHERE_POINTS = 10
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -51,6 +54,10 @@ class MeshOptions(SubjectOptions):
     texture_contrast: float = opt(0.8, Spec(float, lo=0.0, hi=1.0))
     #: Mean albedo of the procedural surface.
     albedo: float = opt(0.6, Spec(float, lo=0.02, hi=0.98))
+    #: Calibrated spheres of the part (a ball bar, a ball plate), each ``{centre_mm: [x, y, z],
+    #: diameter_mm: d}`` in the mesh's frame: measured by the VDI/VDE 2634-2 probing errors of
+    #: form and size and the sphere spacing errors, scaled by the targets' reference bar.
+    spheres: tuple = field(default=(), metadata={"spheres": True, "omit_default": True})
 
 
 @lru_cache(maxsize=16)
@@ -154,7 +161,16 @@ class Mesh(Subject):
 
     @classmethod
     def check(cls, options: MeshOptions) -> list[tuple[str, str]]:
-        return [("scene.mesh", p) for p in mesh_problems(options)]
+        problems = [("scene.mesh", p) for p in mesh_problems(options)]
+        if not problems and options.spheres:
+            lo, hi = load_mesh(options.mesh).bounds
+            for k, (x, y, z, d) in enumerate(options.spheres):
+                c, r = np.array([x, y, z]), d / 2
+                if np.any(c - r < lo - 0.01 * d) or np.any(c + r > hi + 0.01 * d):
+                    problems.append((f"scene.spheres[{k}]", f"a sphere of {d:g} mm at {[x, y, z]} does not fit in "
+                                                            f"the mesh's bounds {lo.round(2).tolist()} to "
+                                                            f"{hi.round(2).tolist()}: is it in the mesh's frame?"))
+        return problems
 
     @property
     def trimesh(self):
@@ -232,6 +248,43 @@ class Mesh(Subject):
     def measure(self, points: PointTruth, known: dict[str, float], reference) -> dict:
         return {"mean_abs_pct_error": math.nan, "reference_length": "",
                 "measure_notes": f"{len(points.of('mesh'))} points on the mesh; measured by its targets"}
+
+    def sphere_points(self, points: PointTruth) -> list[np.ndarray]:
+        """Each calibrated sphere's reconstructed points: those whose true position lies on its
+        surface (within the ground truth's tolerance), not elsewhere on the part."""
+        out = []
+        ok = np.all(np.isfinite(points.gt_xyz), axis=1)
+        for x, y, z, d in self.options.spheres:
+            radial = np.abs(np.linalg.norm(points.gt_xyz - [x, y, z], axis=1) - d / 2)
+            out.append(points.xyz[ok & (radial <= SPHERE_TOLERANCE_MM)])
+        return out
+
+    def vdi(self, points: PointTruth, scale_mm: float) -> dict:
+        """VDI/VDE 2634-2 on the calibrated spheres: ``sphere_<k>_form_mm`` (P_F),
+        ``sphere_<k>_size_mm`` (P_S), their points, and ``sphere_spacing_<a>_<b>_mm`` (SD) of
+        every pair, in mm by the targets' scale; NaN where a sphere has too few points."""
+        from ..metrics import sphere_probing, sphere_spacing_error
+
+        spheres = self.options.spheres
+        if not spheres:
+            return {}
+        row, centres = {}, []
+        for k, (pts, (x, y, z, d)) in enumerate(zip(self.sphere_points(points), spheres)):
+            row[f"sphere_{k}_points"] = len(pts)
+            if len(pts) >= MIN_SPHERE_POINTS and math.isfinite(scale_mm):
+                probed = sphere_probing(pts * scale_mm, d)
+                row[f"sphere_{k}_form_mm"], row[f"sphere_{k}_size_mm"] = probed["form"], probed["size"]
+                centres.append(probed["centre"])
+            else:
+                row[f"sphere_{k}_form_mm"] = row[f"sphere_{k}_size_mm"] = math.nan
+                centres.append(None)
+        for a in range(len(spheres)):
+            for b in range(a + 1, len(spheres)):
+                calibrated = float(np.linalg.norm(np.subtract(spheres[a][:3], spheres[b][:3])))
+                row[f"sphere_spacing_{a}_{b}_mm"] = (sphere_spacing_error(centres[a], centres[b], calibrated)
+                                                     if centres[a] is not None and centres[b] is not None
+                                                     else math.nan)
+        return row
 
 
 def _linear(srgb: np.ndarray) -> np.ndarray:
