@@ -170,6 +170,8 @@ class Results:
     table: pd.DataFrame
     sweep: Sweep
     axes: tuple[AxisInfo, ...]
+    #: The points the table's measurement columns hold: "sparse" or "dense" (POINTS).
+    points: str = "sparse"
 
 
 def value_key(v):
@@ -220,9 +222,29 @@ def read_table(table_file: Path) -> pd.DataFrame:
     return table
 
 
-def load_results(directory: Path) -> Results:
+#: What a measurement may have been made on: the sparse SfM points, or the dense stage's cloud.
+POINTS = ("sparse", "dense")
+
+
+def on_dense_points(table: pd.DataFrame, source: str = "") -> pd.DataFrame:
+    """The table with the dense measurement in the sparse one's columns (``dense_X`` -> ``X``:
+    the error, lengths, %E, flatness, sphere figures, point errors, points per part, notes), so
+    every finding, figure and report ranks by the dense cloud. ConfigError when the sweep did
+    not run the dense stage."""
+    dense = [c for c in table.columns if c.startswith("dense_") and c != "dense_points"]
+    if f"dense_{ERROR}" not in table.columns:
+        raise ConfigError([f"{source or 'the table'}: no dense measurement (no dense_{ERROR} column); "
+                           f"a sweep measures on dense points with `dense: true`"])
+    out = table.copy()
+    for c in dense:
+        out[c[len("dense_"):]] = table[c]
+    return out
+
+
+def load_results(directory: Path, points: str = "sparse") -> Results:
     """Read ``results.csv`` and the sweep saved beside it (ConfigError when either is missing
-    or is not what `harness sweep` writes)."""
+    or is not what `harness sweep` writes). ``points="dense"``: analyse the measurement on the
+    dense cloud (see :func:`on_dense_points`) instead of the sparse points."""
     from .config import Limits, load_sweep
     from .results import axis_column
 
@@ -237,6 +259,10 @@ def load_results(directory: Path) -> Results:
     # The saved sweep ran already, perhaps with raised limits: read it without them.
     sweep = load_sweep(sweep_file, limits=Limits(max_cells=10**9, max_views=10**9))
     table = read_table(table_file)
+    if points not in POINTS:
+        raise ConfigError([f"--points {points!r}: expected one of {', '.join(POINTS)}"])
+    if points == "dense":
+        table = on_dense_points(table, str(table_file))
     zipped_with: dict[str, list[str]] = {}
     for group in sweep.document.get("zip") or []:
         for path in group:
@@ -268,7 +294,7 @@ def load_results(directory: Path) -> Results:
             table[combined] = [combo(r) for r in table[cols].itertuples(index=False)]
         values = tuple(combo(vs) for vs in zip(*[by_path[p].values for p in paths]))
         axes.append(AxisInfo(" | ".join(paths), combined, values))
-    return Results(directory, table, sweep, tuple(axes))
+    return Results(directory, table, sweep, tuple(axes), points)
 
 
 def groups(results: Results, axis: AxisInfo) -> list[tuple[dict, pd.DataFrame]]:

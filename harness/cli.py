@@ -57,18 +57,25 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--scene", type=Path, required=True, help="render folder with ground_truth.json")
     m.add_argument("--reference", default=None,
                    help="length the model is scaled to (default: the subject's own, the cuboid's y1)")
+    m.add_argument("--dense", type=Path, default=None, metavar="PLY",
+                   help="also measure this dense cloud in the model's frame (a cell's dense.ply, or another "
+                        "tool's PLY such as COLMAP's fused.ply): the dense_* columns")
     m.add_argument("--json", action="store_true", help="print one JSON object keyed by table column")
     m.add_argument("--force", action="store_true",
                    help="measure even a model whose points and cameras are far from this render's (another scene's)")
 
     pl = sub.add_parser("plot", help="the paper's figures (PNG and PDF) from a results folder")
     pl.add_argument("results", type=Path, help="results folder written by `harness sweep`")
-    pl.add_argument("--out", type=Path, help="figures folder (default RESULTS/figures)")
+    pl.add_argument("--out", type=Path, help="figures folder (default RESULTS/figures, or figures-dense)")
+    pl.add_argument("--points", choices=("sparse", "dense"), default="sparse",
+                    help="plot the measurement on the sparse SfM points or on the dense stage's cloud")
 
     an = sub.add_parser("analyze", help="lowest-error setting, inlier peaks, compromise rule, "
                         "Spearman correlations: report.md and summary.json")
     an.add_argument("results", type=Path, help="results folder written by `harness sweep`")
-    an.add_argument("--out", type=Path, help="analysis folder (default RESULTS/analysis)")
+    an.add_argument("--out", type=Path, help="analysis folder (default RESULTS/analysis, or analysis-dense)")
+    an.add_argument("--points", choices=("sparse", "dense"), default="sparse",
+                    help="rank by the measurement on the sparse SfM points or on the dense stage's cloud")
 
     ad = sub.add_parser("advise", help="recommend a preprocessing from the first few images, no mapping")
     ad.add_argument("settings", type=Path, help="a folder of your photographs in turntable order (the "
@@ -280,7 +287,7 @@ def cmd_targets(args) -> int:
 def cmd_measure(args) -> int:
     from .measure import main as measure
 
-    row = measure(args.model, args.scene, args.reference, force=args.force)
+    row = measure(args.model, args.scene, args.reference, force=args.force, dense_cloud=args.dense)
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                           for k, v in row.items()}, sort_keys=True))
@@ -294,8 +301,9 @@ def cmd_plot(args) -> int:
     from .analysis import load_results
     from .plot import plot_results
 
-    results = load_results(args.results)
-    files = plot_results(results, args.out or results.directory / "figures")
+    results = load_results(args.results, args.points)
+    files = plot_results(results, args.out or results.directory / (
+        "figures" if args.points == "sparse" else f"figures-{args.points}"))
     if not files:
         print(f"{args.results}: the sweep has no swept axis; nothing to plot", file=sys.stderr)
         return 1
@@ -307,7 +315,7 @@ def cmd_plot(args) -> int:
 def cmd_analyze(args) -> int:
     from .report import analyze
 
-    result = analyze(args.results, args.out)
+    result = analyze(args.results, args.out, args.points)
     print(result.report.read_text())
     print(f"report: {result.report}\nsummary: {result.summary}")
     return 0

@@ -214,13 +214,43 @@ def rectify(a: _View, b: _View) -> _Rectified:
     return _Rectified(R1, R2, f, cx1, cx2, cy, tx, size)
 
 
+#: COLMAP camera models whose distortion is OpenCV's (coefficients k1, k2, p1, p2 in that
+#: order, zeros where the model has none): their maps are made by cv2.initUndistortRectifyMap.
+_OPENCV_MODELS = {"SIMPLE_PINHOLE": (), "PINHOLE": (), "SIMPLE_RADIAL": ("k",), "RADIAL": ("k1", "k2"),
+                  "OPENCV": ("k1", "k2", "p1", "p2")}
+
+
+def _opencv_camera(camera) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(K, distortion)`` in OpenCV's conventions (pixel centres at integers) of a COLMAP camera
+    whose model OpenCV shares; None for any other model."""
+    model = camera.model.name
+    if model not in _OPENCV_MODELS:
+        return None
+    fx, fy = camera.focal_length_x, camera.focal_length_y
+    K = np.array([[fx, 0, camera.principal_point_x - 0.5], [0, fy, camera.principal_point_y - 0.5], [0, 0, 1.0]])
+    names = camera.params_info.split(", ")
+    dist = np.zeros(4)
+    for k, key in enumerate(("k1", "k2", "p1", "p2")):
+        alias = {"k1": ("k", "k1")}.get(key, (key,))
+        for a in alias:
+            if a in _OPENCV_MODELS[model] and a in names:
+                dist[k] = camera.params[names.index(a)]
+    return K, dist
+
+
 def _rectify_maps(view: _View, R: np.ndarray, K: np.ndarray, size: tuple[int, int]):
     """cv2.remap maps from the rectified image (camera ``K``, rotation ``R`` from ``view``'s
-    camera) to ``view``'s own (distorted) image."""
+    camera) to ``view``'s own (distorted) image: OpenCV's own for the models it shares with
+    COLMAP, else through the model's ``img_from_cam``."""
+    import cv2
+
     w, h = size
-    pix = _pixel_grid(w, h)
-    rays_rect = np.concatenate([pix - 0.5, np.ones((len(pix), 1))], axis=1) @ np.linalg.inv(K).T
-    rays = rays_rect @ R  # R maps camera to rectified: camera ray = R^T ray_rect
+    shared = _opencv_camera(view.camera)
+    if shared is not None:
+        return cv2.initUndistortRectifyMap(shared[0], shared[1], R, K, (w, h), cv2.CV_32FC1)
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    M = R.T @ np.linalg.inv(K)  # rectified pixel (cv2 convention) -> ray in the view's camera
+    rays = u.reshape(-1, 1) * M[:, 0] + v.reshape(-1, 1) * M[:, 1] + M[:, 2]
     uv = np.asarray(view.camera.img_from_cam(rays), float) - 0.5  # cv2 pixel centres are integers
     return uv[:, 0].reshape(h, w).astype(np.float32), uv[:, 1].reshape(h, w).astype(np.float32)
 
@@ -312,6 +342,21 @@ def near_discontinuity(disp: np.ndarray, rejected: np.ndarray, margin: int) -> n
     return cv2.dilate(bad, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8)) > 0
 
 
+def normalised_grid(camera) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised image coordinates (x, y) of every pixel centre of ``camera`` (distortion
+    undone by the model), each ``(H, W)``; computed once per camera (every view of a capture
+    shares one)."""
+    key = (camera.model.name, tuple(camera.params), camera.width, camera.height)
+    if key not in _GRIDS:
+        xy = np.asarray(camera.cam_from_img(_pixel_grid(camera.width, camera.height)), float)
+        _GRIDS.clear()  # one camera at a time: a capture's
+        _GRIDS[key] = (xy[:, 0].reshape(camera.height, camera.width), xy[:, 1].reshape(camera.height, camera.width))
+    return _GRIDS[key]
+
+
+_GRIDS: dict = {}
+
+
 def depth_map(a: _View, b: _View, image_a: np.ndarray, image_b: np.ndarray, options: DenseOptions) -> np.ndarray:
     """View ``a``'s depth (camera-frame z, NaN where unknown) in its own pixel grid, from the
     semi-global disparities of the rectified pair (a, b)."""
@@ -346,23 +391,21 @@ def depth_map(a: _View, b: _View, image_a: np.ndarray, image_b: np.ndarray, opti
         disp[near_discontinuity(disp, rejected, options.edge_margin)] = np.nan
     if rect.mirrored:
         disp = disp[:, ::-1]
-    # Each own pixel -> its place in the rectified image -> the disparity there -> depth.
-    pix = _pixel_grid(w, h)
-    rays = _rays(a.camera, pix)
-    rr = rays @ rect.R1.T
-    uv = rr[:, :2] / rr[:, 2:3] * rect.f + np.array([rect.cx1, rect.cy])  # rectified pixel, cv2 convention
-    col = np.rint(uv[:, 0]).astype(int)
-    row = np.rint(uv[:, 1]).astype(int)
-    inside = (col >= 0) & (col < w) & (row >= 0) & (row < h) & (rr[:, 2] > 0)
-    d = np.full(len(pix), np.nan, np.float32)
-    d[inside] = disp[row[inside], col[inside]]
+    # Each own pixel's ray (x, y, 1) -> R1 -> its place in the rectified image -> the disparity
+    # there -> depth along the rectified axis; the point is the ray scaled by z_rect / (R1 ray)_z.
+    x, y = normalised_grid(a.camera)
+    R1 = rect.R1
+    rz = R1[2, 0] * x + R1[2, 1] * y + R1[2, 2]
+    col = np.rint(rect.f * (R1[0, 0] * x + R1[0, 1] * y + R1[0, 2]) / rz + rect.cx1)  # cv2 convention
+    row = np.rint(rect.f * (R1[1, 0] * x + R1[1, 1] * y + R1[1, 2]) / rz + rect.cy)
+    inside = (col >= 0) & (col < w) & (row >= 0) & (row < h) & (rz > 0)
+    d = np.full((h, w), np.nan, np.float32)
+    d[inside] = disp[row[inside].astype(np.intp), col[inside].astype(np.intp)]
     if rect.mirrored:
         d = -d
-    z_rect = rect.depth(d)  # depth along the rectified axis
-    scale = z_rect / rr[:, 2]  # the point is rr * scale in the rectified frame, rays * scale in a's
-    depth = (scale * rays[:, 2]).astype(np.float32)
+    depth = (rect.depth(d) / rz).astype(np.float32)
     depth[~np.isfinite(depth) | (depth <= 0)] = np.nan
-    return depth.reshape(h, w)
+    return depth
 
 
 # --------------------------------------------------------------------------------------------
@@ -387,11 +430,13 @@ def fuse_view(i: int, views: list[_View], depths: dict[int, np.ndarray], neighbo
     """View ``i``'s points confirmed by its neighbours' depth maps: ``(xyz (M, 3), pixel (M, 2))``."""
     a = views[i]
     h, w = depths[i].shape
-    pix = _pixel_grid(w, h, options.stride)
-    d = depths[i][(pix[:, 1] - 0.5).astype(int), (pix[:, 0] - 0.5).astype(int)]
+    s = options.stride
+    pix = _pixel_grid(w, h, s)
+    d = depths[i][::s, ::s].ravel()
     keep = np.isfinite(d)
     pix, d = pix[keep], d[keep].astype(float)
-    rays = _rays(a.camera, pix)
+    x, y = normalised_grid(a.camera)
+    rays = np.stack([x[::s, ::s].ravel()[keep], y[::s, ::s].ravel()[keep], np.ones(len(d))], axis=1)
     X = (rays * d[:, None] - a.t) @ a.R  # world = R^T (x_cam - t)
     total = X.copy()
     agree = np.ones(len(X), int)
@@ -504,27 +549,25 @@ def choose_backend(options: DenseOptions) -> str:
 
 
 def patchmatch_cloud(model_dir: Path, image_dir: Path, work: Path, options: DenseOptions) -> DenseCloud:
-    """COLMAP's undistortion, PatchMatch stereo and fusion; points carry no source pixel (NaN),
-    so a render's labels are read by projecting each point into its nearest view."""
+    """COLMAP's undistortion, PatchMatch stereo (geometric consistency) and fusion, in
+    ``work/mvs``; its ``fused.ply`` records no source pixel, so each point is given the nearest
+    registered view that sees it (where a render's labels are read)."""
     import pycolmap
 
     t0 = time.perf_counter()
-    mvs = work / "mvs"
+    mvs = Path(work) / "mvs"
     pycolmap.undistort_images(str(mvs), str(model_dir), str(image_dir))
     pycolmap.patch_match_stereo(str(mvs))
     seconds = {"dense_depth": time.perf_counter() - t0}
     t0 = time.perf_counter()
-    fused = pycolmap.stereo_fusion(str(mvs / "fused.ply"), str(mvs))
+    pycolmap.stereo_fusion(str(mvs / "fused.ply"), str(mvs))
+    fused = read_ply(mvs / "fused.ply")
     seconds["dense_fusion"] = time.perf_counter() - t0
-    pts = list(fused.points3D.values()) if hasattr(fused, "points3D") else []
-    xyz = np.array([p.xyz for p in pts], float).reshape(-1, 3)
-    rgb = np.array([p.color for p in pts], np.uint8).reshape(-1, 3)
-    rec = pycolmap.Reconstruction(str(model_dir))
-    views = _views(rec)
-    view, pixel = nearest_views(views, xyz)
+    views = _views(pycolmap.Reconstruction(str(model_dir)))
+    view, pixel = nearest_views(views, fused.xyz)
     cam = views[0].camera
-    return DenseCloud(xyz, rgb, view, pixel, tuple(v.name for v in views), (cam.width, cam.height), seconds,
-                      {"dense_views": len(views)}, "patchmatch")
+    return DenseCloud(fused.xyz, fused.rgb, view, pixel, tuple(v.name for v in views), (cam.width, cam.height),
+                      seconds, {"dense_views": len(views)}, "patchmatch")
 
 
 def nearest_views(views: list[_View], X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -412,8 +412,32 @@ def check_belongs(rec, truth: Truth, origin: dict | None) -> str | None:
     return None
 
 
-def main(model_dir: Path, scene_dir: Path, reference: str | None = None, force: bool = False) -> dict:
-    """Measure the COLMAP model in ``model_dir`` against the render folder ``scene_dir``.
+def load_cloud(path: Path, rec):
+    """A dense cloud in the frame of model ``rec``: this harness's ``dense.ply`` as written, or
+    another tool's PLY (COLMAP's fused.ply, ...), each point then sourced from the registered
+    view nearest it that sees it. ConfigError when the file is not a readable point cloud."""
+    from . import dense
+
+    try:
+        cloud = dense.read_ply(Path(path))
+    except (OSError, ValueError) as exc:
+        raise ConfigError([f"{path}: not a readable point cloud: {exc}"]) from None
+    names = {im.name for im in rec.images.values() if im.has_pose}
+    if len(cloud.names) and not set(cloud.names) <= {im.name for im in rec.images.values()}:
+        raise ConfigError([f"{path}: its points come from images the model does not have "
+                           f"(e.g. {sorted(set(cloud.names) - names)[0]})"])
+    if (cloud.view < 0).any():
+        views = dense._views(rec)
+        cloud.view, cloud.pixel = dense.nearest_views(views, cloud.xyz)
+        cloud.names = tuple(v.name for v in views)
+        cloud.image_size = (views[0].camera.width, views[0].camera.height)
+    return cloud
+
+
+def main(model_dir: Path, scene_dir: Path, reference: str | None = None, force: bool = False,
+         dense_cloud: Path | None = None) -> dict:
+    """Measure the COLMAP model in ``model_dir`` against the render folder ``scene_dir``, and the
+    dense cloud ``dense_cloud`` (a PLY in the model's frame) too when given.
 
     Refuses (ConfigError) a model that does not belong to the render, and an unknown reference
     length. Without a sweep's record of where the model came from, a model whose points or
@@ -430,7 +454,10 @@ def main(model_dir: Path, scene_dir: Path, reference: str | None = None, force: 
     why = check_belongs(rec, truth, origin)
     if why:
         raise ConfigError([f"{model_dir}: does not belong to {scene_dir}: {why}"])
-    row, _ = measure_with_targets(rec, subject.options, scene_dir, truth, reference)
+    row, detail = measure_with_targets(rec, subject.options, scene_dir, truth, reference)
+    if dense_cloud is not None:
+        row.update(measure_dense(load_cloud(dense_cloud, rec), truth, reference,
+                                 detail.get("scale_mm_per_unit") if detail else None))
     if not force and not (origin and origin.get("capture_key") == truth.data.get("capture_key")):
         point = row.get("median_point_error_pct_diag", math.nan)
         centre = row.get("mean_centre_error_mm", math.nan) / truth.data["capture"]["distance_mm"] * 100

@@ -136,7 +136,7 @@ def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
             draw(ax, x, s)
             _mark_failures(ax, x, s)
             ax.set_title(_panel_title(group))
-        axes[0].set_ylabel(ylabel)
+        axes[0].set_ylabel(ylabel + (" (dense points)" if results.points == "dense" and "%E" in ylabel else ""))
         files = _finish(fig, axes, axis, ticks, out_dir / figure_name(name, axis.column))
         plt.close(fig)
         return files

@@ -89,10 +89,13 @@ def per_subject(found) -> list[str]:
     return lines + [""]
 
 
-def analyze(directory: Path, out: Path | None = None) -> Analysis:
-    """Write ``report.md`` (figures embedded) and ``summary.json`` for a results folder."""
-    results = load_results(directory)
-    out = claim(Path(out or results.directory / "analysis"), "analysis")
+def analyze(directory: Path, out: Path | None = None, points: str = "sparse") -> Analysis:
+    """Write ``report.md`` (figures embedded) and ``summary.json`` for a results folder, ranking
+    by the measurement on ``points`` (``sparse``, or ``dense``: the dense stage's cloud; its
+    default folder is then ``analysis-dense``)."""
+    results = load_results(directory, points)
+    out = claim(Path(out or results.directory / ("analysis" if points == "sparse" else f"analysis-{points}")),
+                "analysis")
     figures = plot_results(results, out / "figures")
     found = findings(results)
     corr = correlations(results.table)
@@ -101,8 +104,10 @@ def analyze(directory: Path, out: Path | None = None) -> Analysis:
     lines = [f"# Analysis of sweep `{results.sweep.name}`", "",
              f"{len(t)} cells, {n_ok} ok, {len(t) - n_ok} failed; seeds {list(results.sweep.seeds)}. "
              f"Mean |%E| is the mean absolute percent length error of a cell (reference length "
-             f"excluded), averaged over the seeds whose reconstruction succeeded (± sd across seeds). "
-             f"Early statistics are those of the first three images.", ""]
+             f"excluded), averaged over the seeds whose reconstruction succeeded (± sd across seeds), "
+             f"measured on the {points} points"
+             + (" (the dense stage's cloud)" if points == "dense" else " (the SfM model)")
+             + ". Early statistics are those of the first three images.", ""]
     if len(t) - n_ok:
         fails = t[t["status"] != "ok"].groupby(["failure_stage", "failure_reason"]).size()
         lines += ["Failures:", ""] + [f"- {n} × {stage}: {reason}" for (stage, reason), n in fails.items()] + [""]

@@ -41,3 +41,13 @@ def test_capture_assistant_benchmark_runs_at_tiny_size():
     assert proc.returncode == 0, proc.stderr[-2000:]
     for line in ("rendered 67 frames at 240 x 180", "frames per second:", "keyframes:", "stopped:", "flagged frames:"):
         assert line in proc.stdout, (line, proc.stdout)
+
+
+@pytest.mark.slow
+def test_dense_benchmark_runs_at_tiny_size():
+    proc = subprocess.run([sys.executable, "benchmarks/dense.py", "--resolution", "320", "240", "--angle", "15"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    for line in ("| SIFT extraction (1 thread) |", "| dense: all (with writing dense.ply) |",
+                 "dense stage alone in a child process", "peak resident memory"):
+        assert line in proc.stdout, (line, proc.stdout)

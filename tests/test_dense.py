@@ -248,7 +248,7 @@ def test_a_plateau_on_a_face_is_its_flatness_error(tiny_render):
 
 
 @pytest.mark.slow
-def test_the_dense_stage_measures_a_plain_cuboid_the_sparse_model_cannot(tmp_path):
+def test_the_dense_stage_measures_a_plain_cuboid_the_sparse_model_cannot(tmp_path, capsys):
     from harness.cli import main
 
     sweep = tmp_path / "plain.yaml"
@@ -271,6 +271,24 @@ def test_the_dense_stage_measures_a_plain_cuboid_the_sparse_model_cannot(tmp_pat
     cell = next((out / "cells").iterdir())
     cloud = dense.read_ply(cell / "dense.ply")
     assert len(cloud) == row.dense_points
+    # harness measure reads the same cloud (its file holds float32) to the same numbers, and another tool's PLY (no
+    # source pixels: each point is labelled in the nearest view that sees it) is measured too.
+    import json
+
+    capsys.readouterr()
+    assert main(["measure", str(cell / "sparse" / "0"), "--scene", row.render_dir, "--dense",
+                 str(cell / "dense.ply"), "--json"]) == 0
+    measured = json.loads(capsys.readouterr().out)
+    assert measured["dense_mean_abs_pct_error"] == pytest.approx(row.dense_mean_abs_pct_error, rel=1e-4)  # float32 file
+    foreign = tmp_path / "fused.ply"
+    foreign.write_text("ply\nformat ascii 1.0\nelement vertex %d\nproperty float x\nproperty float y\n"
+                       "property float z\nend_header\n" % len(cloud)
+                       + "".join("%.6f %.6f %.6f\n" % tuple(p) for p in cloud.xyz))
+    assert main(["measure", str(cell / "sparse" / "0"), "--scene", row.render_dir, "--dense", str(foreign),
+                 "--json"]) == 0
+    other = json.loads(capsys.readouterr().out)
+    assert other["dense_points"] == len(cloud)
+    assert other["dense_mean_abs_pct_error"] < 15
     # A rerun of the cell (its record removed) takes the cloud from the cache.
     (cell / "record.json").unlink()
     assert main(args) == 0
@@ -389,3 +407,21 @@ def test_spheres_are_checked_where_the_sweep_gives_them():
                      ("[{centre_mm: [0, 0, 200], diameter_mm: 20}]", r"spheres\[0\].*does not fit")):
         with pytest.raises(ConfigError, match=key):
             parse_sweep(yaml.safe_load(base % bad))
+
+
+def test_the_analysis_can_rank_by_the_dense_measurement():
+    from harness.analysis import on_dense_points
+    from harness.errors import ConfigError
+
+    table = pd.DataFrame({"cell_id": ["a", "b"], "mean_abs_pct_error": [math.nan, 0.2],
+                          "pct_error_x1": [math.nan, 0.1], "dense_mean_abs_pct_error": [0.8, 0.5],
+                          "dense_pct_error_x1": [0.7, 0.4], "dense_flatness_top_mm": [0.3, 0.2],
+                          "dense_points": [1000, 2000], "first3_pct_inliers": [90.0, 95.0]})
+    dense_table = on_dense_points(table)
+    assert dense_table["mean_abs_pct_error"].tolist() == [0.8, 0.5]
+    assert dense_table["pct_error_x1"].tolist() == [0.7, 0.4]
+    assert dense_table["flatness_top_mm"].tolist() == [0.3, 0.2]
+    assert dense_table["first3_pct_inliers"].tolist() == [90.0, 95.0]  # what the images gave, unchanged
+    assert table["mean_abs_pct_error"].isna().iloc[0]  # the table read is not changed
+    with pytest.raises(ConfigError, match="dense: true"):
+        on_dense_points(table.drop(columns=["dense_mean_abs_pct_error"]))
