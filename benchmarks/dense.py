@@ -41,8 +41,10 @@ from harness.options import DenseOptions
 rec = pycolmap.Reconstruction(sys.argv[1])
 t0 = time.perf_counter()
 cloud = dense.sgbm_cloud(rec, Path(sys.argv[2]), DenseOptions(enabled=True))
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")]  # this process's own peak
+peak = int(hwm[0].split()[1]) / 1024 if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps({"seconds": time.perf_counter() - t0, "points": len(cloud), "views": len(cloud.names),
-                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "peak_rss_mb": peak}))
 """
 
 
@@ -98,8 +100,8 @@ def main() -> int:
                   f"plus the ring's first {DenseOptions().window} held at once, never all {n})")
         else:
             print(f"the dense child failed: {proc.stderr[-500:]}")
-        print(f"self: peak resident memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB "
-              f"(rendering included)")
+        print(f"this process (rendering, SIFT, mapping and the dense stage): peak resident memory "
+              f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     finally:
         if args.keep is None:
             shutil.rmtree(root, ignore_errors=True)

@@ -183,7 +183,8 @@ def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
     row.update(columns)
     if state.dense is not None and truth is not None:
         row.update(measure_dense(state.dense, truth, options.reference,
-                                 detail.get("scale_mm_per_unit") if detail else None))
+                                 detail.get("scale_mm_per_unit") if detail else None,
+                                 row.get("bars_mean_abs_pct_error")))
     if detail is not None:
         atomic_write_text(state.folder / "targets.json", json.dumps(detail, indent=1))
     row["seconds_measure"] = time.perf_counter() - t0

@@ -272,15 +272,20 @@ def dense_coverage(points: PointTruth, truth: Truth, similarity) -> dict:
     return out
 
 
-def measure_dense(cloud, truth: Truth, reference: str | None = None, scale_mm: float | None = None) -> dict:
+def measure_dense(cloud, truth: Truth, reference: str | None = None, scale_mm: float | None = None,
+                  bars_error: float | None = None) -> dict:
     """The subject's measurement on the dense cloud, labelled by the render's ground truth:
     every column of the sparse measurement prefixed ``dense_`` (with the figures that need the
     targets' scale, ``scale_mm`` mm per model unit), the points per part, their alignment to the
-    truth and the coverage of each part."""
+    truth and the coverage of each part. A subject with no lengths of its own (a mesh) keeps its
+    scale bars' mean |%E| (``bars_error``: the targets are triangulated from the images, not
+    from either cloud) as its dense error too, as its sparse one does."""
     subject = truth.subject
     points = label_dense(cloud, truth)
     row = {"dense_points": len(cloud)}
     measured = subject.measure(points, truth.known_lengths, reference or (subject.references or (None,))[0])
+    if not subject.references and bars_error is not None:
+        measured["mean_abs_pct_error"] = bars_error
     measured.update(subject.vdi(points, math.nan if scale_mm is None else scale_mm))
     for k, v in measured.items():
         if k not in _SHARED and not k.startswith("points_"):
@@ -457,7 +462,8 @@ def main(model_dir: Path, scene_dir: Path, reference: str | None = None, force: 
     row, detail = measure_with_targets(rec, subject.options, scene_dir, truth, reference)
     if dense_cloud is not None:
         row.update(measure_dense(load_cloud(dense_cloud, rec), truth, reference,
-                                 detail.get("scale_mm_per_unit") if detail else None))
+                                 detail.get("scale_mm_per_unit") if detail else None,
+                                 row.get("bars_mean_abs_pct_error")))
     if not force and not (origin and origin.get("capture_key") == truth.data.get("capture_key")):
         point = row.get("median_point_error_pct_diag", math.nan)
         centre = row.get("mean_centre_error_mm", math.nan) / truth.data["capture"]["distance_mm"] * 100
