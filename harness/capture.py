@@ -13,7 +13,9 @@ angle steps that are multiples of a rendered step, and cells differing only in s
 seed or later stages, reuse the same renders. The sensor model applied here, per view and seed:
 radial distortion (SIMPLE_RADIAL k1, by resampling), exposure, shot noise (Poisson, approximated
 as Gaussian with variance = electrons) and read noise (Gaussian, ``noise`` x full scale),
-clipping at full scale, sRGB encoding and 8-bit quantisation.
+clipping at full scale, sRGB encoding and 8-bit quantisation; and, each off by default, the
+camera effects of :func:`sensor` (drifting exposure and white balance, vignetting, lateral
+chromatic aberration, a Bayer filter with demosaicing, JPEG compression).
 """
 
 from __future__ import annotations
@@ -36,13 +38,14 @@ from .geometry import Camera, camera_centre, project, undistort
 from .integrity import (atomic_write_bytes, is_complete, load_npz, save_npz, verify_manifest, write_image,
                         write_manifest)
 from .layout import Layout, atomic_write_text, render_file, view_name
-from .options import CaptureOptions, stable_hash, to_jsonable
+from .options import CaptureOptions, hash_form, stable_hash, to_jsonable
 from .rig import Renderer, camera_pose, intrinsics
 from .targets import detect_capture, true_corners
 from .subjects import Subject, SubjectOptions, TruthPoints, get_subject, subject_for
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
-SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1")
+SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1", "cos4_falloff", "vignetting",
+               "chromatic_aberration", "bayer", "jpeg_quality", "exposure_drift", "white_balance_drift")
 RADIANCE_SCALE = 16384.0  # 16-bit PNG code per unit radiance: headroom for 4x over white
 
 
@@ -93,7 +96,7 @@ def capture_key(scene: SubjectOptions, capture: CaptureOptions, seed: int) -> st
         return stable_hash({"photos": photos, "folder_step": scene.angle_step,
                             "dictionary": scene.targets.dictionary if scene.targets else None,
                             "angle_step": capture.angle_step, "photo_capture": 1})
-    return stable_hash({"render": render_key(scene, capture), "capture": capture, "seed": seed,
+    return stable_hash({"render": render_key(scene, capture), "capture": hash_form(capture), "seed": seed,
                         "sensor_model": 2})
 
 
@@ -207,16 +210,84 @@ def srgb_encode(x: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(np.maximum(x, 0), 1 / 2.4) - 0.055)
 
 
-def sensor(radiance: np.ndarray, capture: CaptureOptions, rng: np.random.Generator) -> np.ndarray:
-    """The sensor model: exposure, shot and read noise, clipping, sRGB, 8 bits. Pure given rng."""
+def vignetting_gain(cam: Camera, cos4: bool, strength: float) -> np.ndarray:
+    """Per-pixel irradiance gain ``(H, W)``: cos^4 of the angle off the optical axis (natural
+    vignetting) when ``cos4``, times the lens term ``1 - strength (r / r_corner)^2``."""
+    u, v = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
+    r2 = (u - cam.cx) ** 2 + (v - cam.cy) ** 2
+    gain = np.ones_like(r2)
+    if cos4:
+        gain = gain * (cam.f ** 2 / (cam.f ** 2 + r2)) ** 2  # cos^2 = f^2 / (f^2 + r^2)
+    if strength:
+        corner = max((x - cam.cx) ** 2 + (y - cam.cy) ** 2 for x in (0, cam.width) for y in (0, cam.height))
+        gain = gain * (1.0 - strength * r2 / corner)
+    return gain
+
+
+def magnify(channel: np.ndarray, cam: Camera, m: float) -> np.ndarray:
+    """One channel as a lens with magnification ``m`` about the principal point would form it."""
+    u, v = np.meshgrid(np.arange(cam.width, dtype=np.float64), np.arange(cam.height, dtype=np.float64))
+    cx, cy = cam.cx - 0.5, cam.cy - 0.5  # OpenCV's pixel centres are integers
+    map_x = (cx + (u - cx) / m).astype(np.float32)
+    map_y = (cy + (v - cy) / m).astype(np.float32)
+    return cv2.remap(channel.astype(np.float32), map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def bayer_demosaic(linear_rgb: np.ndarray) -> np.ndarray:
+    """The image an RGGB sensor records of ``linear_rgb`` in [0, 1] (one colour per photosite,
+    16 bits), as OpenCV's demosaicing reconstructs it."""
+    h, w = linear_rgb.shape[:2]
+    raw = np.empty((h, w), np.float64)
+    raw[0::2, 0::2] = linear_rgb[0::2, 0::2, 0]  # R
+    raw[0::2, 1::2] = linear_rgb[0::2, 1::2, 1]  # G
+    raw[1::2, 0::2] = linear_rgb[1::2, 0::2, 1]  # G
+    raw[1::2, 1::2] = linear_rgb[1::2, 1::2, 2]  # B
+    raw16 = np.rint(np.clip(raw, 0, 1) * 65535).astype(np.uint16)
+    # OpenCV names a pattern by its second row's first two pixels: RGGB is its BayerBG.
+    rgb = cv2.demosaicing(raw16, cv2.COLOR_BayerBG2RGB)
+    return rgb.astype(np.float64) / 65535.0
+
+
+def jpeg(image: np.ndarray, quality: int) -> np.ndarray:
+    """An 8-bit RGB image after JPEG compression at ``quality`` and decoding."""
+    ok, data = cv2.imencode(".jpg", image[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise RuntimeError("OpenCV could not encode a JPEG")
+    return cv2.imdecode(data, cv2.IMREAD_COLOR)[..., ::-1]
+
+
+def sensor(radiance: np.ndarray, capture: CaptureOptions, rng: np.random.Generator, cam: Camera | None = None,
+           drift_rng: np.random.Generator | None = None) -> np.ndarray:
+    """The sensor model, pure given its generators: exposure (with its per-view drift from
+    ``drift_rng``) and white balance, vignetting, lateral chromatic aberration, shot and read
+    noise, clipping, the Bayer filter and demosaicing, sRGB, 8 bits, JPEG. ``cam``: the
+    intrinsics, needed by vignetting and chromatic aberration. Each effect off at its default
+    leaves the image as the model without it made it, to the bit."""
     x = np.maximum(radiance.astype(np.float64) * capture.exposure, 0.0)
+    if capture.exposure_drift or capture.white_balance_drift:
+        d, b = capture.exposure_drift, capture.white_balance_drift
+        gains = drift_rng.uniform(1 - d, 1 + d) * np.array([drift_rng.uniform(1 - b, 1 + b), 1.0,
+                                                            drift_rng.uniform(1 - b, 1 + b)])
+        x = x * gains
+    if capture.cos4_falloff or capture.vignetting:
+        x = x * vignetting_gain(cam, capture.cos4_falloff, capture.vignetting)[..., None]
+    if capture.chromatic_aberration:
+        c = capture.chromatic_aberration
+        x = np.stack([magnify(x[..., 0], cam, 1 + c), x[..., 1], magnify(x[..., 2], cam, 1 - c)], axis=-1)
+        x = x.astype(np.float64)
     if capture.full_well > 0:
         electrons = x * capture.full_well
         electrons = electrons + rng.standard_normal(x.shape) * np.sqrt(electrons)
         x = electrons / capture.full_well
     if capture.noise > 0:
         x = x + rng.standard_normal(x.shape) * capture.noise
-    return np.rint(srgb_encode(np.clip(x, 0.0, 1.0)) * 255.0).astype(np.uint8)
+    x = np.clip(x, 0.0, 1.0)
+    if capture.bayer:
+        x = bayer_demosaic(x)
+    image = np.rint(srgb_encode(x) * 255.0).astype(np.uint8)
+    if capture.jpeg_quality:
+        image = jpeg(image, capture.jpeg_quality)
+    return image
 
 
 def make_capture(layout: Layout, scene: SubjectOptions, capture: CaptureOptions, seed: int) -> CaptureResult:
@@ -252,7 +323,8 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
         # Noise is seeded by the turntable angle, not the view's index, so a view at 6 degrees is
         # the same photograph in a 3-degree and a 6-degree set: coarser angle steps are subsets
         # of finer ones (as if one capture were subsampled) and share features and matches.
-        image = sensor(radiance, capture, np.random.default_rng([seed, round(angle * 1000)]))
+        image = sensor(radiance, capture, np.random.default_rng([seed, round(angle * 1000)]), cam,
+                       np.random.default_rng([seed, round(angle * 1000), 1]))
         name = view_name(i)
         write_image(folder / "images" / name, image[..., ::-1])
         write_image(folder / "labels" / name, labels)

@@ -115,8 +115,18 @@ class Spec:
 
 def opt(default: Any, spec: Spec, omit_default: bool = False) -> Any:
     """An option field. ``omit_default``: leave it out of hashes while it has its default (for
-    options added later, so existing caches and results keep their keys)."""
-    return field(default=default, metadata={"spec": spec, "omit_default": omit_default})
+    options added later, so existing caches and results keep their keys); such a field is also
+    left out of the dataclass's repr, which older keys hashed (see :func:`hash_form`)."""
+    return field(default=default, repr=not omit_default, metadata={"spec": spec, "omit_default": omit_default})
+
+
+def hash_form(obj: Any) -> Any:
+    """An options dataclass as a cache key holds it inside a dict: the dataclass itself (hashed
+    by its repr, as keys were made before its ``omit_default`` fields existed) while those are
+    at their defaults, else its JSON form, which names them, so a changed value changes the key."""
+    at_defaults = all(getattr(obj, f.name) == f.default for f in dataclasses.fields(obj)
+                      if f.metadata.get("omit_default"))
+    return obj if at_defaults else to_jsonable(obj)
 
 
 def odd_positive(v: int) -> str | None:
@@ -155,6 +165,24 @@ class CaptureOptions:
     focus_mm: float | None = opt(None, Spec(float, lo=1.0, hi=100000.0, optional=True))
     #: Radial distortion of the lens, COLMAP's SIMPLE_RADIAL k1 (normalised coordinates).
     k1: float = opt(0.0, Spec(float, lo=-0.5, hi=0.5))
+    # Camera effects of the sensor model (harness.capture.sensor). Each is off at its default
+    # and then left out of every hash, so captures made before they existed keep their keys.
+    #: Natural vignetting: irradiance falls as cos^4 of the angle off the optical axis.
+    cos4_falloff: bool = opt(False, Spec(bool), omit_default=True)
+    #: Lens vignetting on top: gain 1 - v (r / r_corner)^2, 0 (none) to 1 (black corners).
+    vignetting: float = opt(0.0, Spec(float, lo=0.0, hi=1.0), omit_default=True)
+    #: Lateral chromatic aberration: red magnified by 1 + c and blue by 1 - c about the principal
+    #: point (green is the geometry the ground truth describes).
+    chromatic_aberration: float = opt(0.0, Spec(float, lo=-0.01, hi=0.01), omit_default=True)
+    #: A Bayer colour filter (RGGB) on the sensor and OpenCV's demosaicing, as in every colour camera.
+    bayer: bool = opt(False, Spec(bool), omit_default=True)
+    #: JPEG compression at this quality (1-100; USB cameras stream MJPEG); 0 is none.
+    jpeg_quality: int = opt(0, Spec(int, lo=0, hi=100), omit_default=True)
+    #: Auto-exposure drift: each view's exposure times a factor drawn in [1 - d, 1 + d] (seeded
+    #: by the seed and the view's angle).
+    exposure_drift: float = opt(0.0, Spec(float, lo=0.0, hi=0.5), omit_default=True)
+    #: White-balance drift: each view's red and blue gains drawn in [1 - d, 1 + d] (seeded).
+    white_balance_drift: float = opt(0.0, Spec(float, lo=0.0, hi=0.5), omit_default=True)
 
     @property
     def n_views(self) -> int:

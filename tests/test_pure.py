@@ -80,7 +80,9 @@ def test_describe_steps():
 
 def test_render_key_ignores_sensor_only_options_and_capture_key_does_not():
     scene, base = CuboidOptions(), CaptureOptions()
-    assert set(SENSOR_ONLY) == {"angle_step", "noise", "full_well", "exposure", "k1"}
+    assert set(SENSOR_ONLY) == {"angle_step", "noise", "full_well", "exposure", "k1", "cos4_falloff", "vignetting",
+                                "chromatic_aberration", "bayer", "jpeg_quality", "exposure_drift",
+                                "white_balance_drift"}  # the camera effects: tests/test_camera_effects.py
     for field, value in (("angle_step", 3.0), ("noise", 0.05), ("full_well", 1000.0), ("exposure", 2.0),
                          ("k1", 0.1)):
         other = replace(base, **{field: value})
