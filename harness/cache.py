@@ -10,7 +10,8 @@ reconstruction stages:
   image pair, keyed by both images' feature keys, the matching and verification options, the
   camera model, the RANSAC seed and the pycolmap version.
 
-Both are plain arrays read with ``allow_pickle=False`` and carry a checksum
+The dense stage (:mod:`harness.dense`) keeps its clouds here too (``dense/<key>.npz``, through
+:meth:`StageCache.get` and :meth:`StageCache.put`). All are plain arrays read with ``allow_pickle=False`` and carry a checksum
 (:mod:`harness.integrity`): nothing in the cache can execute, and an entry that fails its check
 is deleted and recomputed, never used.
 
@@ -165,20 +166,30 @@ class StageCache:
         save_npz(self.feature_path(key), keypoints=np.asarray(keypoints, np.float32),
                  descriptors=np.asarray(descriptors, np.uint8), type=np.array(kind))
 
-    def get_matches(self, key: str):
-        """``(matches uint32 (m, 2) or None, TwoViewGeometry or None)``, or None when not cached."""
-        z = self._read(self.match_path(key))
+    def get(self, kind: str, key: str, decode):
+        """``decode(arrays)`` of the ``kind`` entry ``key``, or None when it is absent, damaged
+        or malformed (``decode`` raises KeyError, ValueError or TypeError); a bad entry is
+        deleted, so whoever asked recomputes it."""
+        path = cache_entry(self.root, kind, key)
+        z = self._read(path)
         if z is None:
             return None
         try:
-            return decode_matches(z)
+            return decode(z)
         except (KeyError, ValueError, TypeError) as exc:
-            logger.warning("discarding a malformed match entry %s: %s", self.match_path(key), exc)
-            self.match_path(key).unlink(missing_ok=True)
+            logger.warning("discarding a malformed %s entry %s: %s", kind, path, exc)
+            path.unlink(missing_ok=True)
             return None
 
+    def put(self, kind: str, key: str, arrays: dict[str, np.ndarray]) -> None:
+        save_npz(cache_entry(self.root, kind, key), **arrays)
+
+    def get_matches(self, key: str):
+        """``(matches uint32 (m, 2) or None, TwoViewGeometry or None)``, or None when not cached."""
+        return self.get("matches", key, decode_matches)
+
     def put_matches(self, key: str, matches, geometry) -> None:
-        save_npz(self.match_path(key), **encode_matches(matches, geometry))
+        self.put("matches", key, encode_matches(matches, geometry))
 
     @contextlib.contextmanager
     def locks(self, kind: str, keys):

@@ -210,9 +210,11 @@ def srgb_encode(x: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(np.maximum(x, 0), 1 / 2.4) - 0.055)
 
 
+@functools.lru_cache(maxsize=4)
 def vignetting_gain(cam: Camera, cos4: bool, strength: float) -> np.ndarray:
     """Per-pixel irradiance gain ``(H, W)``: cos^4 of the angle off the optical axis (natural
-    vignetting) when ``cos4``, times the lens term ``1 - strength (r / r_corner)^2``."""
+    vignetting) when ``cos4``, times the lens term ``1 - strength (r / r_corner)^2``. Made once
+    per camera (every view of a capture shares it) and read-only."""
     u, v = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
     r2 = (u - cam.cx) ** 2 + (v - cam.cy) ** 2
     gain = np.ones_like(r2)
@@ -221,16 +223,22 @@ def vignetting_gain(cam: Camera, cos4: bool, strength: float) -> np.ndarray:
     if strength:
         corner = max((x - cam.cx) ** 2 + (y - cam.cy) ** 2 for x in (0, cam.width) for y in (0, cam.height))
         gain = gain * (1.0 - strength * r2 / corner)
+    gain.setflags(write=False)
     return gain
 
 
-def magnify(channel: np.ndarray, cam: Camera, m: float) -> np.ndarray:
-    """One channel as a lens with magnification ``m`` about the principal point would form it."""
+@functools.lru_cache(maxsize=4)
+def _magnify_maps(cam: Camera, m: float) -> tuple[np.ndarray, np.ndarray]:
     u, v = np.meshgrid(np.arange(cam.width, dtype=np.float64), np.arange(cam.height, dtype=np.float64))
     cx, cy = cam.cx - 0.5, cam.cy - 0.5  # OpenCV's pixel centres are integers
-    map_x = (cx + (u - cx) / m).astype(np.float32)
-    map_y = (cy + (v - cy) / m).astype(np.float32)
-    return cv2.remap(channel.astype(np.float32), map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return (cx + (u - cx) / m).astype(np.float32), (cy + (v - cy) / m).astype(np.float32)
+
+
+def magnify(channel: np.ndarray, cam: Camera, m: float) -> np.ndarray:
+    """One channel as a lens with magnification ``m`` about the principal point would form it
+    (the maps made once per camera and magnification)."""
+    return cv2.remap(channel.astype(np.float32), *_magnify_maps(cam, m), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)
 
 
 def bayer_demosaic(linear_rgb: np.ndarray) -> np.ndarray:

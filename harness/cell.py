@@ -30,7 +30,7 @@ from .config import Cell
 from .options import config_hash
 from .errors import CacheCorrupt, EnvironmentFault, is_environment_error
 from .layout import PROVENANCE_FILE, Layout, atomic_write_text
-from .measure import Truth, measure_dense, measure_with_targets
+from .measure import Truth, measure_with_targets
 from .options import CaptureOptions, DenseOptions, MeasurementOptions, PreprocessStep, ReconstructionOptions
 from .preprocess import preprocess_folder
 from .reconstruct import StageError
@@ -148,13 +148,12 @@ def dense_stage(state: CellState, options: DenseOptions) -> None:
     if not options.enabled:
         return
     from . import dense
-    from .capture import preprocess_key
 
     t0 = time.perf_counter()
     model_dir = Path(state.row["model_dir"])
-    try:
+    try:  # the preprocessed folder is named by its key (preprocess_stage)
         cloud = dense.main(state.model, model_dir, state.preprocessed / "images", state.folder, options,
-                           preprocess_key(state.cell.config), state.layout.cache if state.cache else None)
+                           state.preprocessed.name, state.cache)
     except dense.DenseError as exc:
         raise StageError("dense", str(exc)) from None
     state.dense = cloud
@@ -179,12 +178,8 @@ def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
     # The capture was verified when the cell started and is verified again when it ends.
     truth = Truth(state.capture.path, verify=False) if get_subject(scene.type).rendered else None
     columns, detail = measure_with_targets(state.model, scene, state.capture.path, truth, options.reference,
-                                           options.target_gate_px)
+                                           options.target_gate_px, state.dense)
     row.update(columns)
-    if state.dense is not None and truth is not None:
-        row.update(measure_dense(state.dense, truth, options.reference,
-                                 detail.get("scale_mm_per_unit") if detail else None,
-                                 row.get("bars_mean_abs_pct_error")))
     if detail is not None:
         atomic_write_text(state.folder / "targets.json", json.dumps(detail, indent=1))
     row["seconds_measure"] = time.perf_counter() - t0

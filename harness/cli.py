@@ -205,12 +205,28 @@ def _load(args, path: Path):
     return sweep
 
 
+def _check_machine(sweep, opts) -> None:
+    """Refuse, before any work, what this machine cannot run: the dense stage's PatchMatch
+    without CUDA (on a Dask cluster the workers' machines decide, not this one)."""
+    if opts.backend == "dask":
+        return
+    wanted = {c.config.dense.backend for c in sweep.cells if c.config.dense.enabled}
+    if "patchmatch" in wanted:
+        from .dense import patchmatch_available
+
+        if not patchmatch_available():
+            raise ConfigError([f"{sweep.source}: dense.backend: 'patchmatch' needs pycolmap built with CUDA and a "
+                               f"CUDA device, and this machine has neither (pip install pycolmap-cuda12 replaces "
+                               f"pycolmap); `backend: auto` uses PatchMatch where it can and SGBM elsewhere"])
+
+
 def cmd_sweep(args) -> int:
     from .schedule import run_sweep, summary
     from .results import axis_column, plan
 
     sweep = _load(args, args.file)
     opts = _options(args)  # checked before a dry run too
+    _check_machine(sweep, opts)
     out = args.out or DEFAULT_RESULTS / sweep.name
     layout = Layout(out, args.cache or default_cache())
     if args.dry_run:
@@ -363,6 +379,7 @@ def cmd_study(args) -> int:
 
     sweep = _load(args, args.file)
     opts = _options(args)
+    _check_machine(sweep, opts)
     layout = Layout(args.out or DEFAULT_RESULTS / sweep.name, args.cache or default_cache())
     result = study(sweep, layout, opts)
     print(result.report.read_text())

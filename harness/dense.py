@@ -59,7 +59,6 @@ class DenseCloud:
     names: tuple[str, ...]  # the images, in ring order
     image_size: tuple[int, int]  # (width, height) of the images the depth came from
     seconds: dict[str, float] = field(default_factory=dict)
-    counts: dict[str, int] = field(default_factory=dict)
     backend: str = "sgbm"
 
     def __len__(self) -> int:
@@ -463,7 +462,7 @@ def ring_neighbours(n: int, i: int, window: int) -> list[int]:
     return out
 
 
-def sgbm_cloud(rec, image_dir: Path, options: DenseOptions, progress=None) -> DenseCloud:
+def sgbm_cloud(rec, image_dir: Path, options: DenseOptions) -> DenseCloud:
     """The CPU pipeline: SGBM depth maps of each registered view, fused (see the module)."""
     import cv2
 
@@ -494,12 +493,10 @@ def sgbm_cloud(rec, image_dir: Path, options: DenseOptions, progress=None) -> De
         return depths[k]
 
     xyz, pixels, view_ids, colours = [], [], [], []
-    valid_depth = 0
     for i in range(n):
         neighbours = ring_neighbours(n, i, options.window)
         for k in [i, *neighbours]:
             depth(k)
-        valid_depth += int(np.isfinite(depths[i]).sum())
         t0 = time.perf_counter()
         X, pix = fuse_view(i, views, depths, neighbours, options)
         colour = cv2.imread(str(image_dir / views[i].name), cv2.IMREAD_COLOR)
@@ -515,13 +512,10 @@ def sgbm_cloud(rec, image_dir: Path, options: DenseOptions, progress=None) -> De
             del depths[k]
         for k in [k for k in grays if k not in keep]:
             del grays[k]
-        if progress:
-            progress(i + 1, n)
     cam = views[0].camera
     return DenseCloud(np.concatenate(xyz), np.concatenate(colours), np.concatenate(view_ids),
                       np.concatenate(pixels), tuple(v.name for v in views), (cam.width, cam.height),
-                      seconds, {"dense_views": n, "dense_pairs": sum(p is not None for p in partners),
-                                "dense_depth_pixels": valid_depth}, "sgbm")
+                      seconds, "sgbm")
 
 
 # --------------------------------------------------------------------------------------------
@@ -548,7 +542,7 @@ def choose_backend(options: DenseOptions) -> str:
     return options.backend
 
 
-def patchmatch_cloud(model_dir: Path, image_dir: Path, work: Path, options: DenseOptions) -> DenseCloud:
+def patchmatch_cloud(model_dir: Path, image_dir: Path, work: Path) -> DenseCloud:
     """COLMAP's undistortion, PatchMatch stereo (geometric consistency) and fusion, in
     ``work/mvs``; its ``fused.ply`` records no source pixel, so each point is given the nearest
     registered view that sees it (where a render's labels are read)."""
@@ -567,7 +561,7 @@ def patchmatch_cloud(model_dir: Path, image_dir: Path, work: Path, options: Dens
     view, pixel = nearest_views(views, fused.xyz)
     cam = views[0].camera
     return DenseCloud(fused.xyz, fused.rgb, view, pixel, tuple(v.name for v in views), (cam.width, cam.height),
-                      seconds, {"dense_views": len(views)}, "patchmatch")
+                      seconds, "patchmatch")
 
 
 def nearest_views(views: list[_View], X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -715,45 +709,30 @@ def dense_key(model_dir: Path, image_key: str, options: DenseOptions, backend: s
     import cv2
 
     from .cache import file_digest
-    from .options import stable_hash
+    from .options import stable_hash, to_jsonable
 
     model = {n: file_digest(Path(model_dir) / f"{n}.bin") for n in ("cameras", "images", "points3D")}
-    return stable_hash({"model": model, "images": image_key, "options": options, "backend": backend,
+    return stable_hash({"model": model, "images": image_key, "options": to_jsonable(options), "backend": backend,
                         "opencv": cv2.__version__, "v": DENSE_VERSION}, length=20)
 
 
 def main(rec, model_dir: Path, image_dir: Path, cell_dir: Path, options: DenseOptions, image_key: str,
-         cache_root: Path | None = None) -> DenseCloud:
-    """The dense cloud of the model in ``model_dir`` (pycolmap ``rec``), from ``cache_root``'s
-    ``dense`` entries when the same model, images and options were densified before; writes
-    ``<cell_dir>/dense.ply``."""
-    from .errors import CacheCorrupt
-    from .integrity import load_npz, save_npz
-    from .layout import cache_entry
-
+         cache=None) -> DenseCloud:
+    """The dense cloud of the model in ``model_dir`` (pycolmap ``rec``), from the stage cache
+    (a :class:`harness.cache.StageCache`, or None) when the same model, images and options were
+    densified before; writes ``<cell_dir>/dense.ply``."""
     backend = choose_backend(options)
     t0 = time.perf_counter()
-    entry = None
-    if cache_root is not None:
-        entry = cache_entry(Path(cache_root), "dense", dense_key(model_dir, image_key, options, backend))
-        try:
-            cloud = cloud_from_arrays(load_npz(entry))
-            cloud.seconds = {"dense_load": time.perf_counter() - t0}
-            cloud.counts = {"dense_views": len(cloud.names), "dense_cached": 1}
-            write_ply(Path(cell_dir) / PLY_NAME, cloud)
-            return cloud
-        except FileNotFoundError:
-            pass
-        except (CacheCorrupt, KeyError, ValueError) as exc:
-            from . import logger
-
-            logger.warning("discarding a damaged dense cache entry %s: %s", entry, exc)
-            entry.unlink(missing_ok=True)
-    if backend == "patchmatch":
-        cloud = patchmatch_cloud(Path(model_dir), Path(image_dir), Path(cell_dir), options)
+    key = dense_key(model_dir, image_key, options, backend) if cache is not None else None
+    cloud = cache.get("dense", key, cloud_from_arrays) if cache is not None else None
+    if cloud is not None:
+        cloud.seconds = {"dense_load": time.perf_counter() - t0}
     else:
-        cloud = sgbm_cloud(rec, Path(image_dir), options)
-    if entry is not None:
-        save_npz(entry, **cloud_arrays(cloud))
+        if backend == "patchmatch":
+            cloud = patchmatch_cloud(Path(model_dir), Path(image_dir), Path(cell_dir))
+        else:
+            cloud = sgbm_cloud(rec, Path(image_dir), options)
+        if cache is not None:
+            cache.put("dense", key, cloud_arrays(cloud))
     write_ply(Path(cell_dir) / PLY_NAME, cloud)
     return cloud

@@ -304,12 +304,13 @@ def measure_dense(cloud, truth: Truth, reference: str | None = None, scale_mm: f
 
 
 def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, reference: str | None = None,
-                         gate_px: float = 2.0) -> tuple[dict, dict | None]:
+                         gate_px: float = 2.0, cloud=None) -> tuple[dict, dict | None]:
     """Everything measurable of a model of a capture: against ground truth where there is one
     (a render), and by the scene's targets where it has any; ``(columns, targets detail)``.
 
     A subject with no lengths of its own (a mesh, photographs) takes the scale bars' mean |%E|
-    as its ``mean_abs_pct_error``.
+    as its ``mean_abs_pct_error``. With ``cloud`` (a dense cloud in the model's frame) and ground
+    truth, the dense measurement's columns follow (:func:`measure_dense`).
     """
     from .subjects import get_subject
     from .targets import measure_targets
@@ -330,6 +331,8 @@ def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, ref
     if truth is not None:
         scale = detail.get("scale_mm_per_unit") if detail else None
         row.update(truth.subject.vdi(points, math.nan if scale is None else scale))
+        if cloud is not None:  # the dense cloud (harness.dense), in the model's frame
+            row.update(measure_dense(cloud, truth, reference, scale, row.get("bars_mean_abs_pct_error")))
     return row, detail
 
 
@@ -459,11 +462,8 @@ def main(model_dir: Path, scene_dir: Path, reference: str | None = None, force: 
     why = check_belongs(rec, truth, origin)
     if why:
         raise ConfigError([f"{model_dir}: does not belong to {scene_dir}: {why}"])
-    row, detail = measure_with_targets(rec, subject.options, scene_dir, truth, reference)
-    if dense_cloud is not None:
-        row.update(measure_dense(load_cloud(dense_cloud, rec), truth, reference,
-                                 detail.get("scale_mm_per_unit") if detail else None,
-                                 row.get("bars_mean_abs_pct_error")))
+    cloud = load_cloud(dense_cloud, rec) if dense_cloud is not None else None
+    row, _ = measure_with_targets(rec, subject.options, scene_dir, truth, reference, cloud=cloud)
     if not force and not (origin and origin.get("capture_key") == truth.data.get("capture_key")):
         point = row.get("median_point_error_pct_diag", math.nan)
         centre = row.get("mean_centre_error_mm", math.nan) / truth.data["capture"]["distance_mm"] * 100

@@ -425,3 +425,17 @@ def test_the_analysis_can_rank_by_the_dense_measurement():
     assert table["mean_abs_pct_error"].isna().iloc[0]  # the table read is not changed
     with pytest.raises(ConfigError, match="dense: true"):
         on_dense_points(table.drop(columns=["dense_mean_abs_pct_error"]))
+
+
+def test_patchmatch_on_a_machine_without_cuda_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    from harness.cli import main
+
+    monkeypatch.setattr(dense, "patchmatch_available", lambda: False)
+    sweep = tmp_path / "pm.yaml"
+    sweep.write_text("name: pm\nscene: {type: cuboid}\ncapture: {resolution: [64, 48], angle_step: 90}\n"
+                     "dense: {enabled: true, backend: patchmatch}\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--cache", str(tmp_path / "cache")]) == 2
+    err = capsys.readouterr().err
+    assert "dense.backend: 'patchmatch' needs pycolmap built with CUDA" in err and "Traceback" not in err
+    assert not out.exists() and not (tmp_path / "cache").exists()
