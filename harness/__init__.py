@@ -27,6 +27,10 @@ logger = logging.getLogger("harness")
 logger.addHandler(logging.NullHandler())
 
 from .errors import ConfigError, EnvironmentFault  # noqa: E402 (light: no heavy imports)
+from .machine import pin_blas  # noqa: E402
+
+# Before anything imports pycolmap: OpenBLAS reads its kernel choice once, when it is loaded.
+pin_blas()
 
 __all__ = ["__version__", "ConfigError", "EnvironmentFault", "load_results", "run_sweep"]
 

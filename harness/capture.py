@@ -4,7 +4,9 @@ A *render folder* (what ``harness measure --scene`` takes) holds::
 
     images/view_000.png ...     8-bit sRGB images as the camera recorded them
     labels/view_000.png ...     per-pixel part label (ground_truth.json's "parts" names them)
-    positions/view_000.npz ...  per-pixel object-frame position in mm (float32, 0 = no hit)
+    positions/view_000.npz ...  per-pixel object-frame position in mm, as quantised depth along
+                                the pixel-centre rays (harness.groundtruth); read with
+                                load_positions. The render's own file, linked, not copied
     ground_truth.json           scene and capture options, seed, intrinsics, every pose, lengths
     gt_model/                   the ground-truth reconstruction as a COLMAP model
 
@@ -34,6 +36,7 @@ import numpy as np
 
 from . import logger
 from .errors import CacheCorrupt, ConfigError
+from . import groundtruth
 from .geometry import Camera, camera_centre, project, undistort
 from .integrity import (atomic_write_bytes, is_complete, load_npz, save_npz, verify_manifest, write_image,
                         write_manifest)
@@ -65,8 +68,11 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
             scene_key["targets"] = scene.targets.placement()
         for key in files:  # a file's content, not its name
             scene_key[f"{key}_sha256"] = file_sha256(getattr(scene, key))
+    from .machine import render_code
+    from .variant import choose_variant
+
     key = {"scene": scene_key, "subject_version": get_subject(scene.type).VERSION, "optics": optics,
-           "mitsuba": mitsuba.__version__, "renderer": 4}
+           "mitsuba": mitsuba.__version__, "renderer": 5, "code": render_code(choose_variant())}
     return stable_hash(key)
 
 
@@ -97,7 +103,7 @@ def capture_key(scene: SubjectOptions, capture: CaptureOptions, seed: int) -> st
                             "dictionary": scene.targets.dictionary if scene.targets else None,
                             "angle_step": capture.angle_step, "photo_capture": 1})
     return stable_hash({"render": render_key(scene, capture), "capture": hash_form(capture), "seed": seed,
-                        "sensor_model": 2})
+                        "sensor_model": 3})
 
 
 def preprocess_key(config) -> str:
@@ -158,9 +164,12 @@ def render_views(layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
                 if not ok:
                     raise OSError(f"cannot encode the render of {angle} degrees")
                 atomic_write_bytes(render_file(folder, angle, ".png"), png.tobytes())
+                R, t = camera_pose(renderer.subject, capture, angle)
+                cam = intrinsics(capture)  # the render is the pinhole; distortion comes later
                 # The npz (with the PNG's checksum) is written last: it marks the angle complete.
-                save_npz(render_file(folder, angle, ".npz"), compress=True, position=pos, labels=labels,
-                         png_sha256=np.array(hashlib.sha256(png.tobytes()).hexdigest()))
+                save_npz(render_file(folder, angle, ".npz"), compress=True, labels=labels,
+                         png_sha256=np.array(hashlib.sha256(png.tobytes()).hexdigest()),
+                         **groundtruth.encode(pos, R, t, cam.f, cam.cx, cam.cy))
                 rendered += 1
     finally:
         if renderer is not None:
@@ -168,8 +177,10 @@ def render_views(layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
     return folder, rendered, time.perf_counter() - t0
 
 
-def load_render(folder: Path, angle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(radiance float32, position, labels)`` of one rendered angle; CacheCorrupt unless whole."""
+def load_render(folder: Path, angle: float) -> tuple[np.ndarray, dict]:
+    """``(radiance float32, ground truth)`` of one rendered angle, the ground truth being the
+    render's verified archive (``labels`` and the encoded positions, see
+    :func:`load_positions`); CacheCorrupt unless whole."""
     npz, png = render_file(folder, angle, ".npz"), render_file(folder, angle, ".png")
     try:
         z = load_npz(npz)
@@ -179,9 +190,43 @@ def load_render(folder: Path, angle: float) -> tuple[np.ndarray, np.ndarray, np.
     if hashlib.sha256(data).hexdigest() != str(z.get("png_sha256")):
         raise CacheCorrupt(png, "checksum mismatch with its npz")
     code = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-    if code is None or "position" not in z or "labels" not in z:
+    if code is None or "depth_planes" not in z or "labels" not in z:
         raise CacheCorrupt(png, "cannot be decoded")
-    return code[..., ::-1].astype(np.float32) / RADIANCE_SCALE, z["position"], z["labels"]
+    return code[..., ::-1].astype(np.float32) / RADIANCE_SCALE, z
+
+
+def positions_file(folder: Path, name: str) -> Path:
+    """A render folder's ground-truth positions file of view ``name``."""
+    return Path(folder) / "positions" / name.replace(".png", ".npz")
+
+
+def load_positions(folder: Path, name: str, cam: Camera) -> np.ndarray:
+    """``(H, W, 3) float32`` object-frame position (mm; 0 = nothing hit) at every pixel of view
+    ``name`` of render folder ``folder`` whose camera is ``cam``: the render's pinhole positions
+    decoded and, where ``cam`` has distortion, carried to the distorted pixels as the capture's
+    images and labels were. Folders of earlier versions, which stored the positions themselves,
+    are read as they are."""
+    with np.load(positions_file(folder, name), allow_pickle=False) as z:
+        if "position" in z.files:
+            return z["position"]
+        position = groundtruth.decode(z)
+    if cam.k1 != 0:
+        position = cv2.remap(position, *_distortion_maps(cam), cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                             borderValue=0)
+    return position
+
+
+def _link_or_copy(source: Path, target: Path) -> None:
+    """``target`` as a hard link of ``source`` (the same bytes, stored once), or a copy where the
+    file system has no links."""
+    import os
+    import shutil
+
+    target.unlink(missing_ok=True)
+    try:
+        os.link(source, target)
+    except OSError:
+        shutil.copyfile(source, target)
 
 
 def _render_or_heal(layout: Layout, scene: SubjectOptions, capture: CaptureOptions, folder: Path, angle: float):
@@ -196,18 +241,24 @@ def _render_or_heal(layout: Layout, scene: SubjectOptions, capture: CaptureOptio
     return load_render(folder, angle)  # still damaged: the disk is at fault, and that is raised
 
 
+@functools.lru_cache(maxsize=4)
 def _distortion_maps(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
-    """For each pixel of the distorted image, where to sample the pinhole render."""
+    """For each pixel of the distorted image, where to sample the pinhole render (made once per
+    camera: every view of a capture, and every read of its positions, shares them)."""
     u, v = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
     xy_d = np.stack([(u - cam.cx) / cam.f, (v - cam.cy) / cam.f], axis=-1).reshape(-1, 2)
     xy = undistort(xy_d, cam.k1).reshape(cam.height, cam.width, 2)
     map_x = (cam.f * xy[..., 0] + cam.cx - 0.5).astype(np.float32)
     map_y = (cam.f * xy[..., 1] + cam.cy - 0.5).astype(np.float32)
+    map_x.setflags(write=False)
+    map_y.setflags(write=False)
     return map_x, map_y
 
 
 def srgb_encode(x: np.ndarray) -> np.ndarray:
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(np.maximum(x, 0), 1 / 2.4) - 0.055)
+    """Linear [0, 1] to sRGB [0, 1], in ``x``'s float type."""
+    one = x.dtype.type(1) if x.dtype.kind == "f" else 1.0
+    return np.where(x <= 0.0031308, one * 12.92 * x, one * 1.055 * np.power(np.maximum(x, 0), one / 2.4) - one * 0.055)
 
 
 @functools.lru_cache(maxsize=4)
@@ -245,7 +296,7 @@ def bayer_demosaic(linear_rgb: np.ndarray) -> np.ndarray:
     """The image an RGGB sensor records of ``linear_rgb`` in [0, 1] (one colour per photosite,
     16 bits), as OpenCV's demosaicing reconstructs it."""
     h, w = linear_rgb.shape[:2]
-    raw = np.empty((h, w), np.float64)
+    raw = np.empty((h, w), np.float32)
     raw[0::2, 0::2] = linear_rgb[0::2, 0::2, 0]  # R
     raw[0::2, 1::2] = linear_rgb[0::2, 1::2, 1]  # G
     raw[1::2, 0::2] = linear_rgb[1::2, 0::2, 1]  # G
@@ -253,7 +304,7 @@ def bayer_demosaic(linear_rgb: np.ndarray) -> np.ndarray:
     raw16 = np.rint(np.clip(raw, 0, 1) * 65535).astype(np.uint16)
     # OpenCV names a pattern by its second row's first two pixels: RGGB is its BayerBG.
     rgb = cv2.demosaicing(raw16, cv2.COLOR_BayerBG2RGB)
-    return rgb.astype(np.float64) / 65535.0
+    return rgb.astype(np.float32) / np.float32(65535)
 
 
 def jpeg(image: np.ndarray, quality: int) -> np.ndarray:
@@ -270,29 +321,36 @@ def sensor(radiance: np.ndarray, capture: CaptureOptions, rng: np.random.Generat
     ``drift_rng``) and white balance, vignetting, lateral chromatic aberration, shot and read
     noise, clipping, the Bayer filter and demosaicing, sRGB, 8 bits, JPEG. ``cam``: the
     intrinsics, needed by vignetting and chromatic aberration. Each effect off at its default
-    leaves the image as the model without it made it, to the bit."""
-    x = np.maximum(radiance.astype(np.float64) * capture.exposure, 0.0)
+    leaves the image as the model without it made it, to the bit.
+
+    Arithmetic is float32 (the 8-bit output needs a fraction of its precision). Shot noise
+    (Poisson, approximated as Gaussian with variance = electrons) and read noise (Gaussian,
+    ``noise`` x full scale) are independent Gaussians, so they are drawn as one, of the summed
+    variance: the same distribution for half the draws.
+    """
+    x = np.maximum(radiance.astype(np.float32) * np.float32(capture.exposure), np.float32(0))
     if capture.exposure_drift or capture.white_balance_drift:
         d, b = capture.exposure_drift, capture.white_balance_drift
         gains = drift_rng.uniform(1 - d, 1 + d) * np.array([drift_rng.uniform(1 - b, 1 + b), 1.0,
                                                             drift_rng.uniform(1 - b, 1 + b)])
-        x = x * gains
+        x = x * gains.astype(np.float32)
     if capture.cos4_falloff or capture.vignetting:
-        x = x * vignetting_gain(cam, capture.cos4_falloff, capture.vignetting)[..., None]
+        x = x * vignetting_gain(cam, capture.cos4_falloff, capture.vignetting).astype(np.float32)[..., None]
     if capture.chromatic_aberration:
         c = capture.chromatic_aberration
         x = np.stack([magnify(x[..., 0], cam, 1 + c), x[..., 1], magnify(x[..., 2], cam, 1 - c)], axis=-1)
-        x = x.astype(np.float64)
-    if capture.full_well > 0:
-        electrons = x * capture.full_well
-        electrons = electrons + rng.standard_normal(x.shape) * np.sqrt(electrons)
-        x = electrons / capture.full_well
+    variance = None
+    if capture.full_well > 0:  # electrons / full_well^2, in units of full scale squared
+        variance = x / np.float32(capture.full_well)
     if capture.noise > 0:
-        x = x + rng.standard_normal(x.shape) * capture.noise
+        read = np.float32(capture.noise) ** 2
+        variance = read if variance is None else variance + read
+    if variance is not None:
+        x = x + rng.standard_normal(x.shape, dtype=np.float32) * np.sqrt(variance)
     x = np.clip(x, 0.0, 1.0)
     if capture.bayer:
         x = bayer_demosaic(x)
-    image = np.rint(srgb_encode(x) * 255.0).astype(np.uint8)
+    image = np.rint(srgb_encode(x) * np.float32(255)).astype(np.uint8)
     if capture.jpeg_quality:
         image = jpeg(image, capture.jpeg_quality)
     return image
@@ -321,11 +379,10 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
     maps = _distortion_maps(cam) if capture.k1 != 0 else None
     views = []
     for i, angle in enumerate(view_angles(capture)):
-        radiance, position, labels = _render_or_heal(layout, scene, capture, renders, angle)
-        if maps is not None:
+        radiance, truth = _render_or_heal(layout, scene, capture, renders, angle)
+        labels = truth["labels"]
+        if maps is not None:  # the positions are carried over when read (load_positions)
             radiance = cv2.remap(radiance, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-            position = cv2.remap(position, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
-                                 borderValue=0)
             labels = cv2.remap(labels, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
                                borderValue=0)
         # Noise is seeded by the turntable angle, not the view's index, so a view at 6 degrees is
@@ -336,7 +393,7 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
         name = view_name(i)
         write_image(folder / "images" / name, image[..., ::-1])
         write_image(folder / "labels" / name, labels)
-        np.savez_compressed(folder / "positions" / name.replace(".png", ".npz"), position=position)
+        _link_or_copy(render_file(renders, angle, ".npz"), positions_file(folder, name))
         R, t = camera_pose(subject, capture, angle)
         views.append({"name": name, "angle_deg": angle, "R": R.tolist(), "t": t.tolist()})
     write_gt_model(folder / "gt_model", subject, cam, views, folder)
@@ -526,8 +583,7 @@ def write_gt_model(path: Path, subject: Subject, cam: Camera, views: list[dict],
         labels = cv2.imread(str(folder / "labels" / view["name"]), cv2.IMREAD_UNCHANGED)
         keep = labels[px[:, 1], px[:, 0]] == parts[idx]
         if truth.normals is None:
-            with np.load(folder / "positions" / view["name"].replace(".png", ".npz")) as z:
-                seen = z["position"][px[:, 1], px[:, 0]]
+            seen = load_positions(folder, view["name"], cam)[px[:, 1], px[:, 0]]
             footprint = 2.0 * depth[idx] / cam.f  # mm per pixel at that depth, twice for margin
             keep &= np.linalg.norm(seen - X[idx], axis=1) <= truth.tolerance_mm + footprint
         return idx[keep]

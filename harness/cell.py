@@ -46,14 +46,18 @@ MAX_HEALS = 2
 
 
 def _versions() -> dict:
+    import cv2
     import mitsuba
+    import numpy
     import pycolmap
 
+    from .machine import provenance
     from .variant import choose_variant
 
     return {"harness_version": __version__, "pycolmap_version": pycolmap.__version__,
             "mitsuba_version": mitsuba.__version__, "mitsuba_variant": choose_variant(),
-            "python_version": platform.python_version()}
+            "python_version": platform.python_version(), "numpy_version": numpy.__version__,
+            "opencv_version": cv2.__version__, **provenance(choose_variant())}
 
 
 # --------------------------------------------------------------------------------------------
@@ -131,6 +135,7 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
         row[f"seconds_{k}"] = v
     row["images_extracted"] = result.counts.get("extracted")
     row["pairs_matched"] = result.counts.get("matched_pairs")
+    row["extract_device"] = row["match_device"] = result.device
     row["n_models"] = state.n_models = result.n_models
     row["initial_pair"] = " ".join(result.initial_pair) if result.initial_pair else ""
     row["model_dir"] = str(result.model_dir)

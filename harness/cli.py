@@ -206,10 +206,18 @@ def _load(args, path: Path):
 
 
 def _check_machine(sweep, opts) -> None:
-    """Refuse, before any work, what this machine cannot run: the dense stage's PatchMatch
-    without CUDA (on a Dask cluster the workers' machines decide, not this one)."""
+    """Refuse, before any work, what this machine cannot run: the dense stage's PatchMatch, or
+    SIFT on ``reconstruction.device: cuda``, without CUDA (on a Dask cluster the workers'
+    machines decide, not this one)."""
     if opts.backend == "dask":
         return
+    if any(c.config.reconstruction.device == "cuda" for c in sweep.cells):
+        from .reconstruct import cuda_available
+
+        if not cuda_available():
+            raise ConfigError([f"{sweep.source}: reconstruction.device: 'cuda' needs pycolmap built with CUDA and a "
+                               f"CUDA device, and this machine has neither (pip install pycolmap-cuda12 replaces "
+                               f"pycolmap); `device: auto` uses one where it can and the CPU elsewhere"])
     wanted = {c.config.dense.backend for c in sweep.cells if c.config.dense.enabled}
     if "patchmatch" in wanted:
         from .dense import patchmatch_available

@@ -524,12 +524,9 @@ def sgbm_cloud(rec, image_dir: Path, options: DenseOptions) -> DenseCloud:
 
 def patchmatch_available() -> bool:
     """True when this pycolmap was built with CUDA and a device answers (PatchMatch needs one)."""
-    try:
-        import pycolmap
+    from .reconstruct import cuda_available
 
-        return bool(getattr(pycolmap, "has_cuda", False)) and pycolmap.get_num_cuda_devices() > 0
-    except Exception:  # a CUDA build without a driver raises on the device query
-        return False
+    return cuda_available()
 
 
 def choose_backend(options: DenseOptions) -> str:

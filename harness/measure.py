@@ -19,7 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .capture import load_truth
+from .capture import load_positions, load_truth
 from .errors import ConfigError
 from .geometry import camera_centre, robust_similarity, rotation_angle_deg
 from .layout import PROVENANCE_FILE
@@ -61,7 +61,9 @@ class Truth:
 
     def positions(self, name: str) -> np.ndarray:
         if name not in self._positions:
-            self._positions[name] = np.load(self.folder / "positions" / name.replace(".png", ".npz"))["position"]
+            from .geometry import Camera
+
+            self._positions[name] = load_positions(self.folder, name, Camera(**self.data["camera"]))
         return self._positions[name]
 
     @property

@@ -214,6 +214,11 @@ class ReconstructionOptions:
     max_num_features: int = opt(8192, Spec(int, lo=16, hi=1_000_000))
     #: Threads per cell for extraction, matching and mapping. 1 makes RANSAC deterministic.
     num_threads: int = opt(1, Spec(int, lo=1, hi=256))
+    #: Where SIFT extraction and matching run: ``auto`` takes a CUDA device when pycolmap was
+    #: built with CUDA (``pycolmap-cuda12``) and one answers, else the CPU; ``cuda`` is refused
+    #: on a machine without. GPU SIFT finds other features than CPU SIFT, so the device is part
+    #: of the feature and match cache keys and recorded per cell (``extract_device``).
+    device: str = opt("auto", Spec(str, choices=("auto", "cpu", "cuda")), omit_default=True)
     sift: tuple = ()
     matching: tuple = ()
     verification: tuple = ()

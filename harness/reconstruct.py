@@ -39,6 +39,8 @@ class ReconstructionResult:
     seconds: dict[str, float] = field(default_factory=dict)
     #: Work actually done: images extracted and pairs matched (fewer than the cell's when cached).
     counts: dict[str, int] = field(default_factory=dict)
+    #: Where SIFT extraction and matching ran (``cpu`` or ``cuda``).
+    device: str = "cpu"
 
 
 @contextlib.contextmanager
@@ -72,6 +74,32 @@ def _apply(obj, values) -> None:
         setattr(obj, key, value)
 
 
+def cuda_available() -> bool:
+    """True when this pycolmap was built with CUDA and a device answers; never raises."""
+    try:
+        import pycolmap
+
+        return bool(getattr(pycolmap, "has_cuda", False)) and pycolmap.get_num_cuda_devices() > 0
+    except Exception:  # a CUDA build without a driver raises on the device query
+        return False
+
+
+def device_name(options: ReconstructionOptions) -> str:
+    """``cpu`` or ``cuda``: where extraction and matching run for ``options.device``."""
+    if options.device == "auto":
+        return "cuda" if cuda_available() else "cpu"
+    if options.device == "cuda" and not cuda_available():
+        raise StageError("extraction", "reconstruction.device cuda needs pycolmap built with CUDA "
+                         "(pycolmap-cuda12) and a CUDA device")
+    return options.device
+
+
+def _device(options: ReconstructionOptions):
+    import pycolmap
+
+    return pycolmap.Device.cuda if device_name(options) == "cuda" else pycolmap.Device.cpu
+
+
 def extract(database: Path, image_dir: Path, names: list[str], options: ReconstructionOptions,
             camera_params: str = "") -> None:
     """SIFT keypoints and descriptors of ``names`` into ``database``, one shared camera (with
@@ -87,7 +115,7 @@ def extract(database: Path, image_dir: Path, names: list[str], options: Reconstr
     _apply(extraction.sift, options.sift)
     pycolmap.extract_features(database, image_dir, image_names=names,
                               camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
-                              extraction_options=extraction, device=pycolmap.Device.cpu)
+                              extraction_options=extraction, device=_device(options))
 
 
 def _matching_options(options: ReconstructionOptions, seed: int):
@@ -112,18 +140,24 @@ def match_pairs(database: Path, pairs: list[tuple[str, str]], pairs_file: Path,
     pairing = pycolmap.ImportedPairingOptions()
     pairing.match_list_path = str(pairs_file)
     pycolmap.match_image_pairs(database, matching_options=matching, pairing_options=pairing,
-                               verification_options=verification, device=pycolmap.Device.cpu)
+                               verification_options=verification, device=_device(options))
 
 
 def _extraction_identity(options: ReconstructionOptions) -> dict:
-    # What changes keypoints and descriptors (threads and camera model do not).
-    return {"max_num_features": options.max_num_features, "sift": options.sift}
+    # What changes keypoints and descriptors (threads and camera model do not; the device does,
+    # and is named only when it is not the CPU, so CPU entries keep their keys).
+    ident = {"max_num_features": options.max_num_features, "sift": options.sift}
+    if device_name(options) != "cpu":
+        ident["device"] = device_name(options)
+    return ident
 
 
 def _matching_identity(options: ReconstructionOptions, seed: int, camera_params: str = "") -> dict:
     # Verification uses a prior camera's focal length (calibrated two-view geometry).
     ident = {"matching": options.matching, "verification": options.verification, "seed": seed,
              "camera_model": options.camera_model}
+    if device_name(options) != "cpu":
+        ident["device"] = device_name(options)
     if camera_params:
         ident["camera_params"] = camera_params
     return ident
@@ -302,7 +336,7 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
                          "inliers and triangulation angle)")
     best = max(models, key=lambda k: (models[k].num_reg_images(), -k))
     return ReconstructionResult(model_dir=sparse / str(best), n_models=len(models),
-                                initial_pair=initial, seconds=seconds, counts=counts)
+                                initial_pair=initial, seconds=seconds, counts=counts, device=device_name(options))
 
 
 def incremental_mapping(database: Path, image_dir: Path, sparse: Path, options) -> tuple[dict, tuple | None]:

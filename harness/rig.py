@@ -234,18 +234,23 @@ class Renderer:
     def radiance(self, scene, angle_deg: float) -> np.ndarray:
         """The camera's radiance at ``spp`` samples per pixel, reproducible to the bit.
 
-        One multi-sample render accumulates a pixel's samples with parallel atomic adds whose
-        order (and so rounding) varies from run to run; after quantisation a few pixels then
-        differ, and so do SIFT keypoints and the final numbers. So each pass renders one sample
-        per pixel with a box filter (no two samples meet in a pixel) from its own seed, and
-        the passes are averaged here in a fixed order.
+        A multi-sample render accumulates each pixel's samples with atomic adds, in an order that
+        varies from run to run wherever one pixel's samples are split between threads; after
+        quantisation a few pixels then differ, and so do SIFT keypoints and the final numbers.
+        Dr.Jit's LLVM back end hands threads blocks of a power-of-two number of samples, and a
+        pixel's samples are consecutive, so a render with a power-of-two sample count never
+        splits a pixel and is reproducible in one call. So ``spp`` is rendered as its binary
+        digits (16 as one call, 12 as 8 + 4), each chunk from its own seed, combined in a fixed
+        order; elsewhere (CUDA, an unknown block size) as one-sample passes (box filter: no two
+        samples of a pass meet in a pixel).
         """
         mi = self.mi
         base = int(round(angle_deg * 1000)) % 2**20 * 1024
         total = None
-        for k in range(self.capture.spp):
-            img = np.array(mi.render(scene, sensor=scene.sensors()[0], spp=1, seed=base + k), dtype=np.float64)
-            total = img[..., :3] if total is None else total + img[..., :3]
+        for k, n in enumerate(sample_chunks(self.capture.spp, mi.variant())):
+            img = np.array(mi.render(scene, sensor=scene.sensors()[0], spp=n, seed=base + k), dtype=np.float64)
+            img = img[..., :3] * n
+            total = img if total is None else total + img
         return (total / self.capture.spp).astype(np.float32)
 
     def labelled(self, angle_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -292,6 +297,25 @@ class Renderer:
                 value = dict(value, bsdf={"type": "diffuse", "reflectance": reflectance})
             out[key] = value
         return out
+
+
+def sample_chunks(spp: int, variant: str) -> list[int]:
+    """How a render of ``spp`` samples per pixel is split into calls that are each reproducible
+    to the bit (see :meth:`Renderer.radiance`): powers of two, largest first, on a CPU back end
+    whose thread blocks hold a whole number of any of them; one sample per call elsewhere."""
+    from .machine import llvm_block_size
+
+    if variant.startswith("cuda"):
+        return [1] * spp
+    if variant.startswith("llvm"):
+        block = llvm_block_size()
+        if not block or block & (block - 1):  # unknown, or not a power of two
+            return [1] * spp
+        cap = block
+    else:  # scalar: each thread renders whole pixels, all their samples in order
+        cap = spp
+    chunks = [1 << b for b in range(spp.bit_length() - 1, -1, -1) if spp >> b & 1]
+    return [c for chunk in chunks for c in ([chunk] if chunk <= cap else [cap] * (chunk // cap))]
 
 
 class View:

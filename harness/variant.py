@@ -2,8 +2,11 @@
 
 ``llvm_ad_rgb`` is several times faster than ``scalar_rgb`` on a CPU, but Dr.Jit's LLVM backend
 needs libLLVM >= 16; with an older library it aborts the whole process inside LLVM rather than
-raising. So the choice is probed in a child process first, and only a variant that rendered a
-tiny scene there is used here. ``HARNESS_MITSUBA_VARIANT`` forces a variant.
+raising (as it does for a kernel its target cannot compile). So the choice is probed in a child
+process first, and only a variant that rendered a tiny scene there is used here. In order:
+``cuda_ad_rgb`` where an NVIDIA driver is loaded, ``llvm_ad_rgb`` with the pinned target of
+:mod:`harness.machine`, ``llvm_ad_rgb`` for the host CPU (pinning then turned off, with a
+warning), ``scalar_rgb``. ``HARNESS_MITSUBA_VARIANT`` forces a variant.
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ MIN_LLVM = 16
 _PROBE = """
 import mitsuba as mi
 mi.set_variant({variant!r})
+if {variant!r}.startswith("llvm"):
+    from harness.machine import apply_llvm_target
+    apply_llvm_target()
 scene = mi.load_dict({{"type": "scene", "i": {{"type": "path"}}, "s": {{"type": "sphere"}},
     "e": {{"type": "constant"}},
     "c": {{"type": "perspective", "film": {{"type": "hdrfilm", "width": 8, "height": 8}}}}}})
@@ -70,17 +76,30 @@ def choose_variant() -> str:
 
     Must run before Mitsuba is first imported in this process.
     """
+    from .machine import PIN_ENV, gpu_present, pinned
+
     forced = os.environ.get("HARNESS_MITSUBA_VARIANT")
     if forced:
         return forced
     env = dict(os.environ)
+    if gpu_present() and _probe("cuda_ad_rgb", env):
+        logger.info("Mitsuba runs cuda_ad_rgb")
+        return "cuda_ad_rgb"
     if "DRJIT_LIBLLVM_PATH" not in env:
         lib = find_libllvm()
         if lib is None:
             logger.info("no libLLVM >= %d found; Mitsuba runs scalar_rgb", MIN_LLVM)
             return "scalar_rgb"
         env["DRJIT_LIBLLVM_PATH"] = lib
-    if _probe("llvm_ad_rgb", env):
+    ok = _probe("llvm_ad_rgb", env)
+    if not ok and pinned():
+        env[PIN_ENV] = "0"
+        ok = _probe("llvm_ad_rgb", env)
+        if ok:
+            os.environ[PIN_ENV] = "0"
+            logger.warning("llvm_ad_rgb failed its probe with the pinned target; it runs for the host CPU, "
+                           "so renders may differ on other machines")
+    if ok:
         os.environ["DRJIT_LIBLLVM_PATH"] = env["DRJIT_LIBLLVM_PATH"]
         logger.info("Mitsuba runs llvm_ad_rgb with %s", env["DRJIT_LIBLLVM_PATH"])
         return "llvm_ad_rgb"
@@ -96,4 +115,14 @@ def mitsuba():
 
     if mi.variant() != variant:
         mi.set_variant(variant)
+    if variant.startswith("llvm"):
+        _pin_llvm()
     return mi
+
+
+@functools.lru_cache(maxsize=1)
+def _pin_llvm() -> bool:
+    """The pinned LLVM target, set once per process before the first kernel is compiled."""
+    from .machine import apply_llvm_target
+
+    return apply_llvm_target()

@@ -73,3 +73,47 @@ def test_cached_reconstruction_equals_uncached(cache_layout, tiny_scene, tmp_pat
     assert runs["cold"][:2] == runs["none"][:2] == runs["warm"][:2]
     assert runs["cold"][2] == {"extracted": 24, "matched_pairs": 72}
     assert runs["warm"][2] == {"extracted": 0, "matched_pairs": 0}
+
+
+@pytest.mark.slow
+def test_a_pairs_matches_do_not_depend_on_the_batch(cache_layout, tiny_scene, tmp_path):
+    """A pair matched alone, inside its ring's batch, in reverse batch order and with two threads
+    gives the same putative matches and the same verified geometry, byte for byte: so a cached
+    pair (matched in another cell's batch) stands for the pair recomputed in this one."""
+    import shutil
+
+    import pycolmap
+
+    from harness.capture import make_capture
+    from harness.config import CaptureOptions
+    from harness.reconstruct import extract, match_pairs, ring_pairs
+
+    capture = CaptureOptions(angle_step=15.0, resolution=(320, 240), spp=4, noise=0.005)
+    images = make_capture(cache_layout, tiny_scene, capture, seed=0).path / "images"
+    names = sorted(p.name for p in images.glob("*.png"))[:8]
+    features = tmp_path / "features.db"
+    extract(features, images, names, ReconstructionOptions())
+    ring = ring_pairs(names, 3)
+
+    def matched(pairs, tag, threads=1):
+        db = tmp_path / f"{tag}.db"
+        shutil.copy(features, db)
+        match_pairs(db, pairs, tmp_path / f"{tag}.txt", ReconstructionOptions(num_threads=threads), seed=0)
+        d = pycolmap.Database.open(str(db))
+        try:
+            ids = {im.name: im.image_id for im in d.read_all_images()}
+            out = {}
+            for a, b in pairs:
+                g = d.read_two_view_geometry(ids[a], ids[b])
+                out[a, b] = (d.read_matches(ids[a], ids[b]).tobytes(), g.inlier_matches.tobytes(), int(g.config),
+                             np.asarray(g.F).tobytes())
+            return out
+        finally:
+            d.close()
+
+    batch = matched(ring, "batch")
+    assert sum(len(m[1]) > 0 for m in batch.values()) >= len(ring) // 2, "too few verified pairs to test"
+    assert matched(ring[::-1], "reverse") == batch
+    assert matched(ring, "threads", threads=2) == batch
+    for pair in (ring[0], ring[len(ring) // 2]):
+        assert matched([pair], "alone")[pair] == batch[pair]

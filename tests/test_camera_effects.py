@@ -100,20 +100,27 @@ def test_exposure_and_white_balance_drift_are_seeded_and_bounded():
     assert not np.allclose(gains[:, 0] / gains[:, 1], gains[0, 0] / gains[0, 1])  # white balance moves
 
 
-def test_captures_made_before_the_effects_keep_their_keys_and_each_effect_changes_them():
+def test_captures_keep_their_keys_and_each_effect_changes_them(monkeypatch):
+    from harness import machine
+
     base = CaptureOptions(angle_step=15.0, resolution=(320, 240), spp=2, noise=0.005)
     scene = CuboidOptions()
-    # Pinned: the keys of this capture before the effects existed (commit 4843881).
-    assert render_key(scene, base) == "e9f758780e42"
-    assert capture_key(scene, base, 0) == "dcbd38bd0712"
+    # Pinned: the keys of this capture rendered by llvm with the pinned target. The effects left
+    # the keys of commit 4843881 as they were; the render's code (variant and target) entered
+    # the render key, renders became one call per power-of-two chunk of samples and the sensor model moved to float32 (issue 12), which changed every key once.
+    monkeypatch.setattr(machine, "render_code", lambda variant: "llvm_ad_rgb:haswell/8")
+    assert render_key(scene, base) == "bf3e8567c853"
+    assert capture_key(scene, base, 0) == "a5661e7d5d94"
     keys = set()
     for name, value in (("cos4_falloff", True), ("vignetting", 0.3), ("chromatic_aberration", 0.001),
                         ("bayer", True), ("jpeg_quality", 50), ("jpeg_quality", 60), ("exposure_drift", 0.1),
                         ("white_balance_drift", 0.1)):
         changed = dataclasses.replace(base, **{name: value})
-        assert render_key(scene, changed) == "e9f758780e42"  # the sensor's, not the render's
+        assert render_key(scene, changed) == "bf3e8567c853"  # the sensor's, not the render's
         keys.add(capture_key(scene, changed, 0))
-    assert len(keys) == 8 and "dcbd38bd0712" not in keys
+    assert len(keys) == 8 and "a5661e7d5d94" not in keys
+    monkeypatch.setattr(machine, "render_code", lambda variant: "scalar_rgb")
+    assert render_key(scene, base) != "bf3e8567c853", "a render of another variant is another render"
 
 
 def test_the_effects_are_checked_in_a_sweep_file():

@@ -50,8 +50,20 @@ def record_of(out):
 
 
 def flip(path, at=0.5):
+    """Flip one byte: in an archive, inside its largest array's data (a byte of a zip header's
+    redundant copy of a checksum or size is ignored by every reader, so damaging it damages
+    nothing); elsewhere at ``at`` of the file."""
     raw = bytearray(path.read_bytes())
-    raw[int(len(raw) * at)] ^= 0xFF
+    pos = int(len(raw) * at)
+    if path.suffix == ".npz":
+        import struct
+        import zipfile
+
+        with zipfile.ZipFile(path) as z:
+            big = max(z.infolist(), key=lambda i: i.compress_size)
+        name_len, extra_len = struct.unpack("<HH", raw[big.header_offset + 26:big.header_offset + 30])
+        pos = big.header_offset + 30 + name_len + extra_len + big.compress_size // 2
+    raw[pos] ^= 0xFF
     path.write_bytes(bytes(raw))
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pycolmap
 import pytest
 
-from harness.capture import load_truth, make_capture, render_views
+from harness.capture import load_positions, load_truth, make_capture, render_views
 from harness.geometry import Camera, project
 from harness.measure import Truth, measure_reconstruction
 
@@ -45,7 +45,7 @@ def test_positions_reproject_to_their_pixels(tiny_render):
     gt = load_truth(tiny_render.path)
     cam = Camera(**gt["camera"])
     for view in gt["views"][:3]:
-        pos = np.load(tiny_render.path / "positions" / view["name"].replace(".png", ".npz"))["position"]
+        pos = load_positions(tiny_render.path, view["name"], cam)
         labels = cv2.imread(str(tiny_render.path / "labels" / view["name"]), cv2.IMREAD_UNCHANGED)
         rows, cols = np.nonzero((labels >= 1) & (labels <= 6))
         uv, _ = project(cam, np.array(view["R"]), np.array(view["t"]), pos[rows, cols].astype(float))

@@ -1,0 +1,193 @@
+"""The machine a cell runs on, and what is pinned so that its numbers do not depend on it.
+
+Two libraries pick their code by the CPU they find, and so give different floating-point
+results on two machines of the same kind:
+
+- Dr.Jit's LLVM back end (Mitsuba's ``llvm_ad_rgb``) compiles every kernel for the host CPU's
+  name, features and vector width (16 lanes with AVX-512, 8 with AVX2). The same scene then
+  renders differently to the last bit, the sensor model quantises that into different 8-bit
+  pixels here and there, and SIFT, matching and the final error follow. Pinned, kernels are
+  compiled for a fixed target of :data:`TARGETS`, so the code and its results are the same on
+  every CPU that runs it.
+- OpenBLAS (inside pycolmap, used by FAISS's descriptor distances in matching) chooses its
+  kernels at load time; ``OPENBLAS_CORETYPE`` pins them. It must be set before pycolmap is
+  first imported, so :func:`pin_blas` runs when ``harness`` is imported.
+
+``HARNESS_PIN`` chooses: ``v3`` (the default) pins x86-64-v3 (Haswell's AVX2 and FMA, 8 lanes),
+which every x86 CPU since 2013 runs, so tables compare across all of them; ``v4`` pins x86-64-v4
+(AVX-512, 16 lanes), about 1.5x faster to render where every machine involved has AVX-512, with
+other numbers than v3; ``0`` compiles for the host (fastest; numbers then depend on the CPU). A
+level the CPU lacks falls back to the one below it (none without AVX2 and FMA). What was in
+effect is in every row (:func:`provenance`), beside the CPU's model and level.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import os
+import platform
+from pathlib import Path
+
+PIN_ENV = "HARNESS_PIN"
+_V3 = "+avx,+avx2,+bmi,+bmi2,+cx16,+f16c,+fma,+lzcnt,+movbe,+popcnt,+sse4.1,+sse4.2,+ssse3,+xsave"
+#: Per pinned level: Dr.Jit's LLVM target (CPU name, features, vector width) and OpenBLAS's core.
+TARGETS = {"x86-64-v3": (("haswell", _V3, 8), "Haswell"),
+           "x86-64-v4": (("skylake-avx512", _V3 + ",+avx512f,+avx512bw,+avx512cd,+avx512dq,+avx512vl", 16),
+                         "SkylakeX")}
+_PIN_VALUES = {"v3": "x86-64-v3", "x86-64-v3": "x86-64-v3", "1": "x86-64-v3", "true": "x86-64-v3",
+               "v4": "x86-64-v4", "x86-64-v4": "x86-64-v4"}
+#: /proc/cpuinfo flags of each x86-64 micro-architecture level (the psABI's, abridged).
+LEVELS = (("x86-64-v4", {"avx512f", "avx512bw", "avx512cd", "avx512dq", "avx512vl"}),
+          ("x86-64-v3", {"avx", "avx2", "bmi1", "bmi2", "f16c", "fma", "movbe"}),
+          ("x86-64-v2", {"sse4_1", "sse4_2", "ssse3", "popcnt"}))
+
+
+@functools.lru_cache(maxsize=1)
+def cpu() -> dict:
+    """``{"model": ..., "level": "x86-64-v3", "flags": frozenset}`` of this machine's first CPU
+    (level ``""`` where /proc/cpuinfo is missing or the CPU is not x86)."""
+    fields: dict[str, str] = {}
+    try:
+        text = Path("/proc/cpuinfo").read_text(errors="replace")
+    except OSError:
+        text = ""
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        fields.setdefault(key.strip(), value.strip())
+    flags = frozenset(fields.get("flags", "").split())
+    return {"model": fields.get("model name") or platform.processor() or platform.machine(),
+            "level": level(flags), "flags": flags}
+
+
+def level(flags) -> str:
+    """The highest x86-64 micro-architecture level whose flags are all in ``flags``."""
+    have = set(flags)
+    best = "x86-64" if "sse2" in have else ""
+    for name, needed in reversed(LEVELS):  # each level includes the ones below it
+        if not needed <= have:
+            break
+        best = name
+    return best
+
+
+def pin_level() -> str | None:
+    """The x86-64 level this process pins its code to (``HARNESS_PIN``, default v3, lowered to
+    what the CPU runs), or None: not pinned. An unknown value is refused."""
+    value = os.environ.get(PIN_ENV, "v3").strip().lower() or "v3"
+    if value in ("0", "false", "no", "off", "host"):
+        return None
+    if value not in _PIN_VALUES:
+        from .errors import ConfigError
+
+        raise ConfigError([f"{PIN_ENV}={value!r}: expected v3 (the default), v4 or 0 (host-native code)"])
+    levels = [lvl for lvl in TARGETS if lvl <= _PIN_VALUES[value]]  # x86-64-v3 < x86-64-v4
+    have = cpu()["level"]
+    runnable = [lvl for lvl in levels if have.startswith("x86-64-v") and have >= lvl]
+    return max(runnable) if runnable else None
+
+
+def pinned() -> bool:
+    """Whether this process pins its code paths (see :func:`pin_level`)."""
+    return pin_level() is not None
+
+
+def llvm_pin_target() -> tuple[str, str, int] | None:
+    """Dr.Jit's LLVM target (CPU name, features, vector width) when pinned, else None."""
+    level = pin_level()
+    return TARGETS[level][0] if level else None
+
+
+def pin_blas() -> None:
+    """Pin OpenBLAS's kernels for libraries loaded after this call (a value the user set stays;
+    a bad ``HARNESS_PIN`` is reported where the pin is next read, not at import)."""
+    from .errors import ConfigError
+
+    try:
+        level = pin_level()
+    except ConfigError:
+        return
+    if level:
+        os.environ.setdefault("OPENBLAS_CORETYPE", TARGETS[level][1])
+
+
+# --------------------------------------------------------------------------------------------
+# Dr.Jit's LLVM target, through drjit-core's C++ entry points (no Python binding exists).
+
+_SYMBOLS = {"set": "_Z19jit_llvm_set_targetPKcS0_j", "cpu": "_Z19jit_llvm_target_cpuv",
+            "features": "_Z24jit_llvm_target_featuresv", "width": "_Z21jit_llvm_vector_widthv",
+            "block": "_Z19jit_llvm_block_sizev"}
+
+
+@functools.lru_cache(maxsize=1)
+def _drjit_core():
+    """drjit-core's library with the target functions typed, or None where this Dr.Jit lacks
+    them (then nothing is pinned and the target is recorded as unknown)."""
+    try:
+        import drjit
+
+        lib = ctypes.CDLL(str(Path(drjit.__file__).parent / "libdrjit-core.so"))
+        fns = {k: getattr(lib, name) for k, name in _SYMBOLS.items()}
+    except (OSError, AttributeError, ImportError):
+        return None
+    fns["set"].argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_uint32]
+    fns["set"].restype = None
+    fns["cpu"].restype = fns["features"].restype = ctypes.c_char_p
+    fns["width"].restype = fns["block"].restype = ctypes.c_uint32
+    return fns
+
+
+def apply_llvm_target() -> bool:
+    """Compile Dr.Jit's LLVM kernels for the pinned target from now on, when pinned; True if
+    it was set. Call after Mitsuba's llvm variant is set (the back end is then initialised)."""
+    fns, target = _drjit_core(), llvm_pin_target()
+    if target is None or fns is None:
+        return False
+    name, features, width = target
+    fns["set"](name.encode(), features.encode(), width)
+    return True
+
+
+def llvm_target() -> str:
+    """``cpu/width`` Dr.Jit's LLVM back end compiles for (``""`` when unknown)."""
+    fns = _drjit_core()
+    if fns is None:
+        return ""
+    try:
+        return f"{fns['cpu']().decode()}/{fns['width']()}"
+    except (OSError, AttributeError, UnicodeDecodeError):
+        return ""
+
+
+def llvm_block_size() -> int:
+    """Samples per work block of Dr.Jit's LLVM back end (0 when unknown)."""
+    fns = _drjit_core()
+    return int(fns["block"]()) if fns is not None else 0
+
+
+def render_code(variant: str) -> str:
+    """What a render's bits depend on beyond the scene and Mitsuba's version: the variant and,
+    for llvm, the target its kernels are compiled for (part of the render cache's key, so
+    renders made for another target are never taken for this one's)."""
+    if not variant.startswith("llvm"):
+        return variant
+    target = llvm_pin_target()
+    if target is not None and _drjit_core() is not None:
+        name, _, width = target
+        return f"{variant}:{name}/{width}"
+    c = cpu()
+    return f"{variant}:host:{c['model']}:{c['level']}"
+
+
+def gpu_present() -> bool:
+    """Whether an NVIDIA driver is loaded here (cheap; whether it works is probed separately)."""
+    return Path("/proc/driver/nvidia/version").exists() or Path("/dev/nvidia0").exists()
+
+
+def provenance(variant: str) -> dict:
+    """The machine columns of a row: CPU model and level, whether code paths were pinned, and
+    the Dr.Jit and OpenBLAS targets in effect for Mitsuba's ``variant``."""
+    c = cpu()
+    return {"cpu_model": c["model"], "cpu_level": c["level"], "pinned": pinned(),
+            "drjit_llvm_target": render_code(variant).partition(":")[2],
+            "blas_coretype": os.environ.get("OPENBLAS_CORETYPE", "auto")}

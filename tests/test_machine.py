@@ -1,0 +1,235 @@
+"""The machine provenance and the pinned code paths (harness.machine, harness.variant)."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from harness import machine
+
+V2 = {"sse2", "sse4_1", "sse4_2", "ssse3", "popcnt"}
+V3 = V2 | {"avx", "avx2", "bmi1", "bmi2", "f16c", "fma", "movbe"}
+V4 = V3 | {"avx512f", "avx512bw", "avx512cd", "avx512dq", "avx512vl"}
+
+
+@pytest.mark.parametrize("flags, expected", [
+    (set(), ""), ({"sse2"}, "x86-64"), (V2, "x86-64-v2"), (V3, "x86-64-v3"), (V4, "x86-64-v4"),
+    (V4 - {"fma"}, "x86-64-v2"),  # AVX-512 without FMA is not v3, so not v4
+    (V3 - {"sse4_2"}, "x86-64"),  # each level needs every level below it
+])
+def test_level_from_cpu_flags(flags, expected):
+    assert machine.level(flags) == expected
+
+
+def test_pinning_follows_the_environment_and_the_cpu(monkeypatch):
+    from harness.errors import ConfigError
+
+    monkeypatch.setattr(machine, "cpu", lambda: {"model": "m", "level": "x86-64-v3", "flags": frozenset(V3)})
+    monkeypatch.setenv(machine.PIN_ENV, "v3")
+    monkeypatch.delenv(machine.PIN_ENV)
+    assert machine.pin_level() == "x86-64-v3" and machine.llvm_pin_target()[0] == "haswell"
+    for off in ("0", "false", "off"):
+        monkeypatch.setenv(machine.PIN_ENV, off)
+        assert not machine.pinned() and machine.llvm_pin_target() is None
+    monkeypatch.setenv(machine.PIN_ENV, "v4")
+    assert machine.pin_level() == "x86-64-v3", "v4 on an AVX2-only CPU falls back to v3"
+    monkeypatch.setattr(machine, "cpu", lambda: {"model": "m", "level": "x86-64-v4", "flags": frozenset(V4)})
+    assert machine.pin_level() == "x86-64-v4" and machine.llvm_pin_target()[2] == 16
+    monkeypatch.setenv(machine.PIN_ENV, "v3")
+    assert machine.pin_level() == "x86-64-v3" and machine.llvm_pin_target()[2] == 8
+    monkeypatch.setenv(machine.PIN_ENV, "v5")
+    with pytest.raises(ConfigError, match="HARNESS_PIN"):
+        machine.pin_level()
+    monkeypatch.setenv(machine.PIN_ENV, "1")
+    monkeypatch.setattr(machine, "cpu", lambda: {"model": "m", "level": "x86-64-v2", "flags": frozenset(V2)})
+    assert not machine.pinned(), "a CPU without AVX2 cannot run the pinned code"
+
+
+def test_render_code_keys_renders_by_variant_and_target(monkeypatch):
+    monkeypatch.setattr(machine, "cpu", lambda: {"model": "Xeon", "level": "x86-64-v4", "flags": frozenset(V4)})
+    monkeypatch.setenv(machine.PIN_ENV, "v3")
+    assert machine.render_code("scalar_rgb") == "scalar_rgb"
+    assert machine.render_code("cuda_ad_rgb") == "cuda_ad_rgb"
+    pinned = machine.render_code("llvm_ad_rgb")
+    assert pinned == "llvm_ad_rgb:haswell/8"
+    monkeypatch.setenv(machine.PIN_ENV, "0")
+    host = machine.render_code("llvm_ad_rgb")
+    assert host != pinned and "Xeon" in host and "x86-64-v4" in host
+    monkeypatch.setenv(machine.PIN_ENV, "v4")
+    assert machine.render_code("llvm_ad_rgb") == "llvm_ad_rgb:skylake-avx512/16"
+    monkeypatch.setenv(machine.PIN_ENV, "0")
+    row = machine.provenance("llvm_ad_rgb")
+    assert row["cpu_model"] == "Xeon" and row["cpu_level"] == "x86-64-v4" and row["pinned"] is False
+
+
+def test_harness_pins_openblas_before_pycolmap_loads():
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", machine.PIN_ENV)}
+    code = "import harness, os, pycolmap; print(os.environ.get('OPENBLAS_CORETYPE'))"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    expected = machine.TARGETS[machine.pin_level()][1] if machine.pinned() else "None"
+    assert out.stdout.strip() == expected
+    env["OPENBLAS_CORETYPE"] = "Zen"  # a user's own choice is kept
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "Zen"
+
+
+@pytest.mark.slow
+def test_mitsuba_compiles_for_the_pinned_target():
+    """In a child (the probe may set DRJIT_LIBLLVM_PATH): after harness.variant.mitsuba(), Dr.Jit's
+    LLVM back end compiles for the pinned target; HARNESS_PIN=0 leaves it at the host's."""
+    code = ("from harness.variant import mitsuba, choose_variant; from harness import machine; mitsuba(); "
+            "print(choose_variant(), machine.llvm_target())")
+    env = {k: v for k, v in os.environ.items() if k not in (machine.PIN_ENV, "HARNESS_MITSUBA_VARIANT")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    variant, _, target = out.stdout.strip().partition(" ")
+    if variant != "llvm_ad_rgb":
+        pytest.skip(f"Mitsuba runs {variant} here")
+    name, _, width = machine.llvm_pin_target()
+    assert target == f"{name}/{width}"
+    env[machine.PIN_ENV] = "0"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip().partition(" ")[2] != f"{name}/{width}"
+    if machine.cpu()["level"] == "x86-64-v4":
+        env[machine.PIN_ENV] = "v4"
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        assert out.stdout.strip().partition(" ")[2] == "skylake-avx512/16"
+
+
+def test_sample_chunks_are_powers_of_two_that_fit_a_block(monkeypatch):
+    from harness import rig
+
+    monkeypatch.setattr(machine, "llvm_block_size", lambda: 16384)
+    assert rig.sample_chunks(16, "llvm_ad_rgb") == [16]
+    assert rig.sample_chunks(12, "llvm_ad_rgb") == [8, 4]
+    assert rig.sample_chunks(7, "llvm_ad_rgb") == [4, 2, 1]
+    assert rig.sample_chunks(1, "llvm_ad_rgb") == [1]
+    assert sum(rig.sample_chunks(4095, "llvm_ad_rgb")) == 4095
+    assert rig.sample_chunks(4, "cuda_ad_rgb") == [1, 1, 1, 1], "GPU atomics: one-sample passes"
+    assert rig.sample_chunks(5, "scalar_rgb") == [4, 1]
+    monkeypatch.setattr(machine, "llvm_block_size", lambda: 0)
+    assert rig.sample_chunks(3, "llvm_ad_rgb") == [1, 1, 1], "an unknown block size: passes"
+    monkeypatch.setattr(machine, "llvm_block_size", lambda: 4)
+    assert rig.sample_chunks(16, "llvm_ad_rgb") == [4, 4, 4, 4]
+
+
+def test_sift_device_follows_cuda_and_keys_name_only_a_gpu(monkeypatch):
+    from harness import reconstruct
+    from harness.options import ReconstructionOptions
+    from harness.reconstruct import StageError, _extraction_identity, _matching_identity, device_name
+
+    auto, cpu, cuda = (ReconstructionOptions(device=d) for d in ("auto", "cpu", "cuda"))
+    monkeypatch.setattr(reconstruct, "cuda_available", lambda: False)
+    assert device_name(auto) == device_name(cpu) == "cpu"
+    with pytest.raises(StageError, match="pycolmap-cuda12"):
+        device_name(cuda)
+    cpu_keys = (_extraction_identity(auto), _matching_identity(auto, 0))
+    assert "device" not in cpu_keys[0] and "device" not in cpu_keys[1], "CPU entries keep their old keys"
+    monkeypatch.setattr(reconstruct, "cuda_available", lambda: True)
+    assert device_name(auto) == device_name(cuda) == "cuda" and device_name(cpu) == "cpu"
+    assert _extraction_identity(auto)["device"] == "cuda" and _matching_identity(auto, 0)["device"] == "cuda"
+
+
+def test_cuda_probe_never_raises_on_a_cpu_build():
+    import pycolmap
+
+    from harness.reconstruct import cuda_available
+
+    assert cuda_available() == (bool(getattr(pycolmap, "has_cuda", False)) and pycolmap.get_num_cuda_devices() > 0)
+
+
+def test_sift_on_cuda_without_it_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    from harness import reconstruct
+    from harness.cli import main
+
+    monkeypatch.setattr(reconstruct, "cuda_available", lambda: False)
+    sweep = tmp_path / "gpu.yaml"
+    sweep.write_text("name: gpu\nscene: {type: cuboid}\ncapture: {resolution: [64, 48], angle_step: 90}\n"
+                     "reconstruction: {device: cuda}\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--cache", str(tmp_path / "cache")]) == 2
+    err = capsys.readouterr().err
+    assert "reconstruction.device: 'cuda' needs pycolmap built with CUDA" in err and "Traceback" not in err
+    assert not out.exists() and not (tmp_path / "cache").exists()
+    sweep.write_text(sweep.read_text().replace("cuda", "tpu"))
+    assert main(["sweep", str(sweep), "--out", str(out), "--cache", str(tmp_path / "cache")]) == 2
+    assert "tpu" in capsys.readouterr().err
+
+
+def test_the_cuda_variant_is_probed_first_where_a_driver_is_loaded(monkeypatch):
+    from harness import machine as m
+    from harness import variant
+
+    tried = []
+    monkeypatch.delenv("HARNESS_MITSUBA_VARIANT", raising=False)
+    monkeypatch.setattr(variant, "_probe", lambda v, env: tried.append(v) or v == "llvm_ad_rgb")
+    monkeypatch.setattr(variant, "find_libllvm", lambda: "/usr/lib/libLLVM.so.19")
+    monkeypatch.setenv("DRJIT_LIBLLVM_PATH", os.environ.get("DRJIT_LIBLLVM_PATH", ""))  # restored after
+    monkeypatch.delenv("DRJIT_LIBLLVM_PATH")
+    for gpu, expected in ((True, ["cuda_ad_rgb", "llvm_ad_rgb"]), (False, ["llvm_ad_rgb"])):
+        tried.clear()
+        variant.choose_variant.cache_clear()
+        monkeypatch.setattr(m, "gpu_present", lambda: gpu)
+        assert variant.choose_variant() == "llvm_ad_rgb" and tried == expected
+    tried.clear()
+    variant.choose_variant.cache_clear()
+    monkeypatch.setattr(m, "gpu_present", lambda: True)
+    monkeypatch.setattr(variant, "_probe", lambda v, env: tried.append(v) or v == "cuda_ad_rgb")
+    assert variant.choose_variant() == "cuda_ad_rgb" and tried == ["cuda_ad_rgb"]
+    variant.choose_variant.cache_clear()
+
+
+def test_a_target_that_fails_its_probe_falls_back_to_the_host_then_scalar(monkeypatch):
+    from harness import machine as m
+    from harness import variant
+
+    monkeypatch.delenv("HARNESS_MITSUBA_VARIANT", raising=False)
+    # setenv, not delenv: the fallback writes os.environ itself, and monkeypatch must restore
+    # the variable as it was (a leaked HARNESS_PIN=0 would unpin every later child process).
+    monkeypatch.setenv(m.PIN_ENV, os.environ.get(m.PIN_ENV, "1"))
+    monkeypatch.setattr(m, "gpu_present", lambda: False)
+    monkeypatch.setattr(m, "pinned", lambda: os.environ.get(m.PIN_ENV, "1") != "0")
+    monkeypatch.setattr(variant, "find_libllvm", lambda: "/usr/lib/libLLVM.so.19")
+    monkeypatch.setattr(variant, "_probe", lambda v, env: env.get(m.PIN_ENV) == "0")  # only the host target works
+    variant.choose_variant.cache_clear()
+    assert variant.choose_variant() == "llvm_ad_rgb" and os.environ[m.PIN_ENV] == "0"
+    monkeypatch.setenv(m.PIN_ENV, "1")
+    monkeypatch.setattr(variant, "_probe", lambda v, env: False)
+    variant.choose_variant.cache_clear()
+    assert variant.choose_variant() == "scalar_rgb"
+    variant.choose_variant.cache_clear()
+
+
+def test_no_test_leaves_the_pin_turned_off():
+    """Runs after the fallback test above: the process environment is as it was."""
+    assert os.environ.get("HARNESS_PIN", "1") != "0"
+
+
+@pytest.mark.slow
+def test_a_multi_sample_render_has_the_same_bits_with_any_thread_count():
+    import drjit as dr
+
+    from harness.options import CaptureOptions
+    from harness.rig import Renderer, sample_chunks
+    from harness.subjects import subject_for
+    from harness.subjects.cuboid import CuboidOptions
+
+    renderer = Renderer(subject_for(CuboidOptions()), CaptureOptions(resolution=(96, 72), spp=12))
+    try:
+        if not renderer.mi.variant().startswith("llvm"):
+            pytest.skip(f"Mitsuba runs {renderer.mi.variant()} here")
+        assert sample_chunks(12, renderer.mi.variant()) == [8, 4]
+        scene = renderer.mi.load_dict(renderer.scene_dict(30.0))
+        threads = dr.thread_count()
+        images = []
+        try:
+            for n in (1, 3, threads):
+                dr.set_thread_count(n)
+                images.append(renderer.radiance(scene, 30.0))
+        finally:
+            dr.set_thread_count(threads)
+        assert images[0].std() > 0.01
+        assert all(np.array_equal(images[0], im) for im in images[1:])
+    finally:
+        renderer.close()
