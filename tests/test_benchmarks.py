@@ -51,3 +51,15 @@ def test_dense_benchmark_runs_at_tiny_size():
     for line in ("| SIFT extraction (1 thread) |", "| dense: all (with writing dense.ply) |",
                  "dense stage alone in a child process", "peak resident memory"):
         assert line in proc.stdout, (line, proc.stdout)
+
+
+@pytest.mark.slow
+def test_paper_cell_benchmark_runs_at_tiny_size():
+    proc = subprocess.run([sys.executable, "benchmarks/paper_cell.py", "--resolution", "160", "120", "--views", "2"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    for line in ("| render: radiance passes |", "| render: ground-truth passes |", "| capture: sensor model |",
+                 "| capture: all (sensor model, reading and writing) |", "cache per view: renders",
+                 "peak resident memory"):
+        assert line in proc.stdout, (line, proc.stdout)
+    assert proc.stdout.count("capture only") == 2  # the cuboid and the dragonfly
