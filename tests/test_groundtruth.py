@@ -75,8 +75,9 @@ def test_bad_input_is_refused():
 
 
 @pytest.mark.slow
-def test_a_captures_positions_are_its_renders_file_and_match_the_renderer(tiny_render, tiny_scene, tiny_capture):
-    from harness.capture import load_positions, load_truth, positions_file
+def test_a_captures_positions_are_its_renders_file_and_match_the_renderer(tiny_render, tiny_scene, tiny_capture,
+                                                                         cache_layout):
+    from harness.capture import load_positions, load_truth, positions_file, render_key
     from harness.geometry import Camera
     from harness.layout import render_file
     from harness.rig import Renderer, View
@@ -86,8 +87,7 @@ def test_a_captures_positions_are_its_renders_file_and_match_the_renderer(tiny_r
     cam = Camera(**truth["camera"])
     view = truth["views"][2]
     stored = positions_file(tiny_render.path, view["name"])
-    render_dir = tiny_render.path.parent.parent / "renders"
-    (render,) = [p for p in render_dir.rglob("*.npz") if p.name == render_file(p.parent, view["angle_deg"], ".npz").name]
+    render = render_file(cache_layout.render_dir(render_key(tiny_scene, tiny_capture)), view["angle_deg"], ".npz")
     assert stored.stat().st_ino == render.stat().st_ino, "linked, not stored twice"
     renderer = Renderer(subject_for(tiny_scene), tiny_capture)
     try:
