@@ -208,7 +208,11 @@ def _load(args, path: Path):
 def _check_machine(sweep, opts) -> None:
     """Refuse, before any work, what this machine cannot run: the dense stage's PatchMatch, or
     SIFT on ``reconstruction.device: cuda``, without CUDA (on a Dask cluster the workers'
-    machines decide, not this one)."""
+    machines decide, not this one). A bad ``HARNESS_PIN`` is refused here too, before any folder
+    is written."""
+    from .machine import pin_level
+
+    pin_level()
     if opts.backend == "dask":
         return
     if any(c.config.reconstruction.device == "cuda" for c in sweep.cells):

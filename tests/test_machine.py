@@ -157,6 +157,19 @@ def test_sift_on_cuda_without_it_is_refused_before_any_work(tmp_path, capsys, mo
     assert "tpu" in capsys.readouterr().err
 
 
+def test_a_bad_pin_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    from harness.cli import main
+
+    monkeypatch.setenv(machine.PIN_ENV, "v9")
+    sweep = tmp_path / "pin.yaml"
+    sweep.write_text("name: pin\nscene: {type: cuboid}\ncapture: {resolution: [64, 48], angle_step: 90}\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--cache", str(tmp_path / "cache")]) == 2
+    err = capsys.readouterr().err
+    assert "HARNESS_PIN='v9'" in err and "Traceback" not in err
+    assert not out.exists() and not (tmp_path / "cache").exists()
+
+
 def test_the_cuda_variant_is_probed_first_where_a_driver_is_loaded(monkeypatch):
     from harness import machine as m
     from harness import variant
@@ -188,6 +201,8 @@ def test_a_target_that_fails_its_probe_falls_back_to_the_host_then_scalar(monkey
     # setenv, not delenv: the fallback writes os.environ itself, and monkeypatch must restore
     # the variable as it was (a leaked HARNESS_PIN=0 would unpin every later child process).
     monkeypatch.setenv(m.PIN_ENV, os.environ.get(m.PIN_ENV, "1"))
+    monkeypatch.setenv("DRJIT_LIBLLVM_PATH", os.environ.get("DRJIT_LIBLLVM_PATH", ""))  # restored after
+    monkeypatch.delenv("DRJIT_LIBLLVM_PATH")
     monkeypatch.setattr(m, "gpu_present", lambda: False)
     monkeypatch.setattr(m, "pinned", lambda: os.environ.get(m.PIN_ENV, "1") != "0")
     monkeypatch.setattr(variant, "find_libllvm", lambda: "/usr/lib/libLLVM.so.19")
