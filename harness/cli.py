@@ -215,21 +215,19 @@ def _check_machine(sweep, opts) -> None:
     pin_level()
     if opts.backend == "dask":
         return
+    from . import dense, reconstruct
+
+    needs = []  # (what the sweep asks for, what to use instead, the probe that says it can run)
     if any(c.config.reconstruction.device == "cuda" for c in sweep.cells):
-        from .reconstruct import cuda_available
-
-        if not cuda_available():
-            raise ConfigError([f"{sweep.source}: reconstruction.device: 'cuda' needs pycolmap built with CUDA and a "
-                               f"CUDA device, and this machine has neither (pip install pycolmap-cuda12 replaces "
-                               f"pycolmap); `device: auto` uses one where it can and the CPU elsewhere"])
-    wanted = {c.config.dense.backend for c in sweep.cells if c.config.dense.enabled}
-    if "patchmatch" in wanted:
-        from .dense import patchmatch_available
-
-        if not patchmatch_available():
-            raise ConfigError([f"{sweep.source}: dense.backend: 'patchmatch' needs pycolmap built with CUDA and a "
-                               f"CUDA device, and this machine has neither (pip install pycolmap-cuda12 replaces "
-                               f"pycolmap); `backend: auto` uses PatchMatch where it can and SGBM elsewhere"])
+        needs.append(("reconstruction.device: 'cuda'", "`device: auto` uses one where it can and the CPU elsewhere",
+                      reconstruct.cuda_available))
+    if any(c.config.dense.enabled and c.config.dense.backend == "patchmatch" for c in sweep.cells):
+        needs.append(("dense.backend: 'patchmatch'", "`backend: auto` uses PatchMatch where it can and SGBM elsewhere",
+                      dense.patchmatch_available))
+    for what, instead, available in needs:
+        if not available():
+            raise ConfigError([f"{sweep.source}: {what} needs pycolmap built with CUDA and a CUDA device, and this "
+                               f"machine has neither (pip install pycolmap-cuda12 replaces pycolmap); {instead}"])
 
 
 def cmd_sweep(args) -> int:
