@@ -47,7 +47,7 @@ from .targets import detect_capture, true_corners
 from .subjects import Subject, SubjectOptions, TruthPoints, get_subject, subject_for
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
-SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1", "cos4_falloff", "vignetting",
+SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1", "k2", "p1", "p2", "cos4_falloff", "vignetting",
                "chromatic_aberration", "bayer", "jpeg_quality", "exposure_drift", "white_balance_drift")
 RADIANCE_SCALE = 16384.0  # 16-bit PNG code per unit radiance: headroom for 4x over white
 
@@ -57,10 +57,15 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
     with any change to what it generates), the optics and Mitsuba's version."""
     import mitsuba
 
-    optics = {k: v for k, v in dataclasses.asdict(capture).items() if k not in SENSOR_ONLY}
+    # Options added later are left out at their defaults, so renders made before they existed
+    # keep their keys (see options.opt).
+    optics = {f.name: getattr(capture, f.name) for f in dataclasses.fields(capture)
+              if f.name not in SENSOR_ONLY
+              and not (f.metadata.get("omit_default") and getattr(capture, f.name) == f.default)}
     # A scene without targets or files is keyed as it always was (stable_hash takes a dataclass
-    # inside a dict by its repr, in which targets does not appear), so old renders stay valid.
-    scene_key: Any = scene
+    # inside a dict by its repr, in which targets does not appear), so old renders stay valid;
+    # one whose later options (a material) are set, by its JSON form, which names them.
+    scene_key: Any = hash_form(scene)
     files = getattr(get_subject(scene.type), "path_options", ())
     if getattr(scene, "targets", None) is not None or files:
         scene_key = to_jsonable(scene)
@@ -210,7 +215,7 @@ def load_positions(folder: Path, name: str, cam: Camera) -> np.ndarray:
         if "position" in z.files:
             return z["position"]
         position = groundtruth.decode(z)
-    if cam.k1 != 0:
+    if cam.distorted:
         position = cv2.remap(position, *_distortion_maps(cam), cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
                              borderValue=0)
     return position
@@ -247,7 +252,7 @@ def _distortion_maps(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
     camera: every view of a capture, and every read of its positions, shares them)."""
     u, v = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
     xy_d = np.stack([(u - cam.cx) / cam.f, (v - cam.cy) / cam.f], axis=-1).reshape(-1, 2)
-    xy = undistort(xy_d, cam.k1).reshape(cam.height, cam.width, 2)
+    xy = undistort(xy_d, *cam.coefficients).reshape(cam.height, cam.width, 2)
     map_x = (cam.f * xy[..., 0] + cam.cx - 0.5).astype(np.float32)
     map_y = (cam.f * xy[..., 1] + cam.cy - 0.5).astype(np.float32)
     map_x.setflags(write=False)
@@ -376,7 +381,7 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
     for sub in ("images", "labels", "positions"):
         (folder / sub).mkdir(parents=True, exist_ok=True)
     cam = intrinsics(capture)
-    maps = _distortion_maps(cam) if capture.k1 != 0 else None
+    maps = _distortion_maps(cam) if cam.distorted else None
     views = []
     for i, angle in enumerate(view_angles(capture)):
         radiance, truth = _render_or_heal(layout, scene, capture, renders, angle)
@@ -524,8 +529,8 @@ def _write_exact_model(path: Path, X: np.ndarray, cam: Camera, views: list[dict]
     import pycolmap
 
     rec = pycolmap.Reconstruction()
-    camera = pycolmap.Camera(model="SIMPLE_RADIAL", width=cam.width, height=cam.height,
-                             params=[cam.f, cam.cx, cam.cy, cam.k1], camera_id=1)
+    model, params = cam.colmap()
+    camera = pycolmap.Camera(model=model, width=cam.width, height=cam.height, params=params, camera_id=1)
     rec.add_camera_with_trivial_rig(camera)
     tracks: dict[int, list[tuple[int, int]]] = {}
     for image_id, view in enumerate(views, start=1):

@@ -26,7 +26,7 @@ from . import preprocess as _preprocess
 from .errors import ConfigError
 from .options import (_PYCOLMAP_SECTIONS, MAX_SEED, CaptureOptions, CellConfig, DenseOptions, MeasurementOptions, PreprocessStep,
                       ReconstructionOptions, Spec, config_hash)
-from .subjects import SubjectError, get_subject, other_subjects_with
+from .subjects import SubjectError, SubjectOptions, get_subject, other_subjects_with
 from .subjects import accepted as accepted_subjects
 
 __all__ = ["ConfigError", "load_sweep", "parse_sweep", "Limits"]
@@ -40,6 +40,8 @@ MAX_DOCUMENT_DEPTH = 32
 MAX_PIXELS = 8192 * 8192
 #: The shipped scene presets (the project's top-level scenes/ folder).
 SCENES_DIR = Path(__file__).resolve().parents[1] / "scenes"
+#: The shipped rig presets (``rig: paper`` reads rigs/paper.yaml).
+RIGS_DIR = SCENES_DIR.parent / "rigs"
 
 
 @dataclass(frozen=True)
@@ -127,7 +129,11 @@ _SECTION_CLASSES = {
     "measurement": MeasurementOptions,
     "dense": DenseOptions,
 }
-_TOP_KEYS = ("name", "scene", "capture", "preprocess", "reconstruction", "dense", "measurement", "seeds", "zip")
+_TOP_KEYS = ("name", "rig", "scene", "capture", "preprocess", "reconstruction", "dense", "measurement", "seeds", "zip")
+#: What a rig file holds (see :meth:`_Parser.rig`).
+_RIG_KEYS = ("description", "capture", "scene", "subjects")
+#: Pairs of capture options of which a sweep sets one: the second replaces the first.
+_LENS_PAIRS = (("fov_deg", "focal_length_mm"), ("aperture_mm", "f_number"))
 
 
 class _Parser:
@@ -137,6 +143,8 @@ class _Parser:
         self.scenes: dict[str, dict] = {}  # a list of scenes, by label
         self.problems: list[str] = []
         self.axes: list[Axis] = []
+        #: The rig the sweep names: its name, file, and options (see :meth:`rig`).
+        self.rig_name, self.rig_path, self.rig_doc = "clean", "", {}
 
     def problem(self, path: str, message: str) -> None:
         self.problems.append(f"{self.source}: {path}: {message}")
@@ -243,6 +251,13 @@ class _Parser:
         except SubjectError as exc:
             self.problem("scene.type", str(exc) + (f" (set in {origin['type']})" if "type" in origin else ""))
             return {}, merged
+        if cls.rendered:
+            # The rig's finish of the subject (its material, the cuboid printed) over the scene
+            # file, beneath what the sweep sets itself.
+            finish = {**self.rig_doc.get("scene", {}), **self.rig_doc.get("subjects", {}).get(cls.name, {})}
+            for key, value in finish.items():
+                if key not in raw:
+                    merged[key], origin[key] = value, self.rig_path
         out = self.section(cls.Options, merged, "scene", origin, subject=cls.name or str(kind))
         for key in getattr(cls, "path_options", ()):  # files a subject reads, relative to the sweep file
             if isinstance(out.get(key), str) and out[key]:
@@ -311,6 +326,63 @@ class _Parser:
         self.problem(path, f"{_show(raw)} is not accepted; expected the path of a targets file or its mapping "
                            f"(dictionary, markers, bars, reference)")
         return None
+
+    def rig(self, ref: Any, base: Path | None) -> None:
+        """Read the rig preset ``ref`` names (``rig: paper``: rigs/paper.yaml, or a path): its
+        ``capture:`` options, its ``scene:`` options every subject has (a material) and its
+        ``subjects:`` options by subject type (``cuboid: {texture: printed}``). A sweep's own
+        ``capture:`` and ``scene:`` keys override the rig's, and the rig's override its scene
+        file's. Without ``rig:`` a sweep is ``clean``: today's rig, every option at its default."""
+        if ref is None or ref == "clean":
+            found = find_preset("clean", base, RIGS_DIR)
+        elif isinstance(ref, str) and re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_./-]{0,199}", ref):
+            found = find_preset(ref, base, RIGS_DIR)
+        else:
+            hint = "; a rig cannot be swept: run one sweep per rig" if isinstance(ref, list) else ""
+            self.problem("rig", f"{_show(ref)} is not accepted; expected a rig's name (clean, paper) or the path "
+                                f"of a rig file{hint}")
+            return
+        if found is None:
+            if ref is None:
+                return  # no clean.yaml shipped: the defaults are the clean rig
+            shipped = sorted(q.stem for q in RIGS_DIR.glob("*.yaml")) if RIGS_DIR.is_dir() else []
+            self.problem("rig", f"{_show(ref)}: no such rig (looked beside the sweep file, in the current folder "
+                                f"and in {RIGS_DIR}); shipped rigs: {', '.join(shipped) or 'none'}")
+            return
+        try:
+            doc = read_yaml_file(found, "a rig file")
+        except ConfigError as exc:
+            self.problems.extend(f"{self.source}: rig: {m}" for m in exc.problems)
+            return
+        where = f"rig {found}"
+        if doc is None:
+            doc = {}
+        if not isinstance(doc, dict):
+            self.problem("rig", f"{found}: expected a mapping with {', '.join(_RIG_KEYS)}")
+            return
+        for key in doc:
+            if key not in _RIG_KEYS:
+                self.problem("rig", f"{found}: unknown key {_show(key)}; accepted: {', '.join(_RIG_KEYS)}")
+        out = {}
+        for key in ("capture", "scene"):
+            section = doc.get(key) or {}
+            if not isinstance(section, dict):
+                self.problem("rig", f"{found}: {key}: expected a mapping of options")
+                continue
+            out[key] = section
+        common = {f.name for f in dataclasses.fields(SubjectOptions)}
+        for key in out.get("scene", {}):
+            if key not in common or key == "type":
+                self.problem("rig", f"{found}: scene.{key}: a rig's scene: holds options every subject has "
+                                    f"({', '.join(sorted(common - {'type'}))}); put a subject's own under "
+                                    f"subjects: {{<type>: {{{key}: ...}}}}")
+        subjects = doc.get("subjects") or {}
+        if not isinstance(subjects, dict) or not all(isinstance(v, dict) for v in subjects.values()):
+            self.problem("rig", f"{found}: subjects: expected a mapping of subject type to its options")
+            subjects = {}
+        out["subjects"] = subjects
+        name = found.stem if found.parent == RIGS_DIR else str(found)
+        self.rig_name, self.rig_path, self.rig_doc = name, where, out
 
     def preset(self, ref: Any, base: Path | None) -> tuple[dict, str] | None:
         """A scene file's options and the path it was read from; None (a problem) if it fails."""
@@ -665,16 +737,28 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
         p.problem("name", f"{_show(name)} is not accepted; expected a name of up to 100 letters, digits, "
                           f"'_', '.', '-'")
     tree: dict[str, Any] = {}
+    p.rig(document.get("rig"), base)
     raw_scene = document.get("scene")
     if isinstance(raw_scene, list) and raw_scene:
         tree["scene"], expanded = _scene_list(p, raw_scene, base)
     else:
         tree["scene"], expanded = p.scene(raw_scene, base)
+    raw_capture = document.get("capture")
+    capture_origin = {}
+    photographed = "type" in tree["scene"] and not get_subject(tree["scene"]["type"]).rendered
+    if photographed and p.rig_name != "clean":
+        p.problem("rig", f"{_show(document.get('rig'))}: photographs are not rendered, and a rig describes a "
+                         f"rendered set-up (remove rig:)")
+    elif p.rig_doc.get("capture") and isinstance(raw_capture, (dict, type(None))):
+        capture_origin = {k: p.rig_path for k in p.rig_doc["capture"] if k not in (raw_capture or {})}
+        raw_capture = {**p.rig_doc["capture"], **(raw_capture or {})}
+        document = {**document, "capture": raw_capture}  # the saved sweep stands on its own
     for key, cls in _SECTION_CLASSES.items():
         raw = document.get(key)
         if key == "dense" and isinstance(raw, (bool, list)):  # ``dense: true`` (or a list: an axis)
             raw = {"enabled": raw}
-        tree[key] = p.section(cls, raw, key)
+        tree[key] = p.section(cls, raw, key, capture_origin if key == "capture" else None)
+    _check_lens(p, raw_capture, capture_origin)
     tree["preprocess"] = p.preprocess(document.get("preprocess"))
     _check_reference(p, tree)
     _check_photographed(p, tree, document.get("capture"))
@@ -707,6 +791,7 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
                            f"limit of {limits.max_cells}; make it smaller, zip axes that vary together, or "
                            f"raise the limit with --max-cells {n_cells}"])
 
+    tree["rig"] = p.rig_name
     cells = _expand(name, tree, tuple(p.axes), groups, seeds, p.scenes)
     for scene in dict.fromkeys(c.config.scene for c in cells):  # combinations only the subject knows
         cls = get_subject(scene.type)
@@ -769,6 +854,22 @@ def _scene_list(p: _Parser, raw: list, base: Path | None) -> tuple[Any, list]:
     p.axes.insert(0, Axis("scene", tuple(labels)))
     p.scenes = scenes
     return scenes[labels[0]], expanded
+
+
+def _check_lens(p: _Parser, capture: Any, origin: dict[str, str]) -> None:
+    """The lens is given one way: a field of view or a focal length, an aperture or an f-number
+    (which needs the focal length)."""
+    if not isinstance(capture, dict):
+        return
+    where = lambda key: f" (set in {origin[key]})" if key in origin else ""  # noqa: E731
+    for old, new in _LENS_PAIRS:
+        if old in capture and new in capture and capture[new] is not None:
+            p.problem(f"capture.{old}", f"{_show(capture[old])}{where(old)} conflicts with {new} "
+                                        f"{_show(capture[new])}{where(new)}, which sets it; give one of the two "
+                                        f"({new}: null gives {old} back)")
+    if capture.get("f_number") is not None and capture.get("focal_length_mm") is None:
+        p.problem("capture.f_number", f"{_show(capture['f_number'])}{where('f_number')} needs the lens's "
+                                      f"focal_length_mm (the aperture is focal length / f-number)")
 
 
 def _check_photographed(p: _Parser, tree: dict, capture: Any) -> None:
@@ -925,6 +1026,7 @@ def _build(name: str, tree: dict, seed: int, scenes: dict | None = None) -> Cell
         measurement=MeasurementOptions(**tree["measurement"]),
         dense=DenseOptions(**tree["dense"]),
         seed=seed,
+        rig=tree.get("rig", "clean"),
     )
 
 

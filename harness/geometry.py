@@ -2,7 +2,9 @@
 
 Conventions are COLMAP's: ``cam_from_world`` maps object-frame points into an OpenCV camera
 (x right, y down, z forward); pixel (0, 0) is the corner of the top-left pixel, whose centre is
-(0.5, 0.5); SIMPLE_RADIAL distortion is ``x_d = x_u (1 + k1 |x_u|^2)`` in normalised coordinates.
+(0.5, 0.5). Distortion is OpenCV's (COLMAP's ``OPENCV`` model) in normalised coordinates:
+``x_d = x (1 + k1 r^2 + k2 r^4) + [2 p1 x y + p2 (r^2 + 2 x^2), p1 (r^2 + 2 y^2) + 2 p2 x y]``;
+with k2 = p1 = p2 = 0 it is SIMPLE_RADIAL's ``x_d = x (1 + k1 r^2)``.
 """
 
 from __future__ import annotations
@@ -15,7 +17,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Camera:
-    """A SIMPLE_RADIAL camera: focal length f, principal point (cx, cy), distortion k1."""
+    """A camera with one focal length f, principal point (cx, cy) and OpenCV's distortion
+    (k1, k2, p1, p2); COLMAP's SIMPLE_RADIAL where only k1 is set, else its OPENCV model."""
 
     width: int
     height: int
@@ -23,17 +26,36 @@ class Camera:
     cx: float
     cy: float
     k1: float = 0.0
+    k2: float = 0.0
+    p1: float = 0.0
+    p2: float = 0.0
 
     @staticmethod
-    def from_fov(width: int, height: int, fov_x_deg: float, k1: float = 0.0) -> "Camera":
+    def from_fov(width: int, height: int, fov_x_deg: float, k1: float = 0.0, k2: float = 0.0,
+                 p1: float = 0.0, p2: float = 0.0) -> "Camera":
         f = 0.5 * width / math.tan(math.radians(fov_x_deg) / 2.0)
-        return Camera(width, height, f, width / 2.0, height / 2.0, k1)
+        return Camera(width, height, f, width / 2.0, height / 2.0, k1, k2, p1, p2)
+
+    @property
+    def coefficients(self) -> tuple[float, float, float, float]:
+        return self.k1, self.k2, self.p1, self.p2
+
+    @property
+    def distorted(self) -> bool:
+        return any(self.coefficients)
+
+    def colmap(self) -> tuple[str, list[float]]:
+        """COLMAP's model and parameters for this camera: SIMPLE_RADIAL where it has only k1,
+        else OPENCV (fx = fy = f)."""
+        if self.k2 == self.p1 == self.p2 == 0:
+            return "SIMPLE_RADIAL", [self.f, self.cx, self.cy, self.k1]
+        return "OPENCV", [self.f, self.f, self.cx, self.cy, *self.coefficients]
 
     def scaled(self, sx: float, sy: float | None = None) -> "Camera":
         """The same lens on an image resized by ``sx`` (and ``sy``) in each direction."""
         sy = sx if sy is None else sy
         return Camera(round(self.width * sx), round(self.height * sy), self.f * sx,
-                      self.cx * sx, self.cy * sy, self.k1)
+                      self.cx * sx, self.cy * sy, *self.coefficients)
 
 
 def rotation_z(deg: float) -> np.ndarray:
@@ -54,18 +76,32 @@ def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> tuple[np
     return R, -R @ eye
 
 
-def distort(xy: np.ndarray, k1: float) -> np.ndarray:
-    """Apply SIMPLE_RADIAL distortion to normalised coordinates ``(N, 2)``."""
+def _tangential(xy: np.ndarray, r2: np.ndarray, p1: float, p2: float) -> np.ndarray:
+    x, y = xy[..., :1], xy[..., 1:2]
+    return np.concatenate([2 * p1 * x * y + p2 * (r2 + 2 * x * x), p1 * (r2 + 2 * y * y) + 2 * p2 * x * y],
+                          axis=-1)
+
+
+def distort(xy: np.ndarray, k1: float, k2: float = 0.0, p1: float = 0.0, p2: float = 0.0) -> np.ndarray:
+    """Apply OpenCV's distortion (radial k1, k2; tangential p1, p2) to normalised coordinates
+    ``(..., 2)``; with k1 alone, SIMPLE_RADIAL's."""
     r2 = np.sum(xy * xy, axis=-1, keepdims=True)
-    return xy * (1.0 + k1 * r2)
+    out = xy * (1.0 + r2 * (k1 + k2 * r2))
+    if p1 or p2:
+        out = out + _tangential(xy, r2, p1, p2)
+    return out
 
 
-def undistort(xy_d: np.ndarray, k1: float, iterations: int = 20) -> np.ndarray:
-    """Invert :func:`distort` by fixed-point iteration (converges for |k1| r^2 < 1/3)."""
+def undistort(xy_d: np.ndarray, k1: float, k2: float = 0.0, p1: float = 0.0, p2: float = 0.0,
+              iterations: int = 20) -> np.ndarray:
+    """Invert :func:`distort` by fixed-point iteration, as OpenCV's undistortPoints does
+    (converges where the distortion is a contraction: |k1| r^2 < 1/3 for k1 alone)."""
+    xy_d = np.asarray(xy_d, float)
     xy = np.array(xy_d, float, copy=True)
     for _ in range(iterations):
         r2 = np.sum(xy * xy, axis=-1, keepdims=True)
-        xy = xy_d / (1.0 + k1 * r2)
+        shift = _tangential(xy, r2, p1, p2) if (p1 or p2) else 0.0
+        xy = (xy_d - shift) / (1.0 + r2 * (k1 + k2 * r2))
     return xy
 
 
@@ -75,7 +111,7 @@ def project(cam: Camera, R: np.ndarray, t: np.ndarray, X: np.ndarray) -> tuple[n
     z = Xc[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         xy = Xc[:, :2] / z[:, None]
-    xy = distort(xy, cam.k1)
+    xy = distort(xy, *cam.coefficients)
     return np.stack([cam.f * xy[:, 0] + cam.cx, cam.f * xy[:, 1] + cam.cy], axis=1), z
 
 

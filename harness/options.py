@@ -18,7 +18,7 @@ from typing import Any, Callable
 #: Seeds are 32-bit for COLMAP's random generator.
 MAX_SEED = 2**31 - 1
 #: Surface patterns a subject or the turntable can carry (see harness.subjects.textures).
-TEXTURES = ("speckle", "noise", "plain")
+TEXTURES = ("speckle", "noise", "plain", "printed")
 
 def _num(x: float) -> str:
     """A bound as a person writes it: 2147483647 and 1000000, not 2.14748e+09 and 1e+06."""
@@ -183,6 +183,55 @@ class CaptureOptions:
     exposure_drift: float = opt(0.0, Spec(float, lo=0.0, hi=0.5), omit_default=True)
     #: White-balance drift: each view's red and blue gains drawn in [1 - d, 1 + d] (seeded).
     white_balance_drift: float = opt(0.0, Spec(float, lo=0.0, hi=0.5), omit_default=True)
+    # The lens as optics (issue 13): with ``focal_length_mm`` the field of view follows from it
+    # and the sensor's width, and with ``f_number`` the aperture (so depth of field follows from
+    # the optics). Each replaces its counterpart above; a sweep may not set both of a pair.
+    #: Focal length of the lens, mm; null keeps ``fov_deg``.
+    focal_length_mm: float | None = opt(None, Spec(float, lo=1.0, hi=2000.0, optional=True), omit_default=True)
+    #: Width of the sensor's active area, mm (a 1/2-inch 3-megapixel sensor: 6.4 mm).
+    sensor_width_mm: float = opt(6.4, Spec(float, lo=1.0, hi=100.0), omit_default=True)
+    #: f-number of the lens: the entrance pupil is focal length / f-number across; null keeps
+    #: ``aperture_mm``. Needs ``focal_length_mm``.
+    f_number: float | None = opt(None, Spec(float, lo=0.5, hi=128.0, optional=True), omit_default=True)
+    #: Radial distortion beyond k1, and tangential (decentring) distortion: OpenCV's k2, p1, p2,
+    #: which COLMAP's ``OPENCV`` camera model can represent and ``SIMPLE_RADIAL`` cannot.
+    k2: float = opt(0.0, Spec(float, lo=-0.5, hi=0.5), omit_default=True)
+    p1: float = opt(0.0, Spec(float, lo=-0.05, hi=0.05), omit_default=True)
+    p2: float = opt(0.0, Spec(float, lo=-0.05, hi=0.05), omit_default=True)
+    #: Exposure time, seconds; with ``turntable_dps`` it blurs each view by the angle the table
+    #: turns while the shutter is open (continuous-rotation capture).
+    shutter_s: float = opt(0.0, Spec(float, lo=0.0, hi=10.0), omit_default=True)
+    #: Speed of the turntable during the exposure, degrees per second; 0 stops it for each view.
+    turntable_dps: float = opt(0.0, Spec(float, lo=0.0, hi=360.0), omit_default=True)
+    #: Two soft boxes fixed on the rig, left and right of the camera, as product rigs use (their
+    #: shading and cast shadows move over the subject as it turns): radiance, relative to the
+    #: level that lights a white face head-on as the lamp at the lens does; 0 is none.
+    softboxes: float = opt(0.0, Spec(float, lo=0.0, hi=10.0), omit_default=True)
+    #: The lamp just above the lens, relative to its default power; 0 turns it off.
+    lamp: float = opt(1.0, Spec(float, lo=0.0, hi=10.0), omit_default=True)
+    #: Samples of the soft boxes per pixel sample (their penumbras and highlights are
+    #: integrated by emitter sampling; more samples, less grain).
+    light_samples: int = opt(4, Spec(int, lo=1, hi=64), omit_default=True)
+
+    @property
+    def fov_x_deg(self) -> float:
+        """Horizontal field of view: from the focal length and sensor width where given."""
+        if self.focal_length_mm is None:
+            return self.fov_deg
+        return math.degrees(2.0 * math.atan(self.sensor_width_mm / (2.0 * self.focal_length_mm)))
+
+    @property
+    def aperture_radius_mm(self) -> float:
+        """Radius of the thin lens's aperture: half the entrance pupil, f / (2 N), where an
+        f-number is given; else ``aperture_mm``. 0 is a pinhole."""
+        if self.f_number is not None and self.focal_length_mm is not None:
+            return self.focal_length_mm / (2.0 * self.f_number)
+        return self.aperture_mm
+
+    @property
+    def motion_blur_deg(self) -> float:
+        """The angle the turntable turns while the shutter is open."""
+        return self.shutter_s * self.turntable_dps
 
     @property
     def n_views(self) -> int:
@@ -298,6 +347,9 @@ class CellConfig:
     seed: int
     #: Left out of the hash while off, so results made before the dense stage keep their keys.
     dense: DenseOptions = field(default=DenseOptions(), metadata={"omit_default": True})
+    #: The rig preset the sweep named (``rigs/<name>.yaml``; its options are in ``capture`` and
+    #: ``scene``); left out of the hash as ``clean``, today's rig, so older results keep their keys.
+    rig: str = field(default="clean", metadata={"omit_default": True})
 
     def to_dict(self) -> dict:
         return to_jsonable(self)

@@ -33,7 +33,7 @@ def base_row(cell: Cell) -> dict:
     row: dict = {"cell_id": cell.cell_id, "config_hash": config_hash(c), "seed": c.seed}
     for path, value in cell.axis_values:
         row[axis_column(path)] = list(value) if isinstance(value, tuple) else value
-    row.update({"angle_step": c.capture.angle_step, "n_views": c.capture.n_views,
+    row.update({"rig": c.rig, "angle_step": c.capture.angle_step, "n_views": c.capture.n_views,
                 "preprocess": describe_steps(c.preprocess), "matcher": c.reconstruction.matcher,
                 "num_threads": c.reconstruction.num_threads,
                 "status": "ok", "failure_stage": "", "failure_reason": "", "failure_kind": ""})

@@ -52,7 +52,49 @@ def camera_pose(subject: Subject, capture: CaptureOptions, angle_deg: float):
 
 def intrinsics(capture: CaptureOptions) -> Camera:
     w, h = capture.resolution
-    return Camera.from_fov(w, h, capture.fov_deg, capture.k1)
+    return Camera.from_fov(w, h, capture.fov_x_deg, capture.k1, capture.k2, capture.p1, capture.p2)
+
+
+#: Motion blur: the most an image point moves between two sub-frames of an exposure, pixels.
+MOTION_STEP_PX = 0.5
+#: Where the two soft boxes stand in the rig frame: azimuth either side of the camera, elevation
+#: above the subject's mid-height (degrees), their horizontal distance as a fraction of the way
+#: to the side walls, and their side as a fraction of their distance.
+SOFTBOX_AZIMUTH_DEG, SOFTBOX_ELEVATION_DEG, SOFTBOX_WALL_FRACTION, SOFTBOX_SIZE = 50.0, 35.0, 0.8, 0.6
+#: The lamp's irradiance on a face it lights head-on (its intensity / distance^2).
+LAMP_IRRADIANCE = 2.5
+
+
+def softboxes(target: np.ndarray, wall_mm: float, level: float) -> dict[str, dict]:
+    """The rig's two soft boxes (rig frame, angle 0): square area emitters left and right of the
+    camera, inside the backdrop's side walls, facing the subject; ``level`` 1 gives each about
+    the irradiance the lamp gives a face it lights head-on (radiance x solid angle)."""
+    a, e = math.radians(SOFTBOX_AZIMUTH_DEG), math.radians(SOFTBOX_ELEVATION_DEG)
+    r_h = SOFTBOX_WALL_FRACTION * wall_mm / math.sin(a)
+    r = r_h / math.cos(e)
+    side = SOFTBOX_SIZE * r
+    radiance = level * LAMP_IRRADIANCE * r * r / (side * side)
+    out = {}
+    for name, sign in (("softbox_left", -1.0), ("softbox_right", 1.0)):
+        centre = target + np.array([sign * r_h * math.sin(a), -r_h * math.cos(a), r * math.sin(e)])
+        normal = (target - centre) / np.linalg.norm(target - centre)
+        u = np.cross([0.0, 0.0, 1.0], normal)
+        u /= np.linalg.norm(u)
+        v = np.cross(normal, u)
+        out[name] = {"matrix": _rect(centre, u * side / 2, v * side / 2, normal), "radiance": radiance}
+    return out
+
+
+def plastic(bsdf: dict, roughness: float) -> dict:
+    """``bsdf`` with every diffuse in it (inside two-sided and normal-map wrappers too) made a
+    rough plastic of the same diffuse albedo: a dielectric coat (GGX, ``roughness`` its alpha,
+    the index of PLA and acrylic) whose highlights move over the surface as it turns."""
+    if bsdf.get("type") == "diffuse":
+        out = {"type": "roughplastic", "distribution": "ggx", "alpha": roughness, "int_ior": 1.49}
+        if "reflectance" in bsdf:
+            out["diffuse_reflectance"] = bsdf["reflectance"]
+        return out
+    return {k: plastic(v, roughness) if k == "bsdf" and isinstance(v, dict) else v for k, v in bsdf.items()}
 
 
 def _disc_obj(path: Path, radius: float, segments: int = 96) -> None:
@@ -111,9 +153,12 @@ class Renderer:
         self._tmp = tempfile.TemporaryDirectory(prefix="harness-scene-")
         o = subject.options
         rng = np.random.default_rng(o.texture_seed)
-        px_per_mm = max(6.0, 4.0 / o.texture_scale_mm)
+        px_per_mm = max(6.0, 4.0 / o.texture_scale_mm, subject.texture_px_per_mm())
         # The subject draws its patterns first, then the turntable's comes from the same generator.
         self._shapes = subject.shapes(ShapeContext(self.mi, self._bitmap, Path(self._tmp.name), rng, px_per_mm))
+        if getattr(o, "material", "diffuse") == "plastic":  # the subject's own surfaces, not its targets
+            self._shapes = {k: dict(v, bsdf=plastic(v["bsdf"], o.roughness)) if "bsdf" in v else v
+                            for k, v in self._shapes.items()}
         self._opacity = subject.opacity()
         self._radius = subject.disc_radius_mm()
         n = min(2048, int(2 * self._radius * px_per_mm))
@@ -164,9 +209,14 @@ class Renderer:
         """
         return self.subject.render(View(self, angle_deg))
 
-    def scene_dict(self, angle_deg: float, omit: tuple[str, ...] = ()) -> dict:
-        """The Mitsuba scene dict of one angle: the rig, then the subject's shapes but those
-        whose ids start with one of ``omit``."""
+    def light_groups(self) -> list[tuple[str, ...]]:
+        """The rig's lights, in the groups rendered apart (see :meth:`radiance`)."""
+        c = self.capture
+        return ([("lamp",)] if c.lamp > 0 else []) + ([("softbox_left",), ("softbox_right",)] if c.softboxes > 0 else [])
+
+    def scene_dict(self, angle_deg: float, omit: tuple[str, ...] = (), lights: tuple[str, ...] | None = None) -> dict:
+        """The Mitsuba scene dict of one angle: the rig with its ``lights`` (all by default),
+        then the subject's shapes but those whose ids start with one of ``omit``."""
         c = self.capture
         w, h = c.resolution
         R, t = camera_pose(self.subject, c, angle_deg)
@@ -177,19 +227,19 @@ class Renderer:
         film = {"type": "hdrfilm", "width": w, "height": h, "pixel_format": "rgb",
                 # Box: each sample lands in one pixel only (see radiance on determinism).
                 "rfilter": {"type": "box"}}
-        if c.aperture_mm > 0:
+        if c.aperture_radius_mm > 0:
             focus = c.focus_mm if c.focus_mm is not None else c.distance_mm
-            sensor = {"type": "thinlens", "aperture_radius": c.aperture_mm,
+            sensor = {"type": "thinlens", "aperture_radius": c.aperture_radius_mm,
                       "focus_distance": focus}
         else:
             sensor = {"type": "perspective"}
-        sensor.update({"fov": c.fov_deg, "fov_axis": "x", "to_world": to_world,
+        sensor.update({"fov": c.fov_x_deg, "fov_axis": "x", "to_world": to_world,
                        "near_clip": 1.0, "far_clip": 1e5, "film": film,
                        # A different sampler seed per view: with one seed, the Monte Carlo noise on the
                        # static backdrop repeats exactly and matches as a stationary watermark.
                        "sampler": {"type": "independent", "sample_count": c.spp,
                                    "seed": int(round(angle_deg * 1000)) % 2**31}})
-        aov_sensor = {"type": "perspective", "fov": c.fov_deg, "fov_axis": "x",
+        aov_sensor = {"type": "perspective", "fov": c.fov_x_deg, "fov_axis": "x",
                       "to_world": to_world, "near_clip": 1.0, "far_clip": 1e5,
                       "film": {"type": "hdrfilm", "width": w, "height": h,
                                "rfilter": {"type": "box"}},
@@ -198,7 +248,7 @@ class Renderer:
         wall = 2.5 * self._radius
         # The table top and walls fill the view behind the subject with margin at any field of view.
         big = max(BACKDROP_MM + 2.0 * c.distance_mm,
-                  2.0 * math.tan(math.radians(c.fov_deg) / 2) * (c.distance_mm + 2 * wall))
+                  2.0 * math.tan(math.radians(c.fov_x_deg) / 2) * (c.distance_mm + 2 * wall))
         white = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.85, 0.85, 0.85]}}
         X, Y, Z = np.eye(3)
         d = {
@@ -220,18 +270,34 @@ class Renderer:
                 _rig_matrix(angle_deg, _rect([-wall, 0, big / 2 - TABLE_DEPTH_MM], Y * big, Z * big / 2, X)))},
             "right": {"type": "rectangle", "bsdf": white, "to_world": self.mi.ScalarTransform4f(
                 _rig_matrix(angle_deg, _rect([wall, 0, big / 2 - TABLE_DEPTH_MM], -Y * big, Z * big / 2, -X)))},
-            # Light: one point lamp just above the lens, as a ring light on a macro rig.
-            # A single lamp is sampled exactly, so the render carries no Monte Carlo noise
-            # (with several lamps or an environment, Mitsuba picks one per sample and partial
-            # shadowing turns into grain that would swamp the sensor model); and every face
-            # the camera sees is lit.
-            "lamp": {"type": "point", "position": (-R.T @ t + np.array([0.0, 0.0, 0.08 * c.distance_mm])).tolist(),
-                     "intensity": {"type": "rgb", "value": [2.5 * c.distance_mm ** 2] * 3}},
         }
+        lights = tuple(k for g in self.light_groups() for k in g) if lights is None else lights
+        if "lamp" in lights:
+            # One point lamp just above the lens, as a ring light on a macro rig. A single lamp
+            # is sampled exactly, so its render carries no Monte Carlo noise (with several
+            # lights Mitsuba picks one per sample, and partial shadowing turns into grain that
+            # would swamp the sensor model: see radiance); and every face the camera sees is lit.
+            d["lamp"] = {"type": "point",
+                         "position": (-R.T @ t + np.array([0.0, 0.0, 0.08 * c.distance_mm])).tolist(),
+                         "intensity": {"type": "rgb", "value": [c.lamp * LAMP_IRRADIANCE * c.distance_mm ** 2] * 3}}
+        boxes = [k for k in lights if k.startswith("softbox")]
+        if boxes:
+            for name, box in softboxes(self.subject.look_at_mm(), wall, c.softboxes).items():
+                if name in boxes:
+                    d[name] = {"type": "rectangle", "to_world": self.mi.ScalarTransform4f(_rig_matrix(angle_deg, box["matrix"])),
+                               "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [box["radiance"]] * 3}}}
+            # An area light is integrated by sampling points on it, several per camera sample,
+            # stratified across the pixel's samples (multi-jittered). Its grain, measured on the
+            # backdrop at 480 x 360, 16 spp, soft boxes 0.6, against a 512-spp reference: 0.30 %
+            # of full scale rms with 4 light samples (0.21 % with 8, at twice the cost; 0.45 %
+            # with independent sampling), against the sensor's 1 % read noise. Both boxes in one
+            # render would pick one per sample: 0.70 %, so each has its own (see radiance).
+            d["integrator"] = {"type": "direct", "emitter_samples": c.light_samples, "bsdf_samples": 1}
+            d["sensor"]["sampler"] = dict(d["sensor"]["sampler"], type="multijitter")
         d.update({k: v for k, v in self._shapes.items() if not any(k.startswith(o) for o in omit)})
         return d
 
-    def radiance(self, scene, angle_deg: float) -> np.ndarray:
+    def radiance(self, scene, angle_deg: float, omit: tuple[str, ...] = ()) -> np.ndarray:
         """The camera's radiance at ``spp`` samples per pixel, reproducible to the bit.
 
         A multi-sample render accumulates each pixel's samples with atomic adds, in an order that
@@ -243,15 +309,44 @@ class Renderer:
         digits (16 as one call, 12 as 8 + 4), each chunk from its own seed, combined in a fixed
         order; elsewhere (CUDA, an unknown block size) as one-sample passes (box filter: no two
         samples of a pass meet in a pixel).
+
+        With several lights (the lamp and the soft boxes) each is rendered apart and the
+        renders summed: light is additive, and one light per render is sampled without the
+        grain of picking a light per sample. With motion blur the exposure is split into
+        sub-frames at the angles the table passes (:meth:`exposure_frames`), the samples shared
+        between them. ``scene`` is the loaded scene of ``angle_deg`` without the shapes
+        ``omit`` names; it is rendered as it is where neither applies.
         """
         mi = self.mi
         base = int(round(angle_deg * 1000)) % 2**20 * 1024
-        total = None
-        for k, n in enumerate(sample_chunks(self.capture.spp, mi.variant())):
-            img = np.array(mi.render(scene, sensor=scene.sensors()[0], spp=n, seed=base + k), dtype=np.float64)
-            img = img[..., :3] * n
-            total = img if total is None else total + img
+        frames = self.exposure_frames(angle_deg)
+        groups = self.light_groups()
+        simple = len(frames) == 1 and len(groups) <= 1
+        total, calls = None, 0
+        for frame_angle, samples in frames:
+            for group in ([None] if simple else groups):
+                loaded = scene if group is None else mi.load_dict(self.scene_dict(frame_angle, omit, group))
+                for n in sample_chunks(samples, mi.variant()):
+                    img = np.array(mi.render(loaded, sensor=loaded.sensors()[0], spp=n, seed=base + calls),
+                                   dtype=np.float64)[..., :3] * n
+                    total = img if total is None else total + img
+                    calls += 1
         return (total / self.capture.spp).astype(np.float32)
+
+    def exposure_frames(self, angle_deg: float) -> list[tuple[float, int]]:
+        """``(angle, samples)`` of each sub-frame of the exposure: the nominal angle with every
+        sample when the table stands still; with motion blur, sub-frames spread evenly over the
+        angle turned while the shutter is open (centred on the nominal angle, where the ground
+        truth is), as many as keep the subject's outer edge within ``MOTION_STEP_PX`` between
+        two of them, up to one per sample (a longer blur needs more samples to stay smooth)."""
+        c = self.capture
+        blur = c.motion_blur_deg
+        if blur <= 0:
+            return [(angle_deg, c.spp)]
+        reach = self._radius  # the disc's rim is the fastest point that turns
+        px = intrinsics(c).f * reach * math.radians(blur) / max(c.distance_mm - reach, 1e-6)
+        k = int(min(c.spp, max(1, math.ceil(px / MOTION_STEP_PX))))
+        return [(angle_deg + blur * ((j + 0.5) / k - 0.5), c.spp // k + (j < c.spp % k)) for j in range(k)]
 
     def labelled(self, angle_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, part labels and opacity at every pixel centre of one angle, exactly.
@@ -324,6 +419,7 @@ class View:
     def __init__(self, renderer: Renderer, angle_deg: float):
         self.renderer = renderer
         self.angle_deg = angle_deg
+        self._omitted: dict[int, tuple] = {}
 
     @property
     def part_ids(self) -> dict[str, int]:
@@ -331,11 +427,15 @@ class View:
 
     def load(self, omit: tuple[str, ...] = ()):
         """The loaded Mitsuba scene, without the subject's shapes whose ids start with ``omit``."""
-        return self.renderer.mi.load_dict(self.renderer.scene_dict(self.angle_deg, omit))
+        scene = self.renderer.mi.load_dict(self.renderer.scene_dict(self.angle_deg, omit))
+        self._omitted[id(scene)] = (scene, tuple(omit))  # the scene is held, so its id stays its own
+        return scene
 
     def radiance(self, scene) -> np.ndarray:
-        """Linear RGB radiance of a loaded scene, reproducible to the bit."""
-        return self.renderer.radiance(scene, self.angle_deg)
+        """Linear RGB radiance of a scene from :meth:`load`, reproducible to the bit (with the
+        rig's lights and motion blur, see :meth:`Renderer.radiance`)."""
+        omit = self._omitted.get(id(scene), (None, ()))[1]
+        return self.renderer.radiance(scene, self.angle_deg, omit)
 
     def positions(self, scene) -> np.ndarray:
         return self.renderer.positions(scene)

@@ -59,6 +59,12 @@ class SubjectOptions:
     #: Coded targets and scale bars printed on the disc or the subject's faces: a targets file
     #: (see harness.targets), given in a sweep as its path or inline; null for none.
     targets: Any = field(default=None, repr=False, metadata={"targets": True, "omit_default": True})
+    #: The subject's surface: ``diffuse`` (Lambertian, as its patterns are printed on matte
+    #: paper) or ``plastic``: the same albedo under a glossy dielectric coat (Mitsuba's
+    #: ``roughplastic``), whose highlights move over the surface between views.
+    material: str = opt("diffuse", Spec(str, choices=("diffuse", "plastic")), omit_default=True)
+    #: The plastic's roughness (GGX alpha): 0.05 is polished, 0.3 satin, 0.6 nearly matte.
+    roughness: float = opt(0.2, Spec(float, lo=0.01, hi=1.0), omit_default=True)
 
 
 @dataclass(frozen=True)
@@ -211,6 +217,11 @@ class Subject:
         Called once per renderer.
         """
         raise NotImplementedError
+
+    def texture_px_per_mm(self) -> float:
+        """Texels per millimetre the subject's finest surface detail needs (a print's layer
+        lines); the rig draws every pattern at no less (nor under its own minimum)."""
+        return 0.0
 
     def opacity(self) -> dict[str, np.ndarray]:
         """Shape id -> opacity map (in the shape's texture coordinates) of semi-transparent

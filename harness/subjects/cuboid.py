@@ -24,7 +24,7 @@ import numpy as np
 from ..metrics import fit_plane, flatness, intersect_planes, mean_abs, scaled_percent_errors
 from ..options import TEXTURES, Spec, opt
 from .base import Face, PointTruth, Subject, SubjectOptions, TruthPoints
-from .textures import albedo_map, pattern
+from .textures import albedo_map, pattern, printed_normals
 
 LENGTH_NAMES = ("x1", "x2", "y1", "y2", "z1", "z2")
 FACE_NAMES = ("+x", "-x", "+y", "-y", "top")
@@ -50,12 +50,17 @@ class CuboidOptions(SubjectOptions):
     type: str = opt("cuboid", Spec(str, sweep=False))
     #: Cuboid edge lengths along the object's x, y and z axes (z is up, the turntable axis).
     size_mm: tuple[float, float, float] = opt((60.0, 40.0, 30.0), Spec(float, n=3, lo=1.0, hi=1000.0))
-    #: Surface pattern printed on the cuboid's faces: random speckles or band-limited noise.
+    #: Surface of the cuboid's faces: a pattern printed on them (random speckles, band-limited
+    #: noise), ``plain``, or ``printed``: the part itself 3D-printed in one colour, with layer lines
+    #: ``layer_mm`` high in relief (a normal map) and faint print defects.
     texture: str = opt("speckle", Spec(str, choices=TEXTURES))
     #: Peak-to-peak albedo variation of the pattern, 0 (invisible) to 1 (black on white).
     texture_contrast: float = opt(0.8, Spec(float, lo=0.0, hi=1.0))
     #: Mean albedo of the faces.
     albedo: float = opt(0.6, Spec(float, lo=0.02, hi=0.98))
+    #: Layer height of a ``printed`` cuboid, mm: its layer lines' pitch (its top's infill lines
+    #: are two layers apart).
+    layer_mm: float = opt(0.2, Spec(float, lo=0.05, hi=1.0), omit_default=True)
 
 
 def cuboid_lengths(planes: dict[str, tuple[np.ndarray, float]]) -> tuple[dict[str, float], dict[str, str]]:
@@ -103,6 +108,9 @@ class Cuboid(Subject):
     def flat_faces(self) -> dict[str, Face]:
         return {f.name: f for f in self.faces()}
 
+    def texture_px_per_mm(self) -> float:
+        return 4.0 / self.options.layer_mm if self.options.texture == "printed" else 0.0
+
     def turntable_radius_mm(self) -> float:
         sx, sy, _ = self.options.size_mm
         return 0.6 * math.hypot(sx, sy) + 5.0
@@ -125,10 +133,15 @@ class Cuboid(Subject):
         for face in self.faces():
             w_mm, h_mm = 2 * np.linalg.norm(face.u), 2 * np.linalg.norm(face.v)
             shape = (min(2048, int(h_mm * ctx.px_per_mm)), min(2048, int(w_mm * ctx.px_per_mm)))
-            p = pattern(o.texture, shape, ctx.px_per_mm, o.texture_scale_mm, ctx.rng)
+            scale = o.layer_mm if o.texture == "printed" else o.texture_scale_mm  # printed: its defects' size
+            p = pattern(o.texture, shape, ctx.px_per_mm, scale, ctx.rng)
             albedo = albedo_map(p, o.albedo, o.texture_contrast, (1.0, 0.95, 0.85))
+            bsdf = {"type": "diffuse", "reflectance": ctx.bitmap(albedo)}
+            if o.texture == "printed":  # printed upright: layer lines on the walls, infill lines on top
+                normals = printed_normals(shape, ctx.px_per_mm, o.layer_mm, ctx.rng, raster=face.name == "top")
+                bsdf = {"type": "normalmap", "normalmap": dict(ctx.bitmap(normals), raw=True), "bsdf": bsdf}
             out[f"{face.name}_face"] = {"type": "rectangle", "to_world": ctx.mi.ScalarTransform4f(face.matrix()),
-                                        "bsdf": {"type": "diffuse", "reflectance": ctx.bitmap(albedo)}}
+                                        "bsdf": bsdf}
         return out
 
     def render(self, view):

@@ -32,7 +32,7 @@ MIN_PHOTOS = 3
 #: Capture options that mean something for a photographed subject (the rest describe a render).
 CAPTURE_KEYS = ("angle_step",)
 #: Scene options every subject has that only describe a render.
-RENDER_ONLY_SCENE_KEYS = ("texture_seed", "texture_scale_mm", "turntable_texture")
+RENDER_ONLY_SCENE_KEYS = ("texture_seed", "texture_scale_mm", "turntable_texture", "material", "roughness")
 #: The diagonal of a 35 mm film frame, for EXIF's 35 mm-equivalent focal length.
 FILM_DIAGONAL_MM = math.hypot(36.0, 24.0)
 
