@@ -287,12 +287,15 @@ class Renderer:
                     d[name] = {"type": "rectangle", "to_world": self.mi.ScalarTransform4f(_rig_matrix(angle_deg, box["matrix"])),
                                "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [box["radiance"]] * 3}}}
             # An area light is integrated by sampling points on it, several per camera sample,
-            # stratified across the pixel's samples (multi-jittered). Its grain, measured on the
-            # backdrop at 480 x 360, 16 spp, soft boxes 0.6, against a 512-spp reference: 0.30 %
-            # of full scale rms with 4 light samples (0.21 % with 8, at twice the cost; 0.45 %
-            # with independent sampling), against the sensor's 1 % read noise. Both boxes in one
-            # render would pick one per sample: 0.70 %, so each has its own (see radiance).
-            d["integrator"] = {"type": "direct", "emitter_samples": c.light_samples, "bsdf_samples": 1}
+            # stratified across the pixel's samples (multi-jittered), without BSDF samples (a
+            # soft box is large against the plastic's lobe: they would add a ray a sample and
+            # little else). The grain, measured on the backdrop at 480 x 360, 16 spp, soft
+            # boxes 0.6, against a 512-spp reference: 0.30 % of full scale rms with 4 light
+            # samples (0.21 % with 8 and BSDF samples, at 1.6 times the cost), against the
+            # sensor's 1 % read noise. Both boxes in one render would pick one per sample:
+            # 0.70 %, so each has its own (see radiance). One box's render costs 2.6 times the
+            # lamp's (0.57 s against 0.22 s for the paper's cuboid at 512 x 384, 16 spp).
+            d["integrator"] = {"type": "direct", "emitter_samples": c.light_samples, "bsdf_samples": 0}
             d["sensor"]["sampler"] = dict(d["sensor"]["sampler"], type="multijitter")
         d.update({k: v for k, v in self._shapes.items() if not any(k.startswith(o) for o in omit)})
         return d

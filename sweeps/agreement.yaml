@@ -7,6 +7,7 @@
 # which runs the sweep, analyses it, runs the advisor on each seed's first three images and
 # compares the advisor's pick with the lowest-error setting. About 6 minutes on 2 cores.
 name: agreement
+rig: clean
 scene: {preset: scenes/cuboid-paper.yaml, texture_contrast: 0.25}
 capture: {angle_step: 15, resolution: [640, 480], noise: 0.01}
 preprocess:

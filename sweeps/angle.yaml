@@ -5,6 +5,7 @@
 # cell at this resolution (render ~7 s per view, sensor model ~4 s per view and seed, SIFT
 # ~2.9 s per image, ring matching + mapping ~0.6 s per view); the 3-degree cells hold 120 views.
 name: angle
+rig: paper
 scene: scenes/cuboid-paper.yaml
 capture:
   angle_step: [3, 6, 9, 12, 15, 18, 21, 24]

@@ -9,4 +9,4 @@ scene: [scenes/cuboid-paper.yaml, scenes/dragonfly-paper.yaml]
 capture: {angle_step: 9}
 reconstruction: {matcher: sequential, overlap: 3}
 dense: true
-seeds: [0]
+seeds: [0, 1, 2]

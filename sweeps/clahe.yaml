@@ -6,6 +6,7 @@
 # with --jobs 2 on a 2-core machine: 39 min 54 s (commit 41c1c38's code; docs/results/clahe-2048).
 # For a quicker look: --set "capture.resolution=[1024,768]" --set "seeds=[0]".
 name: clahe
+rig: paper
 scene: {preset: scenes/dragonfly-paper.yaml, body_contrast: 0.5}
 capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}
 preprocess:

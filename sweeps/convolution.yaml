@@ -4,6 +4,7 @@
 # Expected run time on 2 cores: about 1.5 hours, estimated from one measured 9-degree cell
 # at this resolution (~150 s per cell once the capture exists, ~10 min per seed's capture).
 name: convolution
+rig: paper
 scene: scenes/cuboid-paper.yaml
 capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}
 preprocess:

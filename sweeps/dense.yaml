@@ -7,6 +7,7 @@
 # on sparse and on dense points. `harness analyze RESULTS --points dense` ranks by the dense
 # measurement. About 20 minutes on 2 cores with --jobs 2 from cold (docs/results/dense-1024).
 name: dense
+rig: clean
 scene:
   - {preset: cuboid-paper, texture: plain, label: cuboid-plain}
   - {preset: cuboid-paper, label: cuboid-speckle}

@@ -3,6 +3,7 @@
 # renders included; a rerun reuses everything). The 90-degree cells are meant to fail
 # (4 views with no overlap) and show up as failed rows, not crashes.
 name: quick
+rig: clean
 scene: scenes/cuboid-paper.yaml
 capture:
   angle_step: [15, 90]

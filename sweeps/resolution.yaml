@@ -3,6 +3,7 @@
 # cell. Expected run time on 2 cores: about 1 hour, estimated from one measured full-resolution
 # 9-degree cell (595 s, of which 436 s capture); extraction scales with factor^2.
 name: resolution
+rig: paper
 scene: scenes/cuboid-paper.yaml
 capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}
 preprocess:

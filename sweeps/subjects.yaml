@@ -9,6 +9,7 @@
 # rejects a dot's match), and its own measurement fails. 13.5 minutes on 2 cores with --jobs 2 from cold
 # (docs/results/subjects-1024).
 name: subjects
+rig: clean
 scene:
   - {preset: cuboid-paper, targets: turntable-ring}
   - dragonfly-paper

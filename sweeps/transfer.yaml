@@ -8,6 +8,7 @@
 #     --set "preprocess[1].factor=[1.0, F, F]" --set "preprocess[2].clip_limit=[0, 0, C]"
 # 3 seeds (9 cells) at 2048 x 1536, 9 degrees.
 name: transfer
+rig: paper
 scene: scenes/dragonfly-paper.yaml
 capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}
 preprocess:
