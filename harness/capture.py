@@ -13,7 +13,7 @@ A *render folder* (what ``harness measure --scene`` takes) holds::
 Mitsuba renders one pinhole view per turntable angle, cached by everything that affects it, so
 angle steps that are multiples of a rendered step, and cells differing only in sensor noise,
 seed or later stages, reuse the same renders. The sensor model applied here, per view and seed:
-radial distortion (SIMPLE_RADIAL k1, by resampling), exposure, shot noise (Poisson, approximated
+lens distortion (OpenCV's k1, k2, p1, p2, by resampling), exposure, shot noise (Poisson, approximated
 as Gaussian with variance = electrons) and read noise (Gaussian, ``noise`` x full scale),
 clipping at full scale, sRGB encoding and 8-bit quantisation; and, each off by default, the
 camera effects of :func:`sensor` (drifting exposure and white balance, vignetting, lateral

@@ -240,7 +240,7 @@ def cmd_sweep(args) -> int:
     out = args.out or DEFAULT_RESULTS / sweep.name
     layout = Layout(out, args.cache or default_cache())
     if args.dry_run:
-        print(f"sweep {sweep.name}: {len(sweep.cells)} cells")
+        print(f"sweep {sweep.name}: {len(sweep.cells)} cells, rig {sweep.cells[0].config.rig}")
         for axis in sweep.axes:
             print(f"  axis {axis.path}: {list(axis.values)}")
         print(f"  seeds: {list(sweep.seeds)}")

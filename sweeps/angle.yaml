@@ -12,4 +12,7 @@ capture:
   resolution: [2048, 1536]
   noise: 0.01
 reconstruction: {matcher: sequential, overlap: 3}
+# The paper rig's cuboid is plain printed plastic: too few sparse points on its faces to fit
+# planes, so it is measured on the dense cloud (harness analyze --points dense).
+dense: true
 seeds: [0, 1, 2]

@@ -10,4 +10,7 @@ capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}
 preprocess:
   - {op: convolution, kernel: [-9, -7, -5, -3, 1, 3, 5, 7, 9]}
 reconstruction: {matcher: sequential, overlap: 3}
+# The paper rig's cuboid is plain printed plastic: too few sparse points on its faces to fit
+# planes, so it is measured on the dense cloud (harness analyze --points dense).
+dense: true
 seeds: [0, 1, 2]

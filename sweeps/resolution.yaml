@@ -9,4 +9,7 @@ capture: {angle_step: 9, resolution: [2048, 1536], noise: 0.01}
 preprocess:
   - {op: resize, factor: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]}
 reconstruction: {matcher: sequential, overlap: 3}
+# The paper rig's cuboid is plain printed plastic: too few sparse points on its faces to fit
+# planes, so it is measured on the dense cloud (harness analyze --points dense).
+dense: true
 seeds: [0, 1, 2]

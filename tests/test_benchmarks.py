@@ -63,3 +63,11 @@ def test_paper_cell_benchmark_runs_at_tiny_size():
                  "peak resident memory"):
         assert line in proc.stdout, (line, proc.stdout)
     assert proc.stdout.count("capture only") == 2  # the cuboid and the dragonfly
+
+
+def test_rig_benchmark_runs_at_tiny_size():
+    proc = subprocess.run([sys.executable, "benchmarks/rig.py", "--resolution", "96", "72", "--views", "1",
+                           "--subjects", "cuboid", "--reference-spp", "32"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "| cuboid |" in proc.stdout and "soft-box grain on the backdrop" in proc.stdout

@@ -301,8 +301,6 @@ def test_every_shipped_rig_parses_and_bad_rigs_are_refused(tmp_path):
 
 
 def test_photographs_take_no_rig(tmp_path):
-    from harness.subjects.photos import PhotosOptions  # noqa: F401  (registers the subject)
-
     folder = tmp_path / "photos"
     folder.mkdir()
     with pytest.raises(ConfigError, match="a rig describes a rendered set-up"):
