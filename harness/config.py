@@ -793,6 +793,11 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
 
     tree["rig"] = p.rig_name
     cells = _expand(name, tree, tuple(p.axes), groups, seeds, p.scenes)
+    dark = [c for c in cells if get_subject(c.config.scene.type).rendered
+            and c.config.capture.lamp == 0 and c.config.capture.softboxes == 0]
+    if dark:
+        p.problem("capture.lamp", f"0 with softboxes 0 leaves the rig without light ({len(dark)} of {len(cells)} "
+                                  f"cells, e.g. {dark[0].cell_id}); keep the lamp or add the soft boxes")
     for scene in dict.fromkeys(c.config.scene for c in cells):  # combinations only the subject knows
         cls = get_subject(scene.type)
         own = cls.check(scene)  # where targets sit is only asked of a subject that is whole

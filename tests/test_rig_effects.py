@@ -72,6 +72,13 @@ def test_the_lens_is_set_one_way():
     assert ok.cells[0].config.capture.fov_x_deg == 40
 
 
+def test_a_rig_without_light_is_refused():
+    doc = {"name": "l", "scene": {"type": "cuboid"}}
+    with pytest.raises(ConfigError, match=r"without light \(1 of 2 cells"):
+        parse_sweep({**doc, "capture": {"lamp": [0, 1]}})
+    assert parse_sweep({**doc, "capture": {"lamp": 0, "softboxes": 0.5}}).cells[0].config.capture.lamp == 0
+
+
 # -- distortion -------------------------------------------------------------------------------
 
 
