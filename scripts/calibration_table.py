@@ -1,7 +1,9 @@
 """The calibration table of a rig (issue 13): what a sweep of unfiltered cells (one per subject
 and seed, e.g. ``sweeps/calibration.yaml``) measured, next to what the paper reports.
 
-    .venv/bin/python scripts/calibration_table.py RESULTS_FOLDER [--out docs/results/calibration-2048/calibration.md]
+    .venv/bin/python scripts/calibration_table.py RESULTS_FOLDER [RESULTS_FOLDER ...] [--out docs/results/calibration-2048/calibration.md]
+
+Several folders are one table (a sweep run in parts, e.g. one subject at a time).
 
 Prints (and with ``--out`` writes) a Markdown table: per subject, the mean and standard
 deviation over the seeds of the first three images' features, percent matched and percent
@@ -65,10 +67,11 @@ def table(results: pd.DataFrame) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("results", type=Path)
+    ap.add_argument("results", type=Path, nargs="+")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
-    results = pd.read_csv(args.results / "results.csv")  # failed cells count as unmeasured
+    # failed cells count as unmeasured
+    results = pd.concat([pd.read_csv(folder / "results.csv") for folder in args.results], ignore_index=True)
     text = table(results)
     print(text)
     if args.out:

@@ -71,3 +71,25 @@ def test_rig_benchmark_runs_at_tiny_size():
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "| cuboid |" in proc.stdout and "soft-box grain on the backdrop" in proc.stdout
+
+
+def test_calibration_table_joins_folders_and_says_what_is_unmeasurable(tmp_path):
+    """Two results folders (a sweep run one subject at a time) make one table: mean +- sample
+    standard deviation over the seeds, an unmeasurable sparse error said so, the paper's 1.85 %."""
+    cols = "scene,seed,rig,first3_features,first3_pct_inliers,mean_abs_pct_error,dense_mean_abs_pct_error\n"
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "results.csv").write_text(cols + "cuboid-paper,0,paper,1000,90,,1.0\n"
+                                                       "cuboid-paper,1,paper,1200,94,,2.0\n")
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "results.csv").write_text(cols + "dragonfly-paper,0,paper,3000,98,1.5,\n")
+    out = tmp_path / "calibration.md"
+    proc = subprocess.run([sys.executable, "scripts/calibration_table.py", str(tmp_path / "a"), str(tmp_path / "b"),
+                           "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    text = out.read_text()
+    assert "**cuboid** (seeds 0, 1; rig paper)" in text and "**dragonfly** (seeds 0; rig paper)" in text
+    assert "| features per image (first 3) | 1100 +- 141 |" in text  # std of 1000, 1200 = 141.4
+    assert "| % inliers (first 3) | 92.0 +- 2.8 |" in text
+    assert "| mean \\|%E\\|, sparse points | unmeasurable |" in text
+    assert "| mean \\|%E\\|, dense cloud | 1.50 +- 0.71 |" in text
+    assert "| mean \\|%E\\|, sparse points | 1.50 | 1.85 % (Table I, unfiltered) |" in text
