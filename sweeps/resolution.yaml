@@ -1,7 +1,9 @@
 # resolution: the paper's Sec. III.B - downsampling the 9-degree, 2048 x 1536 image set by
 # factors 0.1 to 1.0 (area interpolation), 3 seeds (30 cells). One render set serves every
-# cell. Expected run time on 2 cores: about 1 hour, estimated from one measured full-resolution
-# 9-degree cell (595 s, of which 436 s capture); extraction scales with factor^2.
+# cell. Expected run time on 2 cores from cold: about 2 hours, estimated from the paper rig's
+# measured 2048 x 1536 calibration (docs/results/calibration-2048): 40 renders in 36 minutes,
+# then a full-size cell 477 s alone (SIFT 193 s and the dense stage 179 s, which scale with
+# factor^2), 797 s each with 2 in parallel.
 name: resolution
 rig: paper
 scene: scenes/cuboid-paper.yaml
