@@ -359,6 +359,15 @@ class AxisFinding:
     compromise_value: object = None
     error_at_compromise: float = math.nan
     agrees: bool | None = None
+    #: The rule applied to each seed alone: that seed's own early statistics against that
+    #: seed's own lowest error (see :func:`findings`).
+    per_seed: list = field(default_factory=list)
+
+    @property
+    def seed_agreement(self) -> tuple[int, int]:
+        """``(seeds where the rule picked that seed's lowest-error setting, seeds compared)``."""
+        compared = [s for s in self.per_seed if s.agrees is not None]
+        return sum(s.agrees for s in compared), len(compared)
 
     @property
     def error_difference(self) -> float:
@@ -372,8 +381,64 @@ class AxisFinding:
             "inlier_peak_values": self.inlier_peaks, "highest_inlier_value": self.highest_inlier_value,
             "compromise_value": self.compromise_value, "error_at_compromise": self.error_at_compromise,
             "error_difference": self.error_difference, "agrees": self.agrees,
+            "per_seed": [vars(v) for v in self.per_seed],
+            "seed_agreement": dict(zip(("agree", "compared"), self.seed_agreement)),
             "settings": self.summary.drop(columns=["label"]).to_dict(orient="records"),
         })
+
+
+@dataclass(frozen=True)
+class SeedVerdict:
+    """The rule and the lowest error along one axis for one seed's cells alone."""
+
+    seed: int
+    lowest_error_value: object
+    compromise_value: object
+    #: None where either is undefined (no ok cell, or no finite percent inliers).
+    agrees: bool | None
+    #: Settings with a finite error for this seed: a pick at random agrees 1 in this many.
+    n_settings: int
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a proportion ``k / n`` (95 % by default): unlike the normal
+    approximation it stays inside [0, 1] and is not empty at 0 or n agreements. NaNs for n = 0."""
+    if n <= 0:
+        return math.nan, math.nan
+    if not 0 <= k <= n:
+        raise ValueError(f"{k} successes of {n} trials")
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class Agreement:
+    """How often the rule picked the lowest-error setting, over seed-by-seed trials."""
+
+    agree: int
+    compared: int
+    #: Wilson 95 % interval of the rate.
+    low: float
+    high: float
+    #: The rate a pick at random among each trial's measured settings would reach on average.
+    chance: float
+
+    @property
+    def rate(self) -> float:
+        return self.agree / self.compared if self.compared else math.nan
+
+
+def pooled_agreement(verdicts) -> Agreement:
+    """The agreement rate of the rule over seed verdicts (several axes and sweeps pooled), with
+    its Wilson interval and the chance rate; verdicts that cannot be compared are left out."""
+    compared = [v for v in verdicts if v.agrees is not None]
+    k, n = sum(v.agrees for v in compared), len(compared)
+    lo, hi = wilson_interval(k, n)
+    chance = float(np.mean([1.0 / v.n_settings for v in compared])) if compared else math.nan
+    return Agreement(k, n, lo, hi, chance)
 
 
 def find(summary: pd.DataFrame, axis: AxisInfo, group: dict) -> AxisFinding:
@@ -414,7 +479,15 @@ def findings(results: Results) -> list[AxisFinding]:
         if axis.path == SUBJECT_AXIS:
             continue
         for group, sub in groups(results, axis):
-            out.append(find(summarise(sub, axis, metrics), axis, group))
+            f = find(summarise(sub, axis, metrics), axis, group)
+            # Seed by seed: the rule on one seed's statistics against that seed's lowest error,
+            # so the agreement has as many trials as seeds (the paper's claim is per sweep).
+            for seed in sorted(pd.unique(sub["seed"])):
+                one = summarise(sub[sub["seed"] == seed], axis, [ERROR, *EARLY])
+                g = find(one, axis, group)
+                f.per_seed.append(SeedVerdict(_jsonable(seed), g.lowest_error_value, g.compromise_value,
+                                              g.agrees, int(np.isfinite(one[ERROR].astype(float)).sum())))
+            out.append(f)
     return out
 
 

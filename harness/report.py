@@ -12,7 +12,17 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .analysis import BARS, ERROR, SUBJECT_AXIS, _jsonable, correlations, findings, load_results, value_label
+from .analysis import (
+    BARS,
+    ERROR,
+    SUBJECT_AXIS,
+    _jsonable,
+    correlations,
+    findings,
+    load_results,
+    pooled_agreement,
+    value_label,
+)
 from .layout import atomic_write_text, claim, figure_name
 from .plot import plot_results
 
@@ -89,6 +99,19 @@ def per_subject(found) -> list[str]:
     return lines + [""]
 
 
+def _seed_lines(f) -> list[str]:
+    """Each seed's own verdict of the rule, and the rate with its interval and chance."""
+    a = pooled_agreement(f.per_seed)
+    if not a.compared:
+        return []
+    picks = "; ".join(f"seed {v.seed}: {value_label(v.compromise_value) if v.compromise_value is not None else '–'}"
+                      f" vs {value_label(v.lowest_error_value) if v.lowest_error_value is not None else '–'}"
+                      for v in f.per_seed)
+    return [f"- Seed by seed (the rule on each seed's own first-three statistics against that seed's lowest "
+            f"error): agrees on {a.agree} of {a.compared} (Wilson 95 % interval {100 * a.low:.0f}-{100 * a.high:.0f} %;"
+            f" a pick at random would agree {100 * a.chance:.0f} % of the time). Rule vs lowest: {picks}."]
+
+
 def analyze(directory: Path, out: Path | None = None, points: str = "sparse") -> Analysis:
     """Write ``report.md`` (figures embedded) and ``summary.json`` for a results folder, ranking
     by the measurement on ``points`` (``sparse``, or ``dense``: the dense stage's cloud; its
@@ -129,7 +152,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
                   f"- Compromise rule picks {value_label(f.compromise_value) if f.compromise_value is not None else '–'}"
                   f" (mean |%E| {_fmt(f.error_at_compromise, digits=3)} %): the rule and the lowest error {verdict}"
                   + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
-                  ""]
+                  *_seed_lines(f), ""]
         for kind in ("errors", "matching", "features"):
             fig = out / "figures" / f"{figure_name(kind, f.column)}.png"
             if fig in figures and f"figures/{fig.name}" not in "\n".join(lines):

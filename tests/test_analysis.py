@@ -2,7 +2,10 @@
 
 import json
 import math
+import subprocess
+import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -10,18 +13,22 @@ import pytest
 
 from harness.analysis import (
     AxisInfo,
+    SeedVerdict,
     compromise,
     highest_inliers,
     load_results,
     local_peaks,
     lowest_error,
+    pooled_agreement,
     spearman,
     summarise,
+    wilson_interval,
 )
 from harness.cli import main
 from harness.report import analyze
 
 NAN = math.nan
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("values, peaks", [
@@ -134,6 +141,53 @@ def results_dir(tmp_path):
                          "first3_pct_inliers": inl[clip] + 0.1 * seed, "registered": 12 if ok else 0})
     pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
     return tmp_path
+
+
+def test_wilson_interval_hand_worked():
+    # 2 of 3, z = 1.96: p = 2/3, denominator 1 + z^2/3 = 2.28053; centre (2/3 + z^2/6) / 2.28053
+    # = 0.57308; half width 1.96 sqrt(2/27 + z^2/36) / 2.28053 = 0.36543.
+    lo, hi = wilson_interval(2, 3)
+    assert lo == pytest.approx(0.57308 - 0.36543, abs=2e-5) and hi == pytest.approx(0.57308 + 0.36543, abs=2e-5)
+    # 0 of 4 is not the empty interval [0, 0]: the upper end is z^2 / (n + z^2) = 0.48990.
+    assert wilson_interval(0, 4) == (0.0, pytest.approx(3.84146 / 7.84146, abs=1e-5))
+    assert wilson_interval(4, 4)[1] == 1.0 and wilson_interval(4, 4)[0] == pytest.approx(1 - 0.48990, abs=1e-5)
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+    with pytest.raises(ValueError):
+        wilson_interval(5, 4)
+
+
+def test_pooled_agreement_leaves_out_what_cannot_be_compared():
+    v = [SeedVerdict(0, 2.0, 2.0, True, 5), SeedVerdict(1, 1.0, 2.0, False, 4),
+         SeedVerdict(2, None, 2.0, None, 0), SeedVerdict(0, 3.0, 3.0, True, 2)]
+    a = pooled_agreement(v)
+    assert (a.agree, a.compared) == (2, 3) and a.rate == pytest.approx(2 / 3)
+    assert (a.low, a.high) == wilson_interval(2, 3)
+    assert a.chance == pytest.approx((1 / 5 + 1 / 4 + 1 / 2) / 3)
+    assert pooled_agreement([]).compared == 0 and math.isnan(pooled_agreement([]).rate)
+
+
+def test_the_rule_is_judged_seed_by_seed(results_dir):
+    """Seed 1's own lowest error moves to clip 1 while its statistics still favour clip 2: the
+    seeds' mean still agrees, seed 0 agrees and seed 1 does not."""
+    t = pd.read_csv(results_dir / "results.csv")
+    t.loc[(t["seed"] == 1) & (t["preprocess_0_clip_limit"] == 1.0), "mean_abs_pct_error"] = 0.05
+    t.to_csv(results_dir / "results.csv", index=False)
+    a = analyze(results_dir)
+    (axis,) = json.loads(a.summary.read_text())["axes"]
+    assert axis["agrees"] is True
+    assert [(s["seed"], s["compromise_value"], s["lowest_error_value"], s["agrees"]) for s in axis["per_seed"]] == [
+        (0, 2.0, 2.0, True), (1, 2.0, 1.0, False)]
+    assert axis["per_seed"][0]["n_settings"] == 4  # clip 4 failed on every seed
+    assert axis["seed_agreement"] == {"agree": 1, "compared": 2}
+    assert "agrees on 1 of 2 (Wilson 95 % interval 9-91 %; a pick at random would agree 25 %" in a.report.read_text()
+    out = results_dir / "agreement.md"
+    proc = subprocess.run([sys.executable, "scripts/agreement_rate.py", str(results_dir / "analysis"),
+                           str(results_dir / "analysis" / "summary.json"), "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    text = out.read_text()
+    assert "| synth | `preprocess[0].clip_limit` | 1 | 2 | 1 | no |" in text
+    assert "in **2 of 4** trials (50 %, Wilson 95 % interval 15-85 %)" in text
 
 
 def test_load_results_reads_axes(results_dir):

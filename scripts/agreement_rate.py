@@ -1,0 +1,82 @@
+"""How often the paper's early-inlier rule picks the lowest-error setting (issue 13, part 5),
+seed by seed, over the analyses of several sweeps pooled.
+
+    .venv/bin/python scripts/agreement_rate.py ANALYSIS [ANALYSIS ...] [--out agreement.md]
+
+Each ANALYSIS is a ``summary.json`` that ``harness analyze`` wrote, or the folder holding it
+(pick ``analysis-dense/`` for a sweep measured on the dense cloud). Every axis of every
+analysis contributes one trial per seed: the compromise rule applied to that seed's own
+first-three statistics, against that seed's own lowest mean |%E| (``per_seed`` in the
+summary). Prints (and with ``--out`` writes) a Markdown table of the trials and the pooled rate
+with its Wilson 95 % interval, beside the rate a pick at random would reach.
+
+Seeds of one sweep share their renders, so their trials are not independent draws of a rig:
+the interval is the binomial one of the trials as run, which is narrower than a rig-to-rig one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from harness.analysis import SeedVerdict, pooled_agreement, value_label  # noqa: E402
+
+
+def _label(v) -> str:
+    return "–" if v is None else value_label(v)
+
+
+def read(path: Path) -> dict:
+    f = path / "summary.json" if path.is_dir() else path
+    if not f.is_file():
+        raise SystemExit(f"{f}: not found; run `harness analyze` on the results folder first")
+    data = json.loads(f.read_text())  # plain JSON: nothing in it can execute
+    if "axes" not in data:
+        raise SystemExit(f"{f}: not a summary.json written by `harness analyze`")
+    return data
+
+
+def table(paths: list[Path]) -> str:
+    lines = ["| sweep | axis | seed | rule picks | lowest error at | agree |", "|---|---|---|---|---|---|"]
+    verdicts = []
+    for path in paths:
+        data = read(path)
+        for axis in data["axes"]:
+            if "per_seed" not in axis:
+                raise SystemExit(f"{path}: written before per-seed verdicts; run `harness analyze` again")
+            name = axis["axis"] + (" (" + ", ".join(f"{k} = {_label(v)}" for k, v in axis["group"].items()) + ")"
+                                   if axis["group"] else "")
+            for v in (SeedVerdict(**d) for d in axis["per_seed"]):
+                verdicts.append(v)
+                agree = {True: "yes", False: "no", None: "–"}[v.agrees]
+                lines.append(f"| {data['sweep']} | `{name}` | {v.seed} | {_label(v.compromise_value)} | "
+                             f"{_label(v.lowest_error_value)} | {agree} |")
+    a = pooled_agreement(verdicts)
+    if a.compared:
+        lines += ["", f"The rule picked the lowest-error setting in **{a.agree} of {a.compared}** trials "
+                      f"({100 * a.rate:.0f} %, Wilson 95 % interval {100 * a.low:.0f}-{100 * a.high:.0f} %); "
+                      f"a pick at random among the measured settings would agree {100 * a.chance:.0f} % of the time."]
+    else:
+        lines += ["", "No trial could be compared (no seed had both an ok cell and a finite percent inliers)."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("analyses", nargs="+", type=Path, help="summary.json files or the folders holding them")
+    ap.add_argument("--out", type=Path, help="also write the table here")
+    args = ap.parse_args(argv)
+    text = table(args.analyses)
+    print(text, end="")
+    if args.out:
+        args.out.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
