@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 import pandas as pd
+import yaml
 
 #: What the paper's text states for its unfiltered sets (seed 001); its figures carry the
 #: rest, which its text does not give as numbers.
@@ -65,13 +66,33 @@ def table(results: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def scene_of(sweep_file: Path) -> str:
+    """The one scene a sweep ran, from its saved sweep file (a table has no scene column where
+    the scene was not swept)."""
+    if not sweep_file.is_file():
+        return "subject"
+    scene = (yaml.safe_load(sweep_file.read_text()) or {}).get("scene")
+    if isinstance(scene, list) and len(scene) == 1:
+        scene = scene[0]
+    if isinstance(scene, dict):
+        return str(scene.get("label") or scene.get("type") or "subject")
+    return str(scene)
+
+
+def read(folder: Path) -> pd.DataFrame:
+    results = pd.read_csv(folder / "results.csv")
+    if "scene" not in results.columns:
+        results["scene"] = scene_of(folder / "sweep.yaml")
+    return results
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("results", type=Path, nargs="+")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
     # failed cells count as unmeasured
-    results = pd.concat([pd.read_csv(folder / "results.csv") for folder in args.results], ignore_index=True)
+    results = pd.concat([read(folder) for folder in args.results], ignore_index=True)
     text = table(results)
     print(text)
     if args.out:

@@ -82,14 +82,18 @@ def test_calibration_table_joins_folders_and_says_what_is_unmeasurable(tmp_path)
                                                        "cuboid-paper,1,paper,1200,94,,2.0\n")
     (tmp_path / "b").mkdir()
     (tmp_path / "b" / "results.csv").write_text(cols + "dragonfly-paper,0,paper,3000,98,1.5,\n")
+    # One scene, not swept: no scene column; the saved sweep names the subject.
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "results.csv").write_text("seed,rig,first3_features,mean_abs_pct_error\n1,paper,3200,2.5\n")
+    (tmp_path / "c" / "sweep.yaml").write_text("name: calibration\nscene: {type: dragonfly, body_contrast: 1.0}\n")
     out = tmp_path / "calibration.md"
     proc = subprocess.run([sys.executable, "scripts/calibration_table.py", str(tmp_path / "a"), str(tmp_path / "b"),
-                           "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=60)
+                           str(tmp_path / "c"), "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     text = out.read_text()
-    assert "**cuboid** (seeds 0, 1; rig paper)" in text and "**dragonfly** (seeds 0; rig paper)" in text
+    assert "**cuboid** (seeds 0, 1; rig paper)" in text and "**dragonfly** (seeds 0, 1; rig paper)" in text
     assert "| features per image (first 3) | 1100 +- 141 |" in text  # std of 1000, 1200 = 141.4
     assert "| % inliers (first 3) | 92.0 +- 2.8 |" in text
     assert "| mean \\|%E\\|, sparse points | unmeasurable |" in text
     assert "| mean \\|%E\\|, dense cloud | 1.50 +- 0.71 |" in text
-    assert "| mean \\|%E\\|, sparse points | 1.50 | 1.85 % (Table I, unfiltered) |" in text
+    assert "| mean \\|%E\\|, sparse points | 2.00 +- 0.71 | 1.85 % (Table I, unfiltered) |" in text

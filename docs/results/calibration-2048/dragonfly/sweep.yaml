@@ -1,7 +1,6 @@
 name: calibration
 rig: paper
 scene:
-- label: dragonfly-paper
   type: dragonfly
   body_color:
   - 0.1
@@ -48,3 +47,5 @@ reconstruction:
 dense: true
 seeds:
 - 0
+- 1
+- 2
