@@ -28,7 +28,8 @@ from harness.analysis import SeedVerdict, pooled_agreement, value_label  # noqa:
 
 
 def _label(v) -> str:
-    return "–" if v is None else value_label(v)
+    """A value as a Markdown table cell (a zip group's bars escaped)."""
+    return "–" if v is None else value_label(v).replace("|", "\\|")
 
 
 def read(path: Path) -> dict:
@@ -49,7 +50,7 @@ def table(paths: list[Path]) -> str:
         for axis in data["axes"]:
             if "per_seed" not in axis:
                 raise SystemExit(f"{path}: written before per-seed verdicts; run `harness analyze` again")
-            name = axis["axis"] + (" (" + ", ".join(f"{k} = {_label(v)}" for k, v in axis["group"].items()) + ")"
+            name = axis["axis"].replace("|", "\\|") + (" (" + ", ".join(f"{k} = {_label(v)}" for k, v in axis["group"].items()) + ")"
                                    if axis["group"] else "")
             for v in (SeedVerdict(**d) for d in axis["per_seed"]):
                 verdicts.append(v)

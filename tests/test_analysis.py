@@ -275,3 +275,6 @@ def test_a_zip_group_is_one_axis_of_combinations(tmp_path):
     assert all(" " not in n and "|" not in n for n in names)
     report = (tmp_path / "analysis" / "report.md").read_text()
     assert "(figures/errors_preprocess_0_kernel+preprocess_1_factor+preprocess_2_clip_limit.png)" in report
+    # A combination is one table cell: its bars are escaped, so every row has the header's 6 cells.
+    row = next(line for line in report.splitlines() if line.startswith("| 3 \\| 0.7 \\| 1.5 |"))
+    assert len(row.replace("\\|", "").strip("|").split("|")) == 6
