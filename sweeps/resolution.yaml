@@ -1,9 +1,9 @@
 # resolution: the paper's Sec. III.B - downsampling the 9-degree, 2048 x 1536 image set by
 # factors 0.1 to 1.0 (area interpolation), 3 seeds (30 cells). One render set serves every
-# cell. Expected run time on 2 cores from cold: about 2 hours, estimated from the paper rig's
-# measured 2048 x 1536 calibration (docs/results/calibration-2048): 40 renders in 36 minutes,
-# then a full-size cell 477 s alone (SIFT 193 s and the dense stage 179 s, which scale with
-# factor^2), 797 s each with 2 in parallel.
+# cell. Measured on 2 cores (docs/results/resolution-2048): 63 minutes with --jobs 2 from the
+# calibration's cached renders and captures; from cold add the 40 cuboid renders, 36 minutes
+# on 2 processes. Cells take 40 s at factor 0.1 to 300-550 s at 0.9-1.0 (SIFT and the dense
+# stage scale with factor^2).
 name: resolution
 rig: paper
 scene: scenes/cuboid-paper.yaml
