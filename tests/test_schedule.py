@@ -118,6 +118,17 @@ def test_dask_local_cluster_gives_the_same_table(reference, sweep_file):
     same(out / "results.csv", layout.table)
 
 
+def first_row(proc: subprocess.Popen, table, timeout: float) -> None:
+    """Wait until ``table`` holds a row (or the process ends, which fails the test)."""
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        assert proc.poll() is None, "the sweep finished before its first row could be seen"
+        if table.exists() and len(pd.read_csv(table)) >= 1:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"no row in {table} after {timeout:.0f} s")
+
+
 def test_killed_at_random_moments_the_sweep_resumes_to_the_same_table(reference, sweep_file):
     """kill -9 the whole sweep (its process group) at random moments, mid-render, mid-cell,
     mid-write; each rerun must pick up what is missing and the final table must equal the
@@ -128,12 +139,22 @@ def test_killed_at_random_moments_the_sweep_resumes_to_the_same_table(reference,
             "--cache", str(cache), "--no-progress"]
     rng = random.Random(1234)
     kills = 0
-    for _ in range(5):
+    for attempt in range(5):
         proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                 start_new_session=True)
-        try:
-            proc.wait(timeout=rng.uniform(0.5, 0.8 * wall))
-        except subprocess.TimeoutExpired:
+        if attempt == 0:
+            # The first kill lands just after the first row is written, with 3 of 4 cells to
+            # go, however fast the machine runs now against the reference's wall time (a
+            # random fraction of it let a less loaded run finish before any kill).
+            first_row(proc, out / "results.csv", timeout=5 * wall)
+            killed = True
+        else:
+            try:
+                proc.wait(timeout=rng.uniform(0.5, 0.8 * wall))
+                killed = False
+            except subprocess.TimeoutExpired:
+                killed = True
+        if killed:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
             kills += 1
