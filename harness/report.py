@@ -34,7 +34,7 @@ def _fmt(v, sd=math.nan, digits=2) -> str:
     return s + (f" ± {sd:.{digits}f}" if isinstance(sd, float) and math.isfinite(sd) else "")
 
 
-def _cell(text) -> str:
+def markdown_cell(text) -> str:
     """Text for a Markdown table cell: a zip group's values ("3 | 0.7 | 1.5") keep their bars
     as text instead of splitting the row (GitHub splits on them even inside backticks)."""
     return str(text).replace("|", "\\|")
@@ -85,8 +85,8 @@ def per_subject(found) -> list[str]:
         key = (f.axis, tuple(sorted((k, str(v)) for k, v in others.items())))
         pick = value_label(f.compromise_value) if f.compromise_value is not None else "–"
         best = value_label(f.lowest_error_value) if f.lowest_error_value is not None else "–"
-        line = (f"| `{_cell(f.axis)}` | {_cell(value_label(f.group[SUBJECT_AXIS]))} | {_cell(_group_text(others) or '–')} | "
-                f"{_cell(best)} | {_fmt(f.lowest_error, digits=3)} | {_cell(pick)} | {({True: 'yes', False: 'no', None: '–'})[f.agrees]} |")
+        line = (f"| `{markdown_cell(f.axis)}` | {markdown_cell(value_label(f.group[SUBJECT_AXIS]))} | {markdown_cell(_group_text(others) or '–')} | "
+                f"{markdown_cell(best)} | {_fmt(f.lowest_error, digits=3)} | {markdown_cell(pick)} | {({True: 'yes', False: 'no', None: '–'})[f.agrees]} |")
         if f.lowest_error_value is not None:
             own.setdefault(key, set()).add(value_label(f.lowest_error_value))
         if bars:
@@ -145,7 +145,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
         lines += [title, "", "| value | ok / cells | mean abs %E | % matched | % inliers | features |",
                   "|---|---|---|---|---|---|"]
         for _, r in f.summary.iterrows():
-            lines.append(f"| {_cell(r['label'])} | {r['n_ok']} / {r['n_cells']} | {_fmt(r.get(ERROR), r.get(ERROR + '_sd'), 3)} | "
+            lines.append(f"| {markdown_cell(r['label'])} | {r['n_ok']} / {r['n_cells']} | {_fmt(r.get(ERROR), r.get(ERROR + '_sd'), 3)} | "
                          f"{_fmt(r.get('first3_pct_matched'), r.get('first3_pct_matched_sd'), 1)} | "
                          f"{_fmt(r.get('first3_pct_inliers'), r.get('first3_pct_inliers_sd'), 1)} | "
                          f"{_fmt(r.get('first3_features'), r.get('first3_features_sd'), 0)} |")

@@ -25,21 +25,37 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from harness.analysis import SeedVerdict, pooled_agreement, value_label  # noqa: E402
+from harness.report import markdown_cell  # noqa: E402
+
+
+class Refused(Exception):
+    """An input that is not what `harness analyze` writes: said, exit 2, nothing written."""
 
 
 def _label(v) -> str:
-    """A value as a Markdown table cell (a zip group's bars escaped)."""
-    return "–" if v is None else value_label(v).replace("|", "\\|")
+    return "–" if v is None else markdown_cell(value_label(v))
 
 
 def read(path: Path) -> dict:
     f = path / "summary.json" if path.is_dir() else path
     if not f.is_file():
-        raise SystemExit(f"{f}: not found; run `harness analyze` on the results folder first")
-    data = json.loads(f.read_text())  # plain JSON: nothing in it can execute
-    if "axes" not in data:
-        raise SystemExit(f"{f}: not a summary.json written by `harness analyze`")
+        raise Refused(f"{f}: not found; run `harness analyze` on the results folder first")
+    try:
+        data = json.loads(f.read_text())  # plain JSON: nothing in it can execute
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise Refused(f"{f}: not JSON ({exc})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("axes"), list):
+        raise Refused(f"{f}: not a summary.json written by `harness analyze` (no list of axes)")
     return data
+
+
+def verdicts_of(f: Path, axis: dict) -> list[SeedVerdict]:
+    if "per_seed" not in axis:
+        raise Refused(f"{f}: written before per-seed verdicts; run `harness analyze` again")
+    try:
+        return [SeedVerdict(**d) for d in axis["per_seed"]]
+    except TypeError as exc:
+        raise Refused(f"{f}: axis {axis.get('axis')!r}: a per_seed entry is not a verdict ({exc})") from None
 
 
 def table(paths: list[Path]) -> str:
@@ -48,14 +64,14 @@ def table(paths: list[Path]) -> str:
     for path in paths:
         data = read(path)
         for axis in data["axes"]:
-            if "per_seed" not in axis:
-                raise SystemExit(f"{path}: written before per-seed verdicts; run `harness analyze` again")
-            name = axis["axis"].replace("|", "\\|") + (" (" + ", ".join(f"{k} = {_label(v)}" for k, v in axis["group"].items()) + ")"
-                                   if axis["group"] else "")
-            for v in (SeedVerdict(**d) for d in axis["per_seed"]):
+            found = verdicts_of(path, axis)
+            group = axis.get("group") or {}
+            name = markdown_cell(axis.get("axis")) + (
+                " (" + ", ".join(f"{k} = {_label(v)}" for k, v in group.items()) + ")" if group else "")
+            for v in found:
                 verdicts.append(v)
                 agree = {True: "yes", False: "no", None: "–"}[v.agrees]
-                lines.append(f"| {data['sweep']} | `{name}` | {v.seed} | {_label(v.compromise_value)} | "
+                lines.append(f"| {markdown_cell(data.get('sweep'))} | `{name}` | {v.seed} | {_label(v.compromise_value)} | "
                              f"{_label(v.lowest_error_value)} | {agree} |")
     a = pooled_agreement(verdicts)
     if a.compared:
@@ -72,7 +88,11 @@ def main(argv=None) -> int:
     ap.add_argument("analyses", nargs="+", type=Path, help="summary.json files or the folders holding them")
     ap.add_argument("--out", type=Path, help="also write the table here")
     args = ap.parse_args(argv)
-    text = table(args.analyses)
+    try:
+        text = table(args.analyses)
+    except Refused as exc:
+        print(f"agreement_rate: {exc}", file=sys.stderr)
+        return 2
     print(text, end="")
     if args.out:
         args.out.write_text(text)

@@ -92,7 +92,11 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
     # failed cells count as unmeasured
-    results = pd.concat([read(folder) for folder in args.results], ignore_index=True)
+    try:
+        results = pd.concat([read(folder) for folder in args.results], ignore_index=True)
+    except (OSError, yaml.YAMLError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        print(f"calibration_table: not a results folder ({' '.join(str(exc).split())[:200]})", file=sys.stderr)
+        return 2
     text = table(results)
     print(text)
     if args.out:

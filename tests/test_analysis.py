@@ -188,6 +188,14 @@ def test_the_rule_is_judged_seed_by_seed(results_dir):
     text = out.read_text()
     assert "| synth | `preprocess[0].clip_limit` | 1 | 2 | 1 | no |" in text
     assert "in **2 of 4** trials (50 %, Wilson 95 % interval 15-85 %)" in text
+    # Not what analyze writes: said, exit 2, nothing written.
+    for bad in ("{not json", '{"axes": [{"axis": "a", "group": {}, "per_seed": [{"seed": 0}]}]}', "[1, 2]"):
+        (results_dir / "bad.json").write_text(bad)
+        out.unlink(missing_ok=True)
+        proc = subprocess.run([sys.executable, "scripts/agreement_rate.py", str(results_dir / "bad.json"), "--out",
+                               str(out)], cwd=ROOT, capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2 and "bad.json" in proc.stderr and "Traceback" not in proc.stderr
+        assert not out.exists()
 
 
 def test_load_results_reads_axes(results_dir):

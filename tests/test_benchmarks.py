@@ -97,3 +97,9 @@ def test_calibration_table_joins_folders_and_says_what_is_unmeasurable(tmp_path)
     assert "| mean \\|%E\\|, sparse points | unmeasurable |" in text
     assert "| mean \\|%E\\|, dense cloud | 1.50 +- 0.71 |" in text
     assert "| mean \\|%E\\|, sparse points | 2.00 +- 0.71 | 1.85 % (Table I, unfiltered) |" in text
+    # A folder that is not a results folder, or a saved sweep that is not YAML: said, exit 2.
+    (tmp_path / "c" / "sweep.yaml").write_text("scene: [unclosed\n")
+    for folder in (tmp_path / "c", tmp_path / "missing"):
+        proc = subprocess.run([sys.executable, "scripts/calibration_table.py", str(folder)], cwd=ROOT,
+                              capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2 and "not a results folder" in proc.stderr and "Traceback" not in proc.stderr
