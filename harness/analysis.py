@@ -396,7 +396,10 @@ class SeedVerdict:
     compromise_value: object
     #: None where either is undefined (no ok cell, or no finite percent inliers).
     agrees: bool | None
-    #: Settings with a finite error for this seed: a pick at random agrees 1 in this many.
+    #: Settings the rule chose among for this seed (those with a finite first-three percent
+    #: inliers, failed reconstructions included): a pick at random among them agrees 1 in this
+    #: many. Counting only the measured settings would make a sweep where one setting survives
+    #: look like a coin that always lands right, while the rule did the work of avoiding failures.
     n_settings: int
 
 
@@ -423,7 +426,7 @@ class Agreement:
     #: Wilson 95 % interval of the rate.
     low: float
     high: float
-    #: The rate a pick at random among each trial's measured settings would reach on average.
+    #: The rate a pick at random among each trial's settings (those the rule chose among) would reach on average.
     chance: float
 
     @property
@@ -485,8 +488,9 @@ def findings(results: Results) -> list[AxisFinding]:
             for seed in sorted(pd.unique(sub["seed"])):
                 one = summarise(sub[sub["seed"] == seed], axis, [ERROR, *EARLY])
                 g = find(one, axis, group)
+                choices = one.get("first3_pct_inliers", pd.Series(dtype=float)).astype(float)
                 f.per_seed.append(SeedVerdict(_jsonable(seed), g.lowest_error_value, g.compromise_value,
-                                              g.agrees, int(np.isfinite(one[ERROR].astype(float)).sum())))
+                                              g.agrees, int(np.isfinite(choices).sum())))
             out.append(f)
     return out
 

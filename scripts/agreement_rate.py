@@ -77,7 +77,7 @@ def table(paths: list[Path]) -> str:
     if a.compared:
         lines += ["", f"The rule picked the lowest-error setting in **{a.agree} of {a.compared}** trials "
                       f"({100 * a.rate:.0f} %, Wilson 95 % interval {100 * a.low:.0f}-{100 * a.high:.0f} %); "
-                      f"a pick at random among the measured settings would agree {100 * a.chance:.0f} % of the time."]
+                      f"a pick at random among the settings the rule chose from would agree {100 * a.chance:.0f} % of the time."]
     else:
         lines += ["", "No trial could be compared (no seed had both an ok cell and a finite percent inliers)."]
     return "\n".join(lines) + "\n"

@@ -177,9 +177,11 @@ def test_the_rule_is_judged_seed_by_seed(results_dir):
     assert axis["agrees"] is True
     assert [(s["seed"], s["compromise_value"], s["lowest_error_value"], s["agrees"]) for s in axis["per_seed"]] == [
         (0, 2.0, 2.0, True), (1, 2.0, 1.0, False)]
-    assert axis["per_seed"][0]["n_settings"] == 4  # clip 4 failed on every seed
+    # Clip 4 failed on every seed but had first-three statistics, so the rule could pick it: a
+    # pick at random among the 5 settings agrees 1 in 5, not 1 in the 4 that were measured.
+    assert axis["per_seed"][0]["n_settings"] == 5
     assert axis["seed_agreement"] == {"agree": 1, "compared": 2}
-    assert "agrees on 1 of 2 (Wilson 95 % interval 9-91 %; a pick at random would agree 25 %" in a.report.read_text()
+    assert "agrees on 1 of 2 (Wilson 95 % interval 9-91 %; a pick at random would agree 20 %" in a.report.read_text()
     out = results_dir / "agreement.md"
     proc = subprocess.run([sys.executable, "scripts/agreement_rate.py", str(results_dir / "analysis"),
                            str(results_dir / "analysis" / "summary.json"), "--out", str(out)],
