@@ -145,6 +145,74 @@ def spearman(x, y) -> tuple[float, float, int]:
     return float(res.statistic), float(res.pvalue), n
 
 
+#: Exact enumeration of the Friedman permutation distribution up to this many arrangements;
+#: beyond it, this many seeded random ones (Monte Carlo).
+FRIEDMAN_EXACT_MAX = 200_000
+FRIEDMAN_DRAWS = 20_000
+
+
+@dataclass(frozen=True)
+class SettingEffect:
+    """Whether a swept setting changes the error beyond the seeds' own scatter: Friedman's test
+    with the settings as treatments and the seeds as blocks (each seed's photographs are the
+    same for every preprocessing setting, so a seed is a block), its p-value by permutation."""
+
+    #: Friedman's chi-square statistic (tie-corrected, as scipy.stats.friedmanchisquare).
+    statistic: float
+    #: Probability under "the setting does not matter" of a statistic at least this large.
+    p_value: float
+    #: "exact" (every arrangement of ranks within the seeds) or "monte carlo".
+    method: str
+    #: Arrangements the p-value was counted over.
+    permutations: int
+    n_settings: int
+    n_seeds: int
+
+
+def friedman_permutation(errors, draws: int = FRIEDMAN_DRAWS, seed: int = 0) -> SettingEffect | None:
+    """Friedman's test of an ``(n seeds, k settings)`` table of errors, with a permutation
+    p-value: under the null hypothesis the ranks within each seed are exchangeable, so the
+    statistic is recomputed for every arrangement of ranks (the first seed's held fixed, since
+    relabelling the settings leaves it unchanged), exactly when there are at most
+    FRIEDMAN_EXACT_MAX arrangements, otherwise for ``draws`` seeded random ones (p = (1 + hits)
+    / (1 + draws), never 0). The chi-square approximation scipy uses is poor at 3 seeds, which
+    is what a sweep has. None with fewer than 2 seeds or 3 settings, or a NaN in the table."""
+    import itertools
+
+    from scipy.stats import rankdata
+
+    x = np.asarray(errors, float)
+    if x.ndim != 2 or x.shape[0] < 2 or x.shape[1] < 3 or not np.isfinite(x).all():
+        return None
+    n, k = x.shape
+    r = rankdata(x, axis=1)  # average ranks within each seed
+    ties = sum(float(np.sum(c ** 3 - c)) for c in (np.unique(row, return_counts=True)[1] for row in x))
+    correction = 1.0 - ties / (n * (k ** 3 - k))
+    if correction <= 0:  # every seed ranks all settings equal: nothing to test
+        return None
+
+    def q(rank_sums):
+        return (12.0 / (n * k * (k + 1)) * np.sum(rank_sums ** 2, axis=-1) - 3.0 * n * (k + 1)) / correction
+
+    observed = float(q(r.sum(axis=0)))
+    tol = 1e-9 * max(1.0, abs(observed))
+    arrangements = math.factorial(k) ** (n - 1)
+    if arrangements <= FRIEDMAN_EXACT_MAX:
+        perms = np.array(list(itertools.permutations(range(k))))
+        total = np.broadcast_to(r[0], (1, k)).copy()
+        for row in r[1:]:
+            total = (total[:, None, :] + row[perms][None, :, :]).reshape(-1, k)
+        stats = q(total)
+        p = float(np.mean(stats >= observed - tol))
+        return SettingEffect(observed, p, "exact", len(stats), k, n)
+    rng = np.random.default_rng(seed)
+    total = np.broadcast_to(r[0], (draws, k)).copy()
+    for row in r[1:]:
+        total += row[np.argsort(rng.random((draws, k)), axis=1)]
+    hits = int(np.sum(q(total) >= observed - tol))
+    return SettingEffect(observed, (1 + hits) / (1 + draws), "monte carlo", draws, k, n)
+
+
 # --------------------------------------------------------------------------------------------
 # Results folders
 
@@ -362,6 +430,11 @@ class AxisFinding:
     #: The rule applied to each seed alone: that seed's own early statistics against that
     #: seed's own lowest error (see :func:`findings`).
     per_seed: list = field(default_factory=list)
+    #: Friedman's test of the error across the settings measured on every seed
+    #: (:func:`setting_effect`); None where it cannot be run.
+    effect: SettingEffect | None = None
+    #: Settings the test left out because some seed's cell failed there.
+    effect_left_out: list = field(default_factory=list)
 
     @property
     def seed_agreement(self) -> tuple[int, int]:
@@ -383,6 +456,8 @@ class AxisFinding:
             "error_difference": self.error_difference, "agrees": self.agrees,
             "per_seed": [vars(v) for v in self.per_seed],
             "seed_agreement": dict(zip(("agree", "compared"), self.seed_agreement)),
+            "setting_effect": vars(self.effect) if self.effect else None,
+            "setting_effect_left_out": self.effect_left_out,
             "settings": self.summary.drop(columns=["label"]).to_dict(orient="records"),
         })
 
@@ -491,8 +566,28 @@ def findings(results: Results) -> list[AxisFinding]:
                 choices = one.get("first3_pct_inliers", pd.Series(dtype=float)).astype(float)
                 f.per_seed.append(SeedVerdict(_jsonable(seed), g.lowest_error_value, g.compromise_value,
                                               g.agrees, int(np.isfinite(choices).sum())))
+            f.effect, f.effect_left_out = setting_effect(sub, axis)
             out.append(f)
     return out
+
+
+def setting_effect(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tuple[SettingEffect | None, list]:
+    """Friedman's test (:func:`friedman_permutation`) of ``metric`` along ``axis`` over the
+    settings measured on every seed of ``sub``, and the settings left out for a failed cell."""
+    if metric not in sub.columns or axis.column not in sub.columns:
+        return None, []
+    ok = sub[sub["status"] == "ok"].assign(_v=lambda d: d[axis.column].map(value_key),
+                                            _e=lambda d: pd.to_numeric(d[metric], errors="coerce"))
+    seeds = sorted(pd.unique(sub["seed"]))
+    grid = ok.groupby(["seed", "_v"])["_e"].mean()
+    cols, left_out = [], []
+    for v in axis.values:
+        if not (sub[axis.column].map(value_key) == v).any():
+            continue  # not in this group (or not run)
+        col = [grid.get((s, v), math.nan) for s in seeds]
+        (cols if all(math.isfinite(e) for e in col) else left_out).append((v, col))
+    effect = friedman_permutation(np.array([c for _, c in cols]).T) if cols else None
+    return effect, [v for v, _ in left_out]
 
 
 def correlations(table: pd.DataFrame) -> list[dict]:

@@ -118,6 +118,23 @@ def _seed_lines(f) -> list[str]:
             f" a pick at random would agree {100 * a.chance:.0f} % of the time). Rule vs lowest: {picks}."]
 
 
+def _effect_lines(f) -> list[str]:
+    """Whether the setting changes the error beyond the seeds' scatter (Friedman, by permutation)."""
+    e = f.effect
+    left = (f"; left out, a seed failed there: {', '.join(value_label(v) for v in f.effect_left_out)}"
+            if f.effect_left_out else "")
+    if e is None:
+        return [f"- Does the setting change the error beyond the seeds' scatter? Not testable here (it needs "
+                f"2 seeds measured at 3 settings or more{left})."]
+    how = (f"exact, over all {e.permutations:,} arrangements" if e.method == "exact"
+           else f"{e.permutations:,} seeded random arrangements")
+    verdict = ("the settings differ" if e.p_value < 0.05 else
+               "no difference between the settings is shown beyond the seeds' scatter")
+    return [f"- Does the setting change the error beyond the seeds' scatter? Friedman's test over the "
+            f"{e.n_settings} settings measured on all {e.n_seeds} seeds (seeds as blocks{left}): chi-square "
+            f"{e.statistic:.2f}, permutation p = {e.p_value:.3g} ({how}): {verdict} at the 5 % level."]
+
+
 def analyze(directory: Path, out: Path | None = None, points: str = "sparse") -> Analysis:
     """Write ``report.md`` (figures embedded) and ``summary.json`` for a results folder, ranking
     by the measurement on ``points`` (``sparse``, or ``dense``: the dense stage's cloud; its
@@ -158,7 +175,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
                   f"- Compromise rule picks {value_label(f.compromise_value) if f.compromise_value is not None else '–'}"
                   f" (mean |%E| {_fmt(f.error_at_compromise, digits=3)} %): the rule and the lowest error {verdict}"
                   + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
-                  *_seed_lines(f), ""]
+                  *_seed_lines(f), *_effect_lines(f), ""]
         for kind in ("errors", "matching", "features"):
             fig = out / "figures" / f"{figure_name(kind, f.column)}.png"
             if fig in figures and f"figures/{fig.name}" not in "\n".join(lines):

@@ -15,6 +15,7 @@ from harness.analysis import (
     AxisInfo,
     SeedVerdict,
     compromise,
+    friedman_permutation,
     highest_inliers,
     load_results,
     local_peaks,
@@ -156,6 +157,39 @@ def test_wilson_interval_hand_worked():
         wilson_interval(5, 4)
 
 
+def test_friedman_permutation_hand_worked():
+    # 2 seeds rank 3 settings alike: rank sums 2, 4, 6; Q = 12 / (2 * 3 * 4) * 56 - 3 * 2 * 4 = 4.
+    # Holding seed 0's order, seed 1's 6 orders give sums of squared rank sums 56, 54, 54, 50,
+    # 50, 48: only its own reaches 56, so p = 1 / 6.
+    e = friedman_permutation([[0.1, 0.2, 0.3], [1.0, 2.0, 3.0]])
+    assert (e.statistic, e.p_value, e.method, e.permutations) == (pytest.approx(4.0), pytest.approx(1 / 6), "exact", 6)
+    # 3 seeds, 4 settings, one order: rank sums 3, 6, 9, 12, Q = 12 / 60 * 270 - 45 = 9; only
+    # the arrangements where seeds 1 and 2 copy seed 0 reach it: p = 1 / 24^2.
+    e = friedman_permutation([[1, 2, 3, 4], [5, 6, 7, 8], [0.1, 0.2, 0.3, 0.4]])
+    assert e.statistic == pytest.approx(9.0) and e.p_value == pytest.approx(1 / 576)
+    assert (e.n_settings, e.n_seeds) == (4, 3)
+    # Opposite orders on two seeds: every setting's rank sum is 4, Q = 0 and every arrangement
+    # reaches it.
+    e = friedman_permutation([[1, 2, 3], [3, 2, 1]])
+    assert e.statistic == pytest.approx(0.0) and e.p_value == 1.0
+
+
+def test_friedman_permutation_matches_scipy_statistic_and_is_seeded():
+    from scipy.stats import friedmanchisquare
+
+    x = np.round(np.random.default_rng(3).random((3, 10)), 1)  # ties within seeds
+    e = friedman_permutation(x)
+    assert e.statistic == pytest.approx(friedmanchisquare(*x.T).statistic)
+    assert e.method == "monte carlo" and e.permutations == 20000
+    assert friedman_permutation(x) == e  # the same p on every run
+    # A strong effect: every seed ranks the 10 settings alike.
+    strong = friedman_permutation(np.tile(np.arange(10.0), (3, 1)) + np.array([[0], [5], [9]]))
+    assert strong.p_value == pytest.approx(1 / 20001)
+    # Nothing to test: one seed, two settings, a missing value, every setting tied on every seed.
+    for bad in ([[1, 2, 3]], [[1, 2], [2, 1]], [[1, NAN, 3], [1, 2, 3]], [[1, 1, 1], [2, 2, 2]]):
+        assert friedman_permutation(bad) is None
+
+
 def test_pooled_agreement_leaves_out_what_cannot_be_compared():
     v = [SeedVerdict(0, 2.0, 2.0, True, 5), SeedVerdict(1, 1.0, 2.0, False, 4),
          SeedVerdict(2, None, 2.0, None, 0), SeedVerdict(0, 3.0, 3.0, True, 2)]
@@ -181,6 +215,18 @@ def test_the_rule_is_judged_seed_by_seed(results_dir):
     # pick at random among the 5 settings agrees 1 in 5, not 1 in the 4 that were measured.
     assert axis["per_seed"][0]["n_settings"] == 5
     assert axis["seed_agreement"] == {"agree": 1, "compared": 2}
+    # Clip 4 failed on every seed, so Friedman's test runs on clips 0-3. Ranks of clips 0-3:
+    # seed 0 (0.5, 0.3, 0.1, 0.4) 4, 2, 1, 3; seed 1 (0.51, 0.05, 0.11, 0.41) 4, 1, 2, 3. Rank
+    # sums 8, 3, 3, 6: Q = 12 / (2 * 4 * 5) * 118 - 3 * 2 * 5 = 5.4.
+    effect = axis["setting_effect"]
+    assert axis["setting_effect_left_out"] == [4.0]
+    assert (effect["n_settings"], effect["n_seeds"], effect["method"]) == (4, 2, "exact")
+    assert effect["statistic"] == pytest.approx(5.4)
+    # Sum of squared rank sums = 30 + 30 + 2 (seed 0's ranks . seed 1's): 118 needs a dot product
+    # of 29 or 30, i.e. seed 1 ordered as seed 0 or one adjacent swap away: 4 of 24 orders.
+    assert effect["p_value"] == pytest.approx(4 / 24)
+    assert "Friedman's test over the 4 settings measured on all 2 seeds (seeds as blocks; left out, a seed " \
+           "failed there: 4): chi-square 5.40" in a.report.read_text()
     assert "agrees on 1 of 2 (Wilson 95 % interval 9-91 %; a pick at random would agree 20 %" in a.report.read_text()
     out = results_dir / "agreement.md"
     proc = subprocess.run([sys.executable, "scripts/agreement_rate.py", str(results_dir / "analysis"),
