@@ -1,9 +1,9 @@
 # convolution: the paper's Sec. III.C - one axis from low pass to high pass on the 9-degree
 # set: signed kernel -k is a k x k Gaussian blur, +k sharpening (image plus its residual
 # against that blur), +-1 the identity; kernels 1, 3, 5, 7, 9. 3 seeds (27 cells).
-# Expected run time on 2 cores from cold: about 2 h 45 min, estimated from the paper rig's
-# measured 2048 x 1536 calibration (docs/results/calibration-2048): 40 renders in 36 minutes,
-# then 27 cells of 797 s each with 2 in parallel.
+# Run time on 2 cores with --jobs 2, measured (docs/results/convolution-2048): about 2 hours
+# from the calibration's cached renders (the kernel-1 cells are the calibration's own), in two
+# runs, the second resuming; from cold add the 40 renders, 36 minutes.
 name: convolution
 rig: paper
 scene: scenes/cuboid-paper.yaml
