@@ -92,15 +92,21 @@ class Compromise:
 
 
 def compromise(pct_inliers, pct_matched, features) -> Compromise:
-    """The paper's rule: the percent-inliers peak that best balances matched % and features."""
-    peaks = local_peaks(pct_inliers)
+    """The paper's rule: the percent-inliers peak that best balances matched % and features.
+
+    No pick (index None, no peaks) where percent inliers is one value at every setting, as
+    along a reconstruction option (the camera model, the mapper's) that acts after the first
+    three images are matched: a flat line has no peak to point at, and taking its first
+    setting would let the sweep's order decide."""
+    inl = np.asarray(pct_inliers, float)
+    finite = inl[np.isfinite(inl)]
+    peaks = [] if len(finite) > 1 and np.ptp(finite) == 0 else local_peaks(pct_inliers)
     m, f = _unit(pct_matched), _unit(features)
     med_m = float(np.nanmedian(m)) if np.isfinite(m).any() else math.nan
     med_f = float(np.nanmedian(f)) if np.isfinite(f).any() else math.nan
     imbalance = np.abs(m - med_m) + np.abs(f - med_f)
     if not peaks:
         return Compromise(None, (), tuple(float(v) for v in imbalance))
-    inl = np.asarray(pct_inliers, float)
     # NaN imbalance (a statistic missing) ranks after every finite one.
     best = min(peaks, key=lambda i: (imbalance[i] if math.isfinite(imbalance[i]) else math.inf, -inl[i]))
     return Compromise(best, tuple(peaks), tuple(float(v) for v in imbalance))

@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import pandas as pd
+
 from .analysis import (
     BARS,
     ERROR,
@@ -167,6 +169,10 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
                          f"{_fmt(r.get('first3_pct_inliers'), r.get('first3_pct_inliers_sd'), 1)} | "
                          f"{_fmt(r.get('first3_features'), r.get('first3_features_sd'), 0)} |")
         verdict = {True: "**agree**", False: "**disagree**", None: "cannot be compared"}[f.agrees]
+        inl = pd.to_numeric(f.summary.get("first3_pct_inliers", pd.Series(dtype=float)), errors="coerce").dropna()
+        if f.compromise_value is None and len(inl) > 1 and inl.nunique() == 1:
+            verdict += (" (first-three percent inliers is the same at every setting: this axis acts after the "
+                        "first three images are matched, so the rule has no peak to point at)")
         lines += ["",
                   f"- Lowest mean |%E|: {value_label(f.lowest_error_value) if f.lowest_error_value is not None else '–'}"
                   f" ({_fmt(f.lowest_error, digits=3)} %).",

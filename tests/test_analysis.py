@@ -70,6 +70,16 @@ def test_compromise_with_nothing_matched():
     assert highest_inliers([NAN, NAN]) is None
 
 
+def test_compromise_makes_no_pick_on_a_flat_line():
+    # A camera-model axis: the first three images are matched before the model matters, so
+    # every setting has the same statistics; the rule has nothing to point at.
+    c = compromise([93.0, 93.0, NAN], [25.0, 25.0, 25.0], [1915, 1915, 1915])
+    assert c.index is None and c.peaks == ()
+    # One finite value is still that one peak, and a plateau that is not the whole line counts.
+    assert compromise([NAN, 93.0], [1, 2], [1, 2]).index == 1
+    assert compromise([93.0, 93.0, 92.0], [1, 2, 3], [1, 2, 3]).peaks == (0,)
+
+
 def test_lowest_error_avoids_settings_that_failed_on_some_seeds():
     assert lowest_error([0.3, 0.1, 0.2]) == 1
     assert lowest_error([0.3, 0.1, 0.2], n_failed=[0, 1, 0]) == 2
@@ -198,6 +208,17 @@ def test_pooled_agreement_leaves_out_what_cannot_be_compared():
     assert (a.low, a.high) == wilson_interval(2, 3)
     assert a.chance == pytest.approx((1 / 5 + 1 / 4 + 1 / 2) / 3)
     assert pooled_agreement([]).compared == 0 and math.isnan(pooled_agreement([]).rate)
+
+
+def test_report_says_why_the_rule_is_silent_on_a_flat_line(results_dir):
+    t = pd.read_csv(results_dir / "results.csv")
+    t["first3_pct_inliers"] = 93.0
+    t.to_csv(results_dir / "results.csv", index=False)
+    a = analyze(results_dir)
+    (axis,) = json.loads(a.summary.read_text())["axes"]
+    assert axis["compromise_value"] is None and axis["agrees"] is None
+    assert axis["seed_agreement"] == {"agree": 0, "compared": 0}
+    assert "cannot be compared (first-three percent inliers is the same at every setting" in a.report.read_text()
 
 
 def test_the_rule_is_judged_seed_by_seed(results_dir):
