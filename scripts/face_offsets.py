@@ -9,8 +9,8 @@ the true surface. Opposite faces both outside make that length read long.
 
     .venv/bin/python scripts/face_offsets.py results/convolution/cells/0012-*  [--out table.md]
 
-Not part of the measurement (no column of the results table comes from it) and without a test
-of its own; it reads only the cell's record (JSON), its model, its PLY cloud and the render's
+Not part of the measurement (no column of the results table comes from it); its known answer
+is tested (tests/test_dense.py: a face pushed 0.5 mm out reads +0.5). It reads only the cell's record (JSON), its model, its PLY cloud and the render's
 sealed ground truth.
 """
 
@@ -31,11 +31,10 @@ from harness.measure import Truth, label_dense, load_cloud, load_model, point_er
 SKIP = ("none", "backdrop")
 
 
-def offsets(cell: Path) -> list[tuple[str, int, float, float, float]]:
-    record = json.loads((cell / "record.json").read_text())
-    truth = Truth(Path(record["render_dir"]))
-    rec = load_model(Path(record["model_dir"]) if record.get("model_dir") else cell / "sparse" / "0")
-    points = label_dense(load_cloud(cell / "dense.ply", rec), truth)
+def face_offsets(points, truth) -> list[tuple[str, int, float, float, float]]:
+    """``(part, points, median, first quartile, third quartile)`` of the signed offset (mm) of
+    each part's points from their true positions along its outward normal, after the robust
+    similarity fit; ``points`` as :func:`harness.measure.label_dense` labels them."""
     sim = point_errors(points, truth, 20000)["_similarity"]
     names = {v: k for k, v in points.part_ids.items()}
     ok = np.all(np.isfinite(points.gt_xyz), axis=1)
@@ -57,6 +56,14 @@ def offsets(cell: Path) -> list[tuple[str, int, float, float, float]]:
         d = (sim.apply(points.xyz[sel]) - gt) @ normal
         rows.append((name, int(sel.sum()), float(np.median(d)), *map(float, np.percentile(d, [25, 75]))))
     return rows
+
+
+def offsets(cell: Path) -> list[tuple[str, int, float, float, float]]:
+    """:func:`face_offsets` of a sweep's cell folder (its record, model, cloud and render)."""
+    record = json.loads((cell / "record.json").read_text())
+    truth = Truth(Path(record["render_dir"]))
+    rec = load_model(Path(record["model_dir"]) if record.get("model_dir") else cell / "sparse" / "0")
+    return face_offsets(label_dense(load_cloud(cell / "dense.ply", rec), truth), truth)
 
 
 def main(argv=None) -> int:

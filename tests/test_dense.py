@@ -9,6 +9,7 @@ model cannot measure is measured from dense points.
 
 import math
 import textwrap
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -19,6 +20,7 @@ from harness import dense
 from harness.options import DenseOptions
 
 W, H, F = 320, 240, 400.0
+ROOT = Path(__file__).resolve().parents[1]
 
 
 # --------------------------------------------------------------------------------------------
@@ -225,6 +227,29 @@ def test_a_two_percent_stretch_along_x_is_recovered(tiny_render):
     assert row["dense_pct_error_x2"] == pytest.approx(-2.0, abs=0.05)
     for name in ("y2", "z1", "z2"):
         assert row[f"dense_pct_error_{name}"] == pytest.approx(0.0, abs=0.05)
+
+
+def test_face_offsets_find_a_face_pushed_out(tiny_render):
+    """scripts/face_offsets.py's known answer: the true surface reads 0 on every part, and the
+    +x face's points moved 0.5 mm along +x read +0.5 there and 0 elsewhere (the robust
+    similarity is held by the other parts)."""
+    import importlib.util
+
+    from harness.measure import Truth, label_dense
+
+    spec = importlib.util.spec_from_file_location("face_offsets", ROOT / "scripts" / "face_offsets.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    truth = Truth(tiny_render.path)
+    points = label_dense(_truth_cloud(truth), truth)
+    exact = {name: med for name, _, med, _, _ in module.face_offsets(points, truth)}
+    assert set(exact) >= {"turntable", "+x", "-x", "+y", "-y", "top"}
+    assert all(abs(v) < 0.01 for v in exact.values())
+    plus_x = points.part == points.part_ids["+x"]
+    points.xyz[plus_x, 0] += 0.5
+    moved = {name: med for name, _, med, _, _ in module.face_offsets(points, truth)}
+    assert moved["+x"] == pytest.approx(0.5, abs=0.02)
+    assert all(abs(v) < 0.02 for name, v in moved.items() if name != "+x")
 
 
 def test_a_plateau_on_a_face_is_its_flatness_error(tiny_render):
