@@ -91,16 +91,22 @@ class Compromise:
     imbalance: tuple[float, ...]
 
 
+def flat_line(values) -> bool:
+    """Whether a statistic is one value at every setting (two or more finite ones, NaNs
+    skipped), as percent inliers is along a reconstruction option (the camera model, the
+    mapper's) that acts after the first three images are matched."""
+    y = np.asarray(values, float)
+    y = y[np.isfinite(y)]
+    return len(y) > 1 and np.ptp(y) == 0
+
+
 def compromise(pct_inliers, pct_matched, features) -> Compromise:
     """The paper's rule: the percent-inliers peak that best balances matched % and features.
 
-    No pick (index None, no peaks) where percent inliers is one value at every setting, as
-    along a reconstruction option (the camera model, the mapper's) that acts after the first
-    three images are matched: a flat line has no peak to point at, and taking its first
-    setting would let the sweep's order decide."""
+    No pick (index None, no peaks) on a :func:`flat_line` of percent inliers: it has no peak to
+    point at, and taking its first setting would let the sweep's order decide."""
     inl = np.asarray(pct_inliers, float)
-    finite = inl[np.isfinite(inl)]
-    peaks = [] if len(finite) > 1 and np.ptp(finite) == 0 else local_peaks(pct_inliers)
+    peaks = [] if flat_line(inl) else local_peaks(inl)
     m, f = _unit(pct_matched), _unit(features)
     med_m = float(np.nanmedian(m)) if np.isfinite(m).any() else math.nan
     med_f = float(np.nanmedian(f)) if np.isfinite(f).any() else math.nan
@@ -586,9 +592,10 @@ def setting_effect(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tu
                                             _e=lambda d: pd.to_numeric(d[metric], errors="coerce"))
     seeds = sorted(pd.unique(sub["seed"]))
     grid = ok.groupby(["seed", "_v"])["_e"].mean()
+    present = set(sub[axis.column].map(value_key))
     cols, left_out = [], []
     for v in axis.values:
-        if not (sub[axis.column].map(value_key) == v).any():
+        if v not in present:
             continue  # not in this group (or not run)
         col = [grid.get((s, v), math.nan) for s in seeds]
         (cols if all(math.isfinite(e) for e in col) else left_out).append((v, col))

@@ -12,8 +12,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import pandas as pd
-
 from .analysis import (
     BARS,
     ERROR,
@@ -21,6 +19,7 @@ from .analysis import (
     _jsonable,
     correlations,
     findings,
+    flat_line,
     load_results,
     pooled_agreement,
     value_label,
@@ -169,8 +168,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
                          f"{_fmt(r.get('first3_pct_inliers'), r.get('first3_pct_inliers_sd'), 1)} | "
                          f"{_fmt(r.get('first3_features'), r.get('first3_features_sd'), 0)} |")
         verdict = {True: "**agree**", False: "**disagree**", None: "cannot be compared"}[f.agrees]
-        inl = pd.to_numeric(f.summary.get("first3_pct_inliers", pd.Series(dtype=float)), errors="coerce").dropna()
-        if f.compromise_value is None and len(inl) > 1 and inl.nunique() == 1:
+        if f.compromise_value is None and flat_line(f.summary.get("first3_pct_inliers", [])):
             verdict += (" (first-three percent inliers is the same at every setting: this axis acts after the "
                         "first three images are matched, so the rule has no peak to point at)")
         lines += ["",

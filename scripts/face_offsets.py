@@ -10,8 +10,9 @@ the true surface. Opposite faces both outside make that length read long.
     .venv/bin/python scripts/face_offsets.py results/convolution/cells/0012-*  [--out table.md]
 
 Not part of the measurement (no column of the results table comes from it); its known answer
-is tested (tests/test_dense.py: a face pushed 0.5 mm out reads +0.5). It reads only the cell's record (JSON), its model, its PLY cloud and the render's
-sealed ground truth.
+is tested (tests/test_dense.py: a face pushed 0.5 mm out reads +0.5). It reads only the cell's
+record (JSON), its model, its PLY cloud and the render's sealed ground truth; a folder that is
+not such a cell is refused (exit 2), and nothing is written.
 """
 
 from __future__ import annotations

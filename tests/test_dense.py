@@ -252,6 +252,22 @@ def test_face_offsets_find_a_face_pushed_out(tiny_render):
     assert all(abs(v) < 0.02 for name, v in moved.items() if name != "+x")
 
 
+def test_face_offsets_refuses_what_is_not_a_cell(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "table.md"
+    bad = tmp_path / "cell"
+    bad.mkdir()
+    for record in (None, "{not json", '{"render_dir": "%s"}' % (tmp_path / "nowhere")):
+        if record is not None:
+            (bad / "record.json").write_text(record)
+        proc = subprocess.run([sys.executable, "scripts/face_offsets.py", str(bad), "--out", str(out)], cwd=ROOT,
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2 and str(bad) in proc.stderr and "Traceback" not in proc.stderr
+        assert not out.exists()
+
+
 def test_a_plateau_on_a_face_is_its_flatness_error(tiny_render):
     from harness.measure import Truth, measure_dense
 
