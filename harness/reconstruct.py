@@ -156,6 +156,12 @@ def _matching_identity(options: ReconstructionOptions, seed: int, camera_params:
     # Verification uses a prior camera's focal length (calibrated two-view geometry).
     ident = {"matching": options.matching, "verification": options.verification, "seed": seed,
              "camera_model": options.camera_model}
+    # One matching thread gives the same matches whatever the batch (tested); more threads match
+    # pairs concurrently, which COLMAP does not promise to reproduce (colmap/colmap#727) and which
+    # once gave different bytes in CI. Such matches are keyed apart, so they never stand for a
+    # single-threaded pair; single-threaded keys are unchanged.
+    if options.num_threads > 1:
+        ident["num_threads"] = options.num_threads
     if device_name(options) != "cpu":
         ident["device"] = device_name(options)
     if camera_params:

@@ -77,16 +77,17 @@ def test_cached_reconstruction_equals_uncached(cache_layout, tiny_scene, tmp_pat
 
 @pytest.mark.slow
 def test_a_pairs_matches_do_not_depend_on_the_batch(cache_layout, tiny_scene, tmp_path):
-    """A pair matched alone, inside its ring's batch, in reverse batch order and with two threads
-    gives the same putative matches and the same verified geometry, byte for byte: so a cached
-    pair (matched in another cell's batch) stands for the pair recomputed in this one."""
+    """A pair matched alone, inside its ring's batch and in reverse batch order gives the same
+    putative matches and the same verified geometry, byte for byte: so a cached pair (matched in
+    another cell's batch) stands for the pair recomputed in this one. Matching with more threads
+    is not promised to reproduce (it once differed in CI), so it is keyed apart instead."""
     import shutil
 
     import pycolmap
 
     from harness.capture import make_capture
     from harness.config import CaptureOptions
-    from harness.reconstruct import extract, match_pairs, ring_pairs
+    from harness.reconstruct import _matching_identity, extract, match_pairs, ring_pairs
 
     capture = CaptureOptions(angle_step=15.0, resolution=(320, 240), spp=4, noise=0.005)
     images = make_capture(cache_layout, tiny_scene, capture, seed=0).path / "images"
@@ -95,10 +96,10 @@ def test_a_pairs_matches_do_not_depend_on_the_batch(cache_layout, tiny_scene, tm
     extract(features, images, names, ReconstructionOptions())
     ring = ring_pairs(names, 3)
 
-    def matched(pairs, tag, threads=1):
+    def matched(pairs, tag):
         db = tmp_path / f"{tag}.db"
         shutil.copy(features, db)
-        match_pairs(db, pairs, tmp_path / f"{tag}.txt", ReconstructionOptions(num_threads=threads), seed=0)
+        match_pairs(db, pairs, tmp_path / f"{tag}.txt", ReconstructionOptions(), seed=0)
         d = pycolmap.Database.open(str(db))
         try:
             ids = {im.name: im.image_id for im in d.read_all_images()}
@@ -114,6 +115,8 @@ def test_a_pairs_matches_do_not_depend_on_the_batch(cache_layout, tiny_scene, tm
     batch = matched(ring, "batch")
     assert sum(len(m[1]) > 0 for m in batch.values()) >= len(ring) // 2, "too few verified pairs to test"
     assert matched(ring[::-1], "reverse") == batch
-    assert matched(ring, "threads", threads=2) == batch
+    one, two = (_matching_identity(ReconstructionOptions(num_threads=n), 0) for n in (1, 2))
+    assert one == _matching_identity(ReconstructionOptions(), 0) and "num_threads" not in one
+    assert match_key("a", "b", one, "4.2.1") != match_key("a", "b", two, "4.2.1")
     for pair in (ring[0], ring[len(ring) // 2]):
         assert matched([pair], "alone")[pair] == batch[pair]
