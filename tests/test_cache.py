@@ -112,11 +112,15 @@ def test_a_pairs_matches_do_not_depend_on_the_batch(cache_layout, tiny_scene, tm
         finally:
             d.close()
 
+    def differences(got, want):  # which pair and which field, not pages of bytes
+        fields = ("matches", "inlier matches", "configuration", "F")
+        return [(pair, f) for pair in want for f, x, y in zip(fields, got[pair], want[pair]) if x != y]
+
     batch = matched(ring, "batch")
     assert sum(len(m[1]) > 0 for m in batch.values()) >= len(ring) // 2, "too few verified pairs to test"
-    assert matched(ring[::-1], "reverse") == batch
+    assert differences(matched(ring[::-1], "reverse"), batch) == []
     one, two = (_matching_identity(ReconstructionOptions(num_threads=n), 0) for n in (1, 2))
     assert one == _matching_identity(ReconstructionOptions(), 0) and "num_threads" not in one
     assert match_key("a", "b", one, "4.2.1") != match_key("a", "b", two, "4.2.1")
-    for pair in (ring[0], ring[len(ring) // 2]):
-        assert matched([pair], "alone")[pair] == batch[pair]
+    for i, pair in enumerate((ring[0], ring[len(ring) // 2])):
+        assert differences(matched([pair], f"alone{i}"), {pair: batch[pair]}) == []
