@@ -588,8 +588,9 @@ def setting_effect(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tu
     settings measured on every seed of ``sub``, and the settings left out for a failed cell."""
     if metric not in sub.columns or axis.column not in sub.columns:
         return None, []
-    ok = sub[sub["status"] == "ok"].assign(_v=lambda d: d[axis.column].map(value_key),
-                                            _e=lambda d: pd.to_numeric(d[metric], errors="coerce"))
+    # Only the three columns it needs: a copy of a wide, fragmented table warns and costs.
+    ok = sub.loc[sub["status"] == "ok", ["seed", axis.column, metric]]
+    ok = ok.assign(_v=ok[axis.column].map(value_key), _e=pd.to_numeric(ok[metric], errors="coerce"))
     seeds = sorted(pd.unique(sub["seed"]))
     grid = ok.groupby(["seed", "_v"])["_e"].mean()
     present = set(sub[axis.column].map(value_key))
