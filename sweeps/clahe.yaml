@@ -5,7 +5,8 @@
 # 9-degree set, 8 clip limits x 3 seeds (24 cells) at the paper's 2048 x 1536. On the clean rig
 # (before this file named rig: paper) it ran from cold with --jobs 2 on a 2-core machine in
 # 39 min 54 s (commit 41c1c38's code; docs/results/clean-rig/clahe-2048). On the paper rig the dragonfly's
-# 40 renders alone take about 75 minutes on 2 processes (docs/results/calibration-2048).
+# 40 renders alone take about 75 minutes on 2 processes (docs/results/calibration-2048); its
+# run, in docs/results/clahe-2048, took 3 h 45 min of wall time in two runs on a shared machine.
 # For a quicker look: --set "capture.resolution=[1024,768]" --set "seeds=[0]".
 name: clahe
 rig: paper
