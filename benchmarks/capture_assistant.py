@@ -19,10 +19,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import cv2
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
 
 from harness.capture import make_capture  # noqa: E402
 from harness.layout import Layout  # noqa: E402

@@ -46,6 +46,7 @@ import json, sys, time
 from collections import defaultdict
 from pathlib import Path
 
+import harness  # before numpy: it pins OpenBLAS, which numpy loads a copy of
 import numpy as np
 
 import harness.capture as capture

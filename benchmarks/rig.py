@@ -18,9 +18,10 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
+
+import numpy as np  # noqa: E402
 
 from harness.config import parse_sweep  # noqa: E402
 from harness.rig import Renderer  # noqa: E402

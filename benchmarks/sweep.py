@@ -24,10 +24,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import pandas as pd
-import yaml
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
+
+import pandas as pd  # noqa: E402
+import yaml  # noqa: E402
 
 from harness.config import parse_sweep  # noqa: E402
 from harness.layout import Layout  # noqa: E402

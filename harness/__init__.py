@@ -26,13 +26,13 @@ __version__ = "0.2.0"
 logger = logging.getLogger("harness")
 logger.addHandler(logging.NullHandler())
 
-from .errors import ConfigError, EnvironmentFault  # noqa: E402 (light: no heavy imports)
+from .errors import ConfigError, EnvironmentFault, ReproducibilityWarning  # noqa: E402 (light: no heavy imports)
 from .machine import pin_blas  # noqa: E402
 
-# Before anything imports pycolmap: OpenBLAS reads its kernel choice once, when it is loaded.
+# Before anything imports pycolmap or numpy: OpenBLAS reads its kernel choice once, when it is loaded.
 pin_blas()
 
-__all__ = ["__version__", "ConfigError", "EnvironmentFault", "load_results", "run_sweep"]
+__all__ = ["__version__", "ConfigError", "EnvironmentFault", "ReproducibilityWarning", "load_results", "run_sweep"]
 
 
 def load_results(directory: str | Path):

@@ -38,6 +38,11 @@ class EnvironmentFault(RuntimeError):
     """The machine or the harness's own files failed; not a result, never cached as one."""
 
 
+class ReproducibilityWarning(RuntimeWarning):
+    """Numbers computed in this process may differ in their last bits from the ones a sweep's
+    cells compute (a library loaded before the harness could pin its code paths)."""
+
+
 class CacheCorrupt(EnvironmentFault):
     """A cache entry that fails its integrity check (torn, truncated, edited or missing a part)."""
 

@@ -9,9 +9,12 @@ results on two machines of the same kind:
   pixels here and there, and SIFT, matching and the final error follow. Pinned, kernels are
   compiled for a fixed target of :data:`TARGETS`, so the code and its results are the same on
   every CPU that runs it.
-- OpenBLAS (inside pycolmap, used by FAISS's descriptor distances in matching) chooses its
-  kernels at load time; ``OPENBLAS_CORETYPE`` pins them. It must be set before pycolmap is
-  first imported, so :func:`pin_blas` runs when ``harness`` is imported.
+- OpenBLAS (inside pycolmap, used by FAISS's descriptor distances in matching; numpy, scipy and
+  OpenCV each ship their own copy) chooses its kernels at load time; ``OPENBLAS_CORETYPE`` pins
+  them. It must be set before a copy is loaded, so :func:`pin_blas` runs when ``harness`` is
+  imported. A copy loaded earlier (numpy imported before harness, as a notebook does) keeps the
+  host's kernels: :func:`pin_blas` warns, and :func:`provenance` records the kernels each loaded
+  copy really runs (:func:`blas_cores`), not the variable.
 
 ``HARNESS_PIN`` chooses: ``v3`` (the default) pins x86-64-v3 (Haswell's AVX2 and FMA, 8 lanes),
 which every x86 CPU since 2013 runs, so tables compare across all of them; ``v4`` pins x86-64-v4
@@ -27,6 +30,8 @@ import ctypes
 import functools
 import os
 import platform
+import sys
+import warnings
 from pathlib import Path
 
 PIN_ENV = "HARNESS_PIN"
@@ -100,15 +105,73 @@ def llvm_pin_target() -> tuple[str, str, int] | None:
 
 def pin_blas() -> None:
     """Pin OpenBLAS's kernels for libraries loaded after this call (a value the user set stays;
-    a bad ``HARNESS_PIN`` is reported where the pin is next read, not at import)."""
-    from .errors import ConfigError
+    a bad ``HARNESS_PIN`` is reported where the pin is next read, not at import). Warns
+    (:class:`~harness.errors.ReproducibilityWarning`) where a copy already loaded runs other
+    kernels: its numbers in this process may then differ in the last bits from a sweep's."""
+    from .errors import ConfigError, ReproducibilityWarning
 
     try:
         level = pin_level()
     except ConfigError:
         return
-    if level:
-        os.environ.setdefault("OPENBLAS_CORETYPE", TARGETS[level][1])
+    if not level:
+        return
+    wanted = os.environ.setdefault("OPENBLAS_CORETYPE", TARGETS[level][1])
+    if "numpy" not in sys.modules:  # nothing that ships OpenBLAS is loaded yet (the usual case)
+        return
+    other = {lib: core for lib, core in blas_cores().items() if core.lower() != wanted.lower()}
+    if other:
+        runs = ", ".join(f"{lib}'s runs {core}" for lib, core in sorted(other.items()))
+        warnings.warn(ReproducibilityWarning(
+            f"OpenBLAS was loaded before harness could pin it to {wanted} ({runs}): numbers "
+            f"computed in this process may differ in the last bits from a sweep's cells. Import "
+            f"harness before numpy, or set OPENBLAS_CORETYPE={wanted} before Python starts"), stacklevel=2)
+
+
+#: What each build of OpenBLAS calls its ``openblas_get_corename`` (scipy-openblas renames them).
+_CORENAME_SYMBOLS = ("openblas_get_corename", "scipy_openblas_get_corename64_",
+                     "scipy_openblas_get_corename", "openblas_get_corename64_")
+
+
+def blas_cores(maps: Path = Path("/proc/self/maps")) -> dict[str, str]:
+    """The kernels (OpenBLAS's core name, e.g. ``Haswell``) of every OpenBLAS loaded in this
+    process, by the package that ships it (``numpy``, ``scipy``, ``opencv_contrib_python_headless``;
+    a system library by its file name). Empty where the process's maps cannot be read."""
+    try:
+        lines = maps.read_text(errors="replace").splitlines()
+    except OSError:
+        return {}
+    paths = sorted({line.split()[-1] for line in lines
+                    if line.split() and "openblas" in line.split()[-1].rsplit("/", 1)[-1].lower()})
+    cores = {}
+    for path in paths:
+        try:  # RTLD_NOLOAD: the copy already in the process, never a new load
+            lib = ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+        except OSError:
+            continue
+        for symbol in _CORENAME_SYMBOLS:
+            fn = getattr(lib, symbol, None)
+            if fn is None:
+                continue
+            fn.restype = ctypes.c_char_p
+            name = (fn() or b"").decode(errors="replace").strip()
+            folder = Path(path).parent.name
+            label = folder.removesuffix(".libs") if folder.endswith(".libs") else Path(path).name
+            cores[label] = name or "unknown"
+            break
+    return cores
+
+
+def blas_coretype(cores: dict[str, str] | None = None) -> str:
+    """The ``blas_coretype`` column: the one core every loaded OpenBLAS runs, or each copy's
+    (``numpy:SkylakeX,scipy:Haswell``) where they differ; ``OPENBLAS_CORETYPE`` (or ``auto``)
+    where none is loaded or can be asked."""
+    cores = blas_cores() if cores is None else cores
+    if not cores:
+        return os.environ.get("OPENBLAS_CORETYPE", "auto")
+    if len(set(cores.values())) == 1:
+        return next(iter(cores.values()))
+    return ",".join(f"{lib}:{core}" for lib, core in sorted(cores.items()))
 
 
 # --------------------------------------------------------------------------------------------
@@ -186,8 +249,9 @@ def gpu_present() -> bool:
 
 def provenance(variant: str) -> dict:
     """The machine columns of a row: CPU model and level, whether code paths were pinned, and
-    the Dr.Jit and OpenBLAS targets in effect for Mitsuba's ``variant``."""
+    the Dr.Jit target and the OpenBLAS kernels (those the loaded copies run) in effect for
+    Mitsuba's ``variant``."""
     c = cpu()
     return {"cpu_model": c["model"], "cpu_level": c["level"], "pinned": pinned(),
             "drjit_llvm_target": render_code(variant).partition(":")[2],
-            "blas_coretype": os.environ.get("OPENBLAS_CORETYPE", "auto")}
+            "blas_coretype": blas_coretype()}

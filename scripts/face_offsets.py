@@ -22,9 +22,10 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
+
+import numpy as np  # noqa: E402
 
 from harness.config import ConfigError  # noqa: E402
 from harness.measure import Truth, label_dense, load_cloud, load_model, point_errors  # noqa: E402

@@ -1,5 +1,6 @@
 """The machine provenance and the pinned code paths (harness.machine, harness.variant)."""
 
+import json
 import os
 import subprocess
 import sys
@@ -248,3 +249,51 @@ def test_a_multi_sample_render_has_the_same_bits_with_any_thread_count():
         assert all(np.array_equal(images[0], im) for im in images[1:])
     finally:
         renderer.close()
+
+
+def test_blas_coretype_names_the_one_core_or_each_copy_s():
+    assert machine.blas_coretype({"numpy": "Haswell", "scipy": "Haswell"}) == "Haswell"
+    assert machine.blas_coretype({"scipy": "Haswell", "numpy": "SkylakeX"}) == "numpy:SkylakeX,scipy:Haswell"
+
+
+def test_blas_cores_reads_the_maps_of_the_process(tmp_path):
+    assert machine.blas_cores(tmp_path / "missing") == {}
+    maps = tmp_path / "maps"  # a copy that is not loaded here is skipped, never loaded
+    maps.write_text("7f00-7f01 r-xp 00000000 08:01 1 /nowhere/numpy.libs/libscipy_openblas64_-x.so\n")
+    assert machine.blas_cores(maps) == {}
+    import numpy  # noqa: F401 (loads numpy's copy, if not loaded)
+
+    cores = machine.blas_cores()
+    assert cores.get("numpy") and all(cores.values())
+
+
+def test_numpy_loaded_before_harness_keeps_its_kernels_and_is_recorded_and_warned():
+    """The pin reaches only copies of OpenBLAS loaded after ``import harness``: where numpy came
+    first its copy runs the host's kernels, the row says so and the import warns (on a CPU
+    whose own core is the pinned one, the two agree and nothing is said)."""
+    if not machine.pinned():
+        pytest.skip("nothing is pinned on this CPU")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", machine.PIN_ENV)}
+    host = subprocess.run([sys.executable, "-c", "import numpy, harness.machine as m, json; "
+                           "print(json.dumps(m.blas_cores()))"], env=env, capture_output=True, text=True,
+                          check=True)
+    own = json.loads(host.stdout)["numpy"]
+    pin = machine.TARGETS[machine.pin_level()][1]
+
+    def run(before: str, after: str):
+        code = (f"import warnings, json\n{before}\nwith warnings.catch_warnings(record=True) as w:\n"
+                f"    warnings.simplefilter('always')\n    import harness, harness.machine as m\n{after}\n"
+                "print(json.dumps([m.blas_cores(), m.provenance('scalar_rgb')['blas_coretype'], "
+                "[str(x.message) for x in w if x.category is harness.ReproducibilityWarning]]))")
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        return json.loads(out.stdout)
+
+    cores, column, warned = run("", "import numpy")
+    assert cores["numpy"] == pin and column == pin and warned == []
+    cores, column, warned = run("import numpy", "import cv2")  # OpenCV's copy loads after the pin
+    assert cores["numpy"] == own and cores["opencv_contrib_python_headless"] == pin
+    if own.lower() == pin.lower():
+        assert column == pin and warned == []
+    else:
+        assert column == f"numpy:{own},opencv_contrib_python_headless:{pin}" and len(warned) == 1
+        assert f"numpy's runs {own}" in warned[0] and f"OPENBLAS_CORETYPE={pin}" in warned[0]
