@@ -141,24 +141,19 @@ def blas_cores(maps: Path = Path("/proc/self/maps")) -> dict[str, str]:
         lines = maps.read_text(errors="replace").splitlines()
     except OSError:
         return {}
-    paths = sorted({line.split()[-1] for line in lines
-                    if line.split() and "openblas" in line.split()[-1].rsplit("/", 1)[-1].lower()})
+    mapped = {Path(fields[-1]) for fields in map(str.split, lines) if len(fields) >= 6}
     cores = {}
-    for path in paths:
+    for path in sorted(p for p in mapped if "openblas" in p.name.lower()):
         try:  # RTLD_NOLOAD: the copy already in the process, never a new load
-            lib = ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+            lib = ctypes.CDLL(str(path), mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
         except OSError:
             continue
-        for symbol in _CORENAME_SYMBOLS:
-            fn = getattr(lib, symbol, None)
-            if fn is None:
-                continue
-            fn.restype = ctypes.c_char_p
-            name = (fn() or b"").decode(errors="replace").strip()
-            folder = Path(path).parent.name
-            label = folder.removesuffix(".libs") if folder.endswith(".libs") else Path(path).name
-            cores[label] = name or "unknown"
-            break
+        fn = next((f for f in (getattr(lib, s, None) for s in _CORENAME_SYMBOLS) if f is not None), None)
+        if fn is None:
+            continue
+        fn.restype = ctypes.c_char_p
+        label = path.parent.name.removesuffix(".libs") if path.parent.name.endswith(".libs") else path.name
+        cores[label] = (fn() or b"").decode(errors="replace").strip() or "unknown"
     return cores
 
 
