@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .config import ConfigError, Sweep
-from .layout import SWEEP_FILE, TABLE_FILE
+from .config import ConfigError, Grid
+from .layout import GRID_FILE, SWEEP_FILE, TABLE_FILE
 
 #: Early statistics of the first three images, as the paper's Figs 5, 6, 8, 9, 12 and 13 plot.
 EARLY = ("first3_features", "first3_putative", "first3_inliers", "first3_pct_matched", "first3_pct_inliers")
@@ -248,7 +248,7 @@ class Results:
 
     directory: Path
     table: pd.DataFrame
-    sweep: Sweep
+    sweep: Grid  # the sweep's name, seeds, axes and zip groups
     axes: tuple[AxisInfo, ...]
     #: The points the table's measurement columns hold: "sparse" or "dense" (POINTS).
     points: str = "sparse"
@@ -321,30 +321,51 @@ def on_dense_points(table: pd.DataFrame, source: str = "") -> pd.DataFrame:
     return out
 
 
-def load_results(directory: Path, points: str = "sparse") -> Results:
-    """Read ``results.csv`` and the sweep saved beside it (ConfigError when either is missing
-    or is not what `harness sweep` writes). ``points="dense"``: analyse the measurement on the
-    dense cloud (see :func:`on_dense_points`) instead of the sparse points."""
+def read_grid(directory: Path) -> Grid:
+    """The grid of the sweep that wrote results folder ``directory``: its ``grid.json``, or for
+    a folder written before there was one, its saved ``sweep.yaml`` parsed with built-in
+    subjects only. Nothing the folder names is imported (its sweep may name a module: the folder
+    may be someone else's). ConfigError when neither is readable."""
     from .config import Limits, load_sweep
+    from .userfiles import read_bounded
+    from .subjects import builtin_only
+
+    directory = Path(directory)
+    grid_file, sweep_file = directory / GRID_FILE, directory / SWEEP_FILE
+    if grid_file.exists():
+        raw = read_bounded(grid_file, 16 * 2**20, "a sweep's grid")
+        try:
+            data = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError):
+            raise ConfigError([f"{grid_file}: not JSON; rerun `harness sweep` to rewrite it"]) from None
+        return Grid.from_json(data, str(grid_file))
+    if not sweep_file.is_file():
+        raise ConfigError([f"{sweep_file}: not found; is {directory} a results folder written by `harness sweep`?"])
+    # The saved sweep ran already, perhaps with raised limits: read it without them.
+    with builtin_only(str(sweep_file)):
+        return load_sweep(sweep_file, limits=Limits(max_cells=10**9, max_views=10**9)).grid
+
+
+def load_results(directory: Path, points: str = "sparse") -> Results:
+    """Read ``results.csv`` and the grid saved beside it (:func:`read_grid`; ConfigError when
+    either is missing or is not what `harness sweep` writes). ``points="dense"``: analyse the
+    measurement on the dense cloud (see :func:`on_dense_points`) instead of the sparse points."""
     from .results import axis_column
 
     directory = Path(directory)
     table_file = directory / TABLE_FILE
-    sweep_file = directory / SWEEP_FILE
     if not directory.is_dir():
         raise ConfigError([f"{directory}: no such results folder"])
-    for f in (table_file, sweep_file):
-        if not f.is_file():
-            raise ConfigError([f"{f}: not found; is {directory} a results folder written by `harness sweep`?"])
-    # The saved sweep ran already, perhaps with raised limits: read it without them.
-    sweep = load_sweep(sweep_file, limits=Limits(max_cells=10**9, max_views=10**9))
+    if not table_file.is_file():
+        raise ConfigError([f"{table_file}: not found; is {directory} a results folder written by `harness sweep`?"])
+    sweep = read_grid(directory)
     table = read_table(table_file)
     if points not in POINTS:
         raise ConfigError([f"--points {points!r}: expected one of {', '.join(POINTS)}"])
     if points == "dense":
         table = on_dense_points(table, str(table_file))
     zipped_with: dict[str, list[str]] = {}
-    for group in sweep.document.get("zip") or []:
+    for group in sweep.zip:
         for path in group:
             zipped_with[path] = [p for p in group if p != path]
     axes, seen = [], set()

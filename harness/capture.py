@@ -27,6 +27,7 @@ import functools
 import hashlib
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -440,7 +441,7 @@ def _photo_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture:
     decoded and written as PNG under the capture's view names, with where each came from."""
     import time
 
-    from .subjects.photos import exif_focal_px, photo_files, select, to_png
+    from .subjects.photos import exif_focal, photo_files, select, to_png
 
     t0 = time.perf_counter()
     (folder / "images").mkdir(parents=True, exist_ok=True)
@@ -458,30 +459,51 @@ def _photo_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture:
         name = view_name(i)
         write_image(folder / "images" / name, image)
         views.append({"name": name, "angle_deg": angle, "source": str(source)})
-    focal = exif_focal_px(chosen[0][1], size[1], size[0]) if chosen else None
+    focal, focal_note = exif_focal(chosen[0][1], size[1], size[0]) if chosen else (None, "")
     atomic_write_text(folder / PHOTOS_FILE, json.dumps(
         {"images": scene.images, "folder_step": scene.angle_step, "angle_step": capture.angle_step,
-         "width": int(size[1]), "height": int(size[0]), "focal_px": focal, "views": views, "capture_key": key},
-        indent=1))
+         "width": int(size[1]), "height": int(size[0]), "focal_px": focal, "focal_note": focal_note,
+         "views": views, "capture_key": key}, indent=1, allow_nan=False))
     if scene.targets is not None:  # once per capture, not once per cell
         detect_capture(folder, scene.targets.dictionary)
     write_manifest(folder, {"capture_key": key})
     return CaptureResult(folder, len(views), 0, time.perf_counter() - t0)
 
 
+def export_destinations(photos: Path, name: str) -> tuple[Path, Path]:
+    """Where :func:`export_photos` puts capture ``name`` in folder ``photos``: its folder of
+    photographs and its targets file beside it."""
+    return Path(photos) / name, Path(photos) / f"{name}-targets.yaml"
+
+
 def export_photos(capture: Path, out: Path) -> Path:
     """A rendered capture's images as a plain folder of photographs (``IMG_0001.png`` ..., in
     turntable order, no ground truth), with ``targets.yaml`` giving every bar its exact length
-    as a lab would enter its calipers' numbers (and no placement: photographs have none)."""
+    as a lab would enter its calipers' numbers (and no placement: photographs have none).
+
+    ``out`` and its targets file must not exist (ConfigError; nothing is overwritten): the
+    photographs are written into a scratch folder beside it and renamed into place, so a failed
+    export leaves no half folder."""
     import shutil
+    import tempfile
 
     import yaml
 
     truth = load_truth(capture)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    for i, view in enumerate(truth["views"], start=1):
-        shutil.copyfile(Path(capture) / "images" / view["name"], out / f"IMG_{i:04d}.png")
+    folder, targets_file = export_destinations(out.parent, out.name)
+    for p in (folder, targets_file):
+        if os.path.lexists(p):
+            raise ConfigError([f"{p}: exists; harness never overwrites exported photographs or their targets file"])
+    out.parent.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        for i, view in enumerate(truth["views"], start=1):
+            shutil.copyfile(Path(capture) / "images" / view["name"], scratch / f"IMG_{i:04d}.png")
+        os.rename(scratch, folder)
+    except BaseException:
+        shutil.rmtree(scratch, ignore_errors=True)
+        raise
     scene = truth["scene"]
     if scene.get("targets"):
         from .targets import parse_targets, true_bar_lengths
@@ -493,19 +515,35 @@ def export_photos(capture: Path, out: Path) -> Path:
         doc["markers"] = [{"id": m["id"], "size_mm": m["size_mm"]} for m in doc["markers"]]
         for bar in doc["bars"]:
             bar["length_mm"] = round(float(bar.get("length_mm", exact[bar["name"]])), 9)
-        atomic_write_text(out.parent / f"{out.name}-targets.yaml",
+        atomic_write_text(targets_file,
                           f"# exact bar lengths of {capture.name} (angle step {truth['capture']['angle_step']:g})\n"
                           + yaml.safe_dump(doc, sort_keys=False))
     return out
 
 
 def camera_prior(folder: Path) -> float | None:
-    """A capture's focal length prior as a fraction of its width (photographs with EXIF), or None."""
+    """A capture's focal length prior as a fraction of its width (photographs with EXIF), or
+    None: none recorded, or one that is not a sane prior (:func:`~harness.subjects.photos.focal_prior_problem`)."""
+    from .subjects.photos import focal_prior_problem
+
     try:
         data = json.loads((Path(folder) / PHOTOS_FILE).read_text())
-        return float(data["focal_px"]) / float(data["width"]) if data.get("focal_px") else None
+        if not data.get("focal_px"):
+            return None
+        focal, width, height = float(data["focal_px"]), int(data["width"]), int(data["height"])
     except (OSError, ValueError, KeyError, TypeError):
         return None
+    return None if focal_prior_problem(focal, width, height) else focal / width
+
+
+def camera_prior_note(folder: Path) -> str:
+    """Why a capture's photographs' EXIF focal length was not used as the prior ('' if it was,
+    or if there was none)."""
+    try:
+        note = json.loads((Path(folder) / PHOTOS_FILE).read_text()).get("focal_note", "")
+    except (OSError, ValueError, AttributeError):
+        return ""
+    return note if isinstance(note, str) else ""
 
 
 # --------------------------------------------------------------------------------------------
@@ -603,7 +641,9 @@ def load_truth(folder: Path, verify: bool = True) -> dict:
     path = folder / "ground_truth.json"
     if not path.is_file():
         raise ConfigError([f"{folder}: not a render folder (no ground_truth.json)"])
-    problems = verify_manifest(folder) if verify and is_complete(folder) else []
+    # A render folder is whole only with its manifest: one without it is damaged (or was never
+    # finished), never a reason to skip the check.
+    problems = verify_manifest(folder) if verify else []
     if problems:
         raise ConfigError([f"{folder}: damaged render folder: {'; '.join(problems[:3])}"])
     try:

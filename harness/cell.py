@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from . import __version__, logger
-from .capture import CaptureResult, camera_prior, capture_key, make_capture, preprocess_key
+from .capture import CaptureResult, camera_prior, camera_prior_note, capture_key, make_capture, preprocess_key
 from .config import Cell
 from .options import config_hash
 from .errors import CacheCorrupt, EnvironmentFault, is_environment_error
@@ -133,6 +133,8 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
             row.update(database_statistics(folder / "database.db"))
     for k, v in result.seconds.items():
         row[f"seconds_{k}"] = v
+    if camera_prior_note(state.capture.path):  # an absurd EXIF focal length, ignored: say so in the row
+        row["camera_prior_note"] = camera_prior_note(state.capture.path)
     row["images_extracted"] = result.counts.get("extracted")
     row["pairs_matched"] = result.counts.get("matched_pairs")
     row["extract_device"] = row["match_device"] = result.device
@@ -181,7 +183,8 @@ def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
     t0 = time.perf_counter()
     scene = state.cell.config.scene
     # The capture was verified when the cell started and is verified again when it ends.
-    truth = Truth(state.capture.path, verify=False) if get_subject(scene.type).rendered else None
+    cls = get_subject(scene.type)  # the sweep's own subject: the folder's record is compared with it
+    truth = Truth(state.capture.path, verify=False, subject=cls) if cls.rendered else None
     columns, detail = measure_with_targets(state.model, scene, state.capture.path, truth, options.reference,
                                            options.target_gate_px, state.dense)
     row.update(columns)

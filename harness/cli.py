@@ -60,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--dense", type=Path, default=None, metavar="PLY",
                    help="also measure this dense cloud in the model's frame (a cell's dense.ply, or another "
                         "tool's PLY such as COLMAP's fused.ply): the dense_* columns")
+    m.add_argument("--subject", metavar="MODULE:CLASS",
+                   help="your own subject's class, for a render folder made with it (the folder's record is "
+                        "compared with it; harness imports no module a data file names)")
     m.add_argument("--json", action="store_true", help="print one JSON object keyed by table column")
     m.add_argument("--force", action="store_true",
                    help="measure even a model whose points and cameras are far from this render's (another scene's)")
@@ -266,22 +269,27 @@ def cmd_render(args) -> int:
     from .capture import make_capture
     from .layout import claim
 
+    from .capture import capture_key, export_destinations, export_photos
+
     sweep = _load(args, args.file)
+    captures = list(dict.fromkeys((c.config.scene, c.config.capture, c.config.seed) for c in sweep.cells))
+    photos = None
+    if args.photos:  # every check before any folder is made or any view rendered
+        photos = claim(args.photos, "photos", create=False)
+        taken = [p for key in captures for p in export_destinations(photos, capture_key(*key)) if os.path.lexists(p)]
+        if taken:
+            raise ConfigError([f"{taken[0]}: exists ({len(taken)} exported file(s) or folder(s) in {photos} would be "
+                               f"replaced); harness never overwrites exported photographs or their targets file "
+                               f"(your bar lengths may be in it): remove them or give another --photos folder"])
     layout = Layout(DEFAULT_RESULTS / sweep.name, claim(args.out or default_cache(), "cache"))
-    done = set()
-    for cell in sweep.cells:
-        c = cell.config
-        key = (c.scene, c.capture, c.seed)
-        if key in done:
-            continue
-        done.add(key)
-        result = make_capture(layout, c.scene, c.capture, c.seed)
+    if photos is not None:
+        claim(photos, "photos")
+    for scene, capture, seed in captures:
+        result = make_capture(layout, scene, capture, seed)
         print(f"{result.path}  ({result.n_views} views, {result.rendered} rendered, "
               f"{result.seconds_render:.1f} s)")
-        if args.photos:
-            from .capture import export_photos
-
-            folder = export_photos(result.path, Path(args.photos) / result.path.name)
+        if photos is not None:
+            folder = export_photos(result.path, photos / result.path.name)
             print(f"  photographs: {folder}")
     return 0
 
@@ -313,7 +321,15 @@ def cmd_targets(args) -> int:
 def cmd_measure(args) -> int:
     from .measure import main as measure
 
-    row = measure(args.model, args.scene, args.reference, force=args.force, dense_cloud=args.dense)
+    subject = None
+    if args.subject is not None:
+        from .subjects import SubjectError, get_subject
+
+        try:
+            subject = get_subject(args.subject)  # named by the user on the command line
+        except SubjectError as exc:
+            raise ConfigError([f"--subject {args.subject}: {exc}"]) from None
+    row = measure(args.model, args.scene, args.reference, force=args.force, dense_cloud=args.dense, subject=subject)
     if args.json:
         print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                           for k, v in row.items()}, sort_keys=True))

@@ -119,6 +119,58 @@ class Sweep:
 
 
 
+    @property
+    def grid(self) -> "Grid":
+        """What analysing this sweep's results needs of it."""
+        return Grid(self.name, self.seeds, self.axes,
+                    tuple(tuple(g) for g in (self.document.get("zip") or [])))
+
+
+@dataclass(frozen=True)
+class Grid:
+    """What a results folder's analysis needs of the sweep that made it: its name, seeds, axes
+    (key paths and values, in sweep order) and zip groups. Saved beside the table as
+    ``grid.json`` so that reading results needs no subject, no preset and no code."""
+
+    name: str
+    seeds: tuple[int, ...]
+    axes: tuple[Axis, ...]
+    zip: tuple[tuple[str, ...], ...] = ()
+
+    def to_json(self) -> dict:
+        from .options import to_jsonable
+
+        return {"name": self.name, "seeds": list(self.seeds), "zip": [list(g) for g in self.zip],
+                "axes": [{"path": a.path, "values": to_jsonable(list(a.values))} for a in self.axes]}
+
+    @classmethod
+    def from_json(cls, data: Any, source: str) -> "Grid":
+        """A grid from its JSON form; ConfigError naming ``source`` when it is not one."""
+        def bad(what: str) -> ConfigError:
+            return ConfigError([f"{source}: not a sweep's grid ({what}); rerun `harness sweep` to rewrite it"])
+
+        if not isinstance(data, dict):
+            raise bad("not a JSON object")
+        name, seeds, axes, groups = data.get("name"), data.get("seeds"), data.get("axes"), data.get("zip", [])
+        if not isinstance(name, str) or not name:
+            raise bad("no name")
+        if not isinstance(seeds, list) or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+            raise bad("seeds are not integers")
+        if not isinstance(axes, list) or not all(
+                isinstance(a, dict) and isinstance(a.get("path"), str) and isinstance(a.get("values"), list)
+                and a["values"] for a in axes):
+            raise bad("axes are not key paths with values")
+        if not isinstance(groups, list) or not all(
+                isinstance(g, list) and all(isinstance(q, str) for q in g) for g in groups):
+            raise bad("zip groups are not lists of key paths")
+
+        def frozen(v):
+            return tuple(frozen(x) for x in v) if isinstance(v, list) else v
+
+        return cls(name, tuple(seeds), tuple(Axis(a["path"], tuple(frozen(v) for v in a["values"])) for a in axes),
+                   tuple(tuple(g) for g in groups))
+
+
 # --------------------------------------------------------------------------------------------
 # Parsing
 
@@ -552,8 +604,21 @@ StrictLoader.add_implicit_resolver(
     list("-+0123456789"))
 
 
-def load_yaml(text: str) -> Any:
-    """Parse YAML text with :class:`StrictLoader`; raises ``yaml.YAMLError``."""
+def load_yaml(text: str, max_depth: int = MAX_DOCUMENT_DEPTH) -> Any:
+    """Parse YAML text with :class:`StrictLoader`; raises ``yaml.YAMLError``, also for a
+    document nested deeper than ``max_depth``. The depth is counted on PyYAML's event stream,
+    which is read without recursion, before the (recursive) composer builds anything: a file
+    of 5000 nested brackets is a message, not a RecursionError."""
+    depth = 0
+    for event in yaml.parse(text, Loader=StrictLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > max_depth:
+                mark = event.start_mark
+                raise yaml.YAMLError(f"nested deeper than {max_depth} levels (line {mark.line + 1}, column "
+                                     f"{mark.column + 1}); no harness file nests that deep")
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
     return yaml.load(text, Loader=StrictLoader)  # noqa: S506 - StrictLoader is a SafeLoader
 
 
@@ -648,16 +713,13 @@ def apply_overrides(document: Any, overrides: list[str], source: str = "--set") 
 def read_yaml_file(path: Path, what: str = "a sweep file") -> Any:
     """A YAML file's document, read with every guard of a sweep file (size, encoding, strict
     safe loading, expanded size); ConfigError naming the file otherwise."""
+    from .userfiles import read_bounded
+
     path = Path(path)
     try:
         if path.is_dir():
             raise ConfigError([f"{path}: is a folder; expected {what} (YAML)"])
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise ConfigError([f"{path}: {size} bytes; {what} is at most {MAX_FILE_BYTES} bytes"])
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise ConfigError([f"{path}: cannot read: {exc.strerror}"]) from None
+        text = read_bounded(path, MAX_FILE_BYTES, what).decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError([f"{path}: not UTF-8 text (byte {exc.start}); {what} is YAML"]) from None
     try:

@@ -588,6 +588,8 @@ _PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short":
               "float": "<f4", "float32": "<f4", "double": "<f8", "float64": "<f8"}
 #: read_ply refuses a file declaring more points than this (a damaged or hostile header).
 MAX_PLY_POINTS = 200_000_000
+#: The largest PLY file read: MAX_PLY_POINTS of x, y, z, colour, view and pixel, and its header.
+MAX_PLY_BYTES = 8 * 2**30
 
 
 def write_ply(path: Path, cloud: DenseCloud) -> None:
@@ -618,7 +620,13 @@ def read_ply(path: Path) -> DenseCloud:
     nothing in the file is executed or trusted beyond its declared sizes."""
     import json
 
-    raw = Path(path).read_bytes()
+    from .errors import ConfigError
+    from .userfiles import read_bounded
+
+    try:  # a FIFO or a device (/dev/zero) is refused before it is opened; the read is bounded
+        raw = read_bounded(path, MAX_PLY_BYTES, "a PLY point cloud")
+    except ConfigError as exc:
+        raise ValueError(exc.problems[0]) from None
     end = raw.find(b"end_header\n")
     if not raw.startswith(b"ply\n") or end < 0 or end > 65536:
         raise ValueError(f"{path}: not a PLY file")
@@ -651,6 +659,8 @@ def read_ply(path: Path) -> DenseCloud:
     if n > MAX_PLY_POINTS or not {"x", "y", "z"} <= set(names):
         raise ValueError(f"{path}: {n} vertices with properties {names}; expected x, y, z and at most "
                          f"{MAX_PLY_POINTS} points")
+    if n == 0:
+        raise ValueError(f"{path}: has no points")
     dtype = np.dtype(props)
     if fmt == "binary_little_endian":
         if len(body) < n * dtype.itemsize:
@@ -670,7 +680,8 @@ def read_ply(path: Path) -> DenseCloud:
     xyz = np.stack([data[c].astype(float) for c in "xyz"], axis=1)
     rgb = (np.stack([data[c] for c in ("red", "green", "blue")], axis=1).astype(np.uint8)
            if {"red", "green", "blue"} <= set(names) else np.zeros((n, 3), np.uint8))
-    views = tuple(str(v) for v in meta.get("views", [])) if isinstance(meta, dict) else ()
+    meta = _harness_comment(meta, path)
+    views = tuple(meta.get("views", ()))
     if "view" in names and views:
         view = data["view"].astype(np.int32)
         pixel = np.stack([data["u"], data["v"]], axis=1).astype(np.float32)
@@ -678,9 +689,31 @@ def read_ply(path: Path) -> DenseCloud:
             raise ValueError(f"{path}: a point's view is not one of the {len(views)} named")
     else:
         view, pixel = np.full(n, -1, np.int32), np.full((n, 2), np.nan, np.float32)
-    size = meta.get("image_size", [0, 0]) if isinstance(meta, dict) else [0, 0]
-    return DenseCloud(xyz, rgb, view, pixel, views, (int(size[0]), int(size[1])),
-                      backend=str(meta.get("backend", "file")) if isinstance(meta, dict) else "file")
+    size = meta.get("image_size", (0, 0))
+    return DenseCloud(xyz, rgb, view, pixel, views, (int(size[0]), int(size[1])), backend=meta.get("backend", "file"))
+
+
+def _harness_comment(meta, path) -> dict:
+    """The ``comment harness {...}`` of a PLY, checked: ``views`` a list of image names,
+    ``image_size`` two pixel counts, ``backend`` a name. ValueError naming the bad field (the
+    comment is someone else's text)."""
+    if not isinstance(meta, dict):
+        return {}
+    out = {}
+    views = meta.get("views", [])
+    if not isinstance(views, list) or not all(isinstance(v, str) for v in views):
+        raise ValueError(f"{path}: its 'comment harness' views {str(views)[:60]!r} are not a list of image names")
+    out["views"] = views
+    size = meta.get("image_size", [0, 0])
+    if not (isinstance(size, list) and len(size) == 2 and all(
+            isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 1_000_000 for v in size)):
+        raise ValueError(f"{path}: its 'comment harness' image_size {str(size)[:60]!r} is not [width, height] in pixels")
+    out["image_size"] = size
+    backend = meta.get("backend", "file")
+    if not isinstance(backend, str):
+        raise ValueError(f"{path}: its 'comment harness' backend {str(backend)[:60]!r} is not a name")
+    out["backend"] = backend[:40]
+    return out
 
 
 def cloud_arrays(cloud: DenseCloud) -> dict[str, np.ndarray]:

@@ -12,6 +12,7 @@
     <results>/.harness.json                          marker: harness made this folder (results)
     <results>/sweep.yaml                             the sweep file as given, presets expanded
     <results>/resolved.json                          every cell's resolved configuration
+    <results>/grid.json                              name, seeds, axes, zip groups: what analysis reads
     <results>/results.csv                            the tidy table, one row per cell and seed
     <results>/cells/<cell id>/                       database.db, sparse/, colmap.log,
                                                      provenance.json, record.json (sealed)
@@ -58,6 +59,8 @@ SWEEP_FILE = "sweep.yaml"
 #: Written into a cell folder beside its model: which render folder the model was made from,
 #: so ``harness measure`` can refuse to measure it against another scene.
 PROVENANCE_FILE = "provenance.json"
+#: The sweep's name, seeds, axes and zip groups, all that analysing its table needs (no subject).
+GRID_FILE = "grid.json"
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,10 @@ class Layout:
     def resolved(self) -> Path:
         return self.results / "resolved.json"
 
+    @property
+    def grid(self) -> Path:
+        return self.results / GRID_FILE
+
 
 def figure_name(kind: str, *columns: str) -> str:
     """A figure's file stem: its kind and the table columns it plots, in letters, digits and
@@ -112,7 +119,8 @@ def atomic_write_text(path: Path, text: str) -> None:
 MARKER = ".harness.json"
 #: Kinds of folder harness makes, with what each holds.
 FOLDER_KINDS = {"results": "a sweep's results", "cache": "a stage cache", "analysis": "an analysis",
-                "figures": "figures", "advice": "the advisor's output", "capture": "the capture assistant's output"}
+                "figures": "figures", "advice": "the advisor's output", "capture": "the capture assistant's output",
+                "photos": "photographs exported from renders"}
 
 
 def folder_kind(folder: Path) -> str | None:

@@ -32,8 +32,11 @@ from .subjects import PointTruth, Subject, SubjectError, options_from_dict, subj
 class Truth:
     """A render folder's ground truth, with lazily loaded label and position maps."""
 
-    def __init__(self, folder: Path, verify: bool = True):
+    def __init__(self, folder: Path, verify: bool = True, subject: type[Subject] | None = None):
         self.folder = Path(folder)
+        #: The class the user named for a folder made with their own subject (never imported
+        #: from the folder's record: see :func:`harness.subjects.recorded_subject`).
+        self.subject_class = subject
         self.data = load_truth(self.folder, verify)
         self.views = {v["name"]: v for v in self.data["views"]}
         self.width = self.data["camera"]["width"]
@@ -50,7 +53,7 @@ class Truth:
         """The subject the folder shows, from its recorded options (ConfigError when they are not
         a known subject's)."""
         try:
-            return subject_for(options_from_dict(self.data["scene"]))
+            return subject_for(options_from_dict(self.data["scene"], self.subject_class, str(self.folder)))
         except SubjectError as exc:
             raise ConfigError([f"{self.folder}: {exc}"]) from None
 
@@ -445,16 +448,17 @@ def load_cloud(path: Path, rec):
 
 
 def main(model_dir: Path, scene_dir: Path, reference: str | None = None, force: bool = False,
-         dense_cloud: Path | None = None) -> dict:
+         dense_cloud: Path | None = None, subject: type[Subject] | None = None) -> dict:
     """Measure the COLMAP model in ``model_dir`` against the render folder ``scene_dir``, and the
     dense cloud ``dense_cloud`` (a PLY in the model's frame) too when given.
 
     Refuses (ConfigError) a model that does not belong to the render, and an unknown reference
     length. Without a sweep's record of where the model came from, a model whose points or
     cameras are far from the render's ground truth (another scene's model) is refused too,
-    unless ``force``.
+    unless ``force``. ``subject``: the class of the user's own subject, for a render folder made
+    with one (its recorded name is only compared with it; nothing the folder names is imported).
     """
-    truth = Truth(scene_dir)
+    truth = Truth(scene_dir, subject=subject)
     subject = truth.subject
     if reference is not None and reference not in subject.references:
         raise ConfigError([f"--reference {reference!r}: not a reference length of this {subject.name}; accepted: "

@@ -92,6 +92,7 @@ def prepare(sweep: Sweep, layout: Layout, overwrite: bool) -> None:
                            f"this sweep; use --overwrite to replace them, or --out elsewhere"])
     layout.results.mkdir(parents=True, exist_ok=True)
     atomic_write_text(layout.resolved, text)
+    atomic_write_text(layout.grid, json.dumps(sweep.grid.to_json(), indent=1, sort_keys=True, allow_nan=False) + "\n")
     import yaml
 
     atomic_write_text(layout.sweep_file, yaml.safe_dump(sweep.document, sort_keys=False))

@@ -113,9 +113,9 @@ def test_measure_against_a_damaged_render_folder(tiny_render, tmp_path, capsys):
     gt.write_text(gt.read_text()[:100])
     err = fails(capsys, ["measure", str(tiny_render.path / "gt_model"), "--scene", str(scene)])
     assert f"{scene}: damaged render folder" in err and "ground_truth.json" in err
-    (scene / "manifest.json").unlink()  # a render folder from elsewhere, without checksums
-    assert f"{gt}: not valid JSON" in fails(capsys, ["measure", str(tiny_render.path / "gt_model"),
-                                                     "--scene", str(scene)])
+    (scene / "manifest.json").unlink()  # without its checksums a folder is damaged, not unchecked
+    err = fails(capsys, ["measure", str(tiny_render.path / "gt_model"), "--scene", str(scene)])
+    assert f"{scene}: damaged render folder" in err and "no manifest.json" in err
     assert "not a render folder (no ground_truth.json)" in fails(
         capsys, ["measure", str(tiny_render.path / "gt_model"), "--scene", str(tmp_path)])
 

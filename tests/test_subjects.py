@@ -242,7 +242,8 @@ def test_the_lab_subjects_ground_truth_measures_zero_and_a_moved_step_exactly(la
     scene = get_subject(lab_module).Options(type=lab_module)
     capture = CaptureOptions(angle_step=30.0, resolution=(200, 150), spp=1, noise=0.0, full_well=0.0)
     folder = make_capture(cache_layout, scene, capture, seed=0).path
-    rec, truth = pycolmap.Reconstruction(str(folder / "gt_model")), Truth(folder)
+    # The folder names the lab's module; it is measured only against the class the user names.
+    rec, truth = pycolmap.Reconstruction(str(folder / "gt_model")), Truth(folder, subject=get_subject(lab_module))
     row = measure_reconstruction(rec, truth)
     assert row["reference_length"] == "height" and row["points_top"] > 50 and row["points_step"] > 50
     assert abs(row["pct_error_step"]) < 1e-6 and abs(row["pct_error_riser"]) < 1e-6

@@ -3,13 +3,18 @@
 ``scene.type`` in a sweep file is a built-in's name (:data:`BUILTIN`) or a dotted path to a
 lab's own module: ``mylab.specimens.vase`` (the module defines exactly one Subject subclass)
 or ``mylab.specimens:Vase`` (the class named). The module must be importable where the sweep
-runs (on ``PYTHONPATH``, and on every Dask worker); harness imports it, as it imports any
-plugin, but never runs anything a results folder or cache holds. See :mod:`.base` for the
+runs (on ``PYTHONPATH``, and on every Dask worker); harness imports it because the user named
+it, in the sweep file or on the command line, and never because a data file does: a render
+folder's ground truth or a results folder's saved sweep that names a module is read with
+:func:`recorded_subject`, which resolves built-ins only and compares a dotted name against the
+class the user named (``harness measure --subject``). See :mod:`.base` for the
 interface and ``examples/stepped_block.py`` for a subject written outside harness.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import importlib
 import re
 from functools import lru_cache
@@ -18,7 +23,8 @@ from .base import (FIRST_PART_ID, RIG_PARTS, PointTruth, Subject, SubjectOptions
                    class_problems)
 
 __all__ = ["BUILTIN", "FIRST_PART_ID", "PointTruth", "RIG_PARTS", "Subject", "SubjectError",
-           "SubjectOptions", "TruthPoints", "get_subject", "options_from_dict", "subject_for"]
+           "SubjectOptions", "TruthPoints", "builtin_only", "get_subject", "options_from_dict", "recorded_subject", "subject_for",
+           "subject_name"]
 
 #: Built-in subjects: name -> ``module:Class``.
 BUILTIN = {
@@ -38,9 +44,34 @@ def accepted() -> str:
     return ", ".join(repr(n) for n in BUILTIN) + ", or a dotted path to your own module (mylab.subjects.vase)"
 
 
-@lru_cache(maxsize=None)
+#: Set while harness reads a folder someone else may have written (:func:`builtin_only`): a
+#: dotted subject name is then refused instead of imported.
+_READING_DATA: contextvars.ContextVar[str | None] = contextvars.ContextVar("harness_reading_data", default=None)
+
+
+@contextlib.contextmanager
+def builtin_only(what: str):
+    """While reading ``what`` (a saved sweep, a folder's record), :func:`get_subject` resolves
+    built-in names only and refuses a dotted path without importing it."""
+    token = _READING_DATA.set(what)
+    try:
+        yield
+    finally:
+        _READING_DATA.reset(token)
+
+
 def get_subject(name: str) -> type[Subject]:
-    """The Subject class named ``name`` (a built-in or a dotted path); SubjectError if none."""
+    """The Subject class named ``name`` (a built-in or a dotted path); SubjectError if none.
+    Inside :func:`builtin_only`, a dotted path is refused and nothing is imported."""
+    reading = _READING_DATA.get()
+    if reading is not None and isinstance(name, str) and name not in BUILTIN:
+        raise SubjectError(f"{reading} names subject {name!r}; harness imports no module that a data file "
+                           f"names (accepted here: {', '.join(repr(n) for n in BUILTIN)})")
+    return _resolve(name)
+
+
+@lru_cache(maxsize=None)
+def _resolve(name: str) -> type[Subject]:
     if not isinstance(name, str) or not name:
         raise SubjectError(f"{name!r} is not a subject; accepted: {accepted()}")
     target = BUILTIN.get(name)
@@ -73,19 +104,57 @@ def get_subject(name: str) -> type[Subject]:
     return cls
 
 
+get_subject.cache_clear = _resolve.cache_clear  # forget imported classes (tests, a reloaded module)
+
+
+def subject_name(cls: type[Subject]) -> str:
+    """``module:Class`` of a subject class (how a folder that names it is compared with it)."""
+    return f"{cls.__module__}:{cls.__qualname__}"
+
+
+def names_class(recorded: str, cls: type[Subject]) -> bool:
+    """Whether ``recorded`` (a folder's ``scene.type``) names ``cls``: its built-in name, its
+    ``module:Class``, or its module alone (a module defines one subject)."""
+    if recorded in BUILTIN:
+        return BUILTIN[recorded] == subject_name(cls)
+    module, _, name = recorded.partition(":")
+    return module == cls.__module__ and name in ("", cls.__qualname__)
+
+
+def recorded_subject(recorded, given: type[Subject] | None = None, where: str = "the folder") -> type[Subject]:
+    """The subject class a data file's ``scene.type`` names, without importing anything it says.
+
+    A built-in name resolves to the built-in (harness's own code). A dotted path is never
+    imported: the user must name the class (``given``, from ``--subject`` or the sweep they run),
+    and the recorded name is only compared with it. SubjectError otherwise.
+    """
+    if given is not None:
+        if not isinstance(recorded, str) or not names_class(recorded, given):
+            raise SubjectError(f"{where} was made with subject {recorded!r}, not {subject_name(given)}")
+        return given
+    if isinstance(recorded, str) and recorded in BUILTIN:
+        return get_subject(recorded)
+    if isinstance(recorded, str) and _DOTTED.fullmatch(recorded):
+        raise SubjectError(f"{where} was made with your own subject {recorded!r}; harness imports no module "
+                           f"that a data file names: name it yourself with --subject {recorded}")
+    raise SubjectError(f"{where} names subject {recorded!r}, which is not a subject; accepted: "
+                       f"{', '.join(repr(n) for n in BUILTIN)}")
+
+
 def subject_for(options: SubjectOptions) -> Subject:
     """The subject described by ``options`` (its ``type`` names the class)."""
     return get_subject(options.type)(options)
 
 
-def options_from_dict(data: dict) -> SubjectOptions:
+def options_from_dict(data: dict, subject: type[Subject] | None = None, where: str = "the folder") -> SubjectOptions:
     """A subject's options from their JSON form (a ground truth's ``scene``); SubjectError when
-    they are not exactly that subject's options."""
+    they are not exactly that subject's options. The class is :func:`recorded_subject`'s: a
+    built-in, or ``subject`` when the data names the user's own (nothing is imported)."""
     import dataclasses
 
     if not isinstance(data, dict):
         raise SubjectError(f"{data!r} is not a subject's options")
-    cls = get_subject(data.get("type"))
+    cls = recorded_subject(data.get("type"), subject, where)
     fields = {f.name for f in dataclasses.fields(cls.Options)}
     unknown = sorted(set(data) - fields)
     if unknown:

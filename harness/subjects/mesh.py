@@ -16,13 +16,16 @@ them, so self-occlusion is handled).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..options import TEXTURES, Spec, opt
+from ..userfiles import regular_file
 from .base import PointTruth, Subject, SubjectOptions, TruthPoints
 from .textures import albedo_map
 
@@ -60,21 +63,64 @@ class MeshOptions(SubjectOptions):
     spheres: tuple = field(default=(), metadata={"spheres": True, "omit_default": True})
 
 
+#: The largest mesh file read (a 3D scan of tens of millions of triangles is a few GB).
+MAX_MESH_BYTES = 4 * 2**30
+#: OBJ and MTL statements that name another file for the reader to open.
+_SIDE_FILE_STATEMENTS = (b"mtllib", b"map_kd", b"map_ka", b"map_ks", b"map_ns", b"map_d", b"map_bump", b"bump",
+                         b"disp", b"decal", b"norm", b"refl")
+
+
+def _side_files(path: Path, depth: int = 0) -> list[Path]:
+    """The files an OBJ names for trimesh to open (its ``mtllib`` and the materials' images),
+    each checked to be a regular file before trimesh opens any (ConfigError: a FIFO there
+    would block the reader). A missing one is left for trimesh to ignore."""
+    out = []
+    with open(path, "rb") as f:
+        for line in f:
+            words = line.strip().split(None, 1)
+            if len(words) != 2 or words[0].lower() not in _SIDE_FILE_STATEMENTS:
+                continue
+            side = path.parent / words[1].split()[-1].decode("utf-8", "replace")  # options such as -s 1 1 first
+            if not os.path.lexists(side):
+                continue
+            regular_file(side, "a material or texture file")
+            out.append(side)
+            if words[0].lower() == b"mtllib" and depth == 0:
+                out.extend(_side_files(side, depth + 1))
+    return out
+
+
 @lru_cache(maxsize=16)
 def _load(path: str, stamp: tuple[int, int]):
     import trimesh
 
-    loaded = trimesh.load(path, force="mesh", process=True)
+    # Unprocessed first: processing drops the faces of non-finite vertices without a word.
+    loaded = trimesh.load(path, force="mesh", process=False)
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise ValueError("holds no triangles")
+    bad = ~np.isfinite(np.asarray(loaded.vertices, float)).all(axis=1)
+    if bad.any():
+        raise ValueError(f"{int(bad.sum())} vertices are not finite numbers (e.g. vertex {int(np.argmax(bad))}); "
+                         f"a mesh's coordinates are millimetres")
+    loaded.process()  # as trimesh.load(process=True): merged vertices, degenerate faces removed
     return loaded
 
 
 def load_mesh(path: str):
-    """The trimesh of a mesh file (cached while the file is unchanged); ValueError if it is not one."""
+    """The trimesh of a mesh file (cached while the file is unchanged); ValueError if it is not
+    one: not a regular file (a FIFO would block the reader), too large, naming a side file that
+    is not a regular file, or holding non-finite vertices."""
     p = Path(path)
     try:
+        regular_file(p, "a PLY or OBJ mesh")
         st = p.stat()
+        if st.st_size > MAX_MESH_BYTES:
+            raise ValueError(f"{st.st_size} bytes; a mesh file is at most {MAX_MESH_BYTES} bytes")
+        if p.suffix.lower() == ".obj":
+            _side_files(p)
+    except ConfigError as exc:
+        why = exc.problems[0]
+        raise ValueError(why[len(f"{p}: "):] if why.startswith(f"{p}: ") else why) from None
     except OSError as exc:
         raise ValueError(f"cannot read: {exc.strerror}") from None
     try:

@@ -102,12 +102,13 @@ def scan(folder: str, step: float | None) -> tuple[list[Path], tuple[int, int] |
     return files, size, problems
 
 
-def exif_focal_px(path: Path, width: int, height: int) -> float | None:
-    """The focal length in pixels from a photograph's EXIF, or None.
+#: A focal length prior is believed only within this range of the image diagonal (0.1x is a
+#: fisheye's 160-degree view, 10x a 6-degree telephoto); EXIF outside it is a wrong tag.
+FOCAL_RANGE_DIAGONALS = (0.1, 10.0)
 
-    From the 35 mm-equivalent focal length (scaled by the diagonals of the frame and the
-    image), else from the focal length and the focal plane's resolution.
-    """
+
+def _exif_focal_px(path: Path, width: int, height: int) -> float | None:
+    """The focal length in pixels that a photograph's EXIF implies, as written (None: no tag)."""
     from PIL import Image
 
     try:
@@ -116,14 +117,53 @@ def exif_focal_px(path: Path, width: int, height: int) -> float | None:
             ifd = exif.get_ifd(0x8769)
     except (OSError, ValueError, SyntaxError):
         return None
-    f35 = ifd.get(41989)  # FocalLengthIn35mmFilm
-    if f35:
-        return float(f35) * math.hypot(width, height) / FILM_DIAGONAL_MM
-    f_mm, res, unit = ifd.get(37386), ifd.get(41486), ifd.get(41488, 2)  # FocalLength, FocalPlaneXResolution
-    if f_mm and res and unit in (2, 3, 4):
-        per_mm = float(res) / {2: 25.4, 3: 10.0, 4: 1.0}[unit]
-        return float(f_mm) * per_mm
+    try:
+        f35 = ifd.get(41989)  # FocalLengthIn35mmFilm
+        if f35:
+            return float(f35) * math.hypot(width, height) / FILM_DIAGONAL_MM
+        f_mm, res, unit = ifd.get(37386), ifd.get(41486), ifd.get(41488, 2)  # FocalLength, FocalPlaneXResolution
+        if f_mm and res and unit in (2, 3, 4):
+            per_mm = float(res) / {2: 25.4, 3: 10.0, 4: 1.0}[unit]
+            return float(f_mm) * per_mm
+    except (TypeError, ValueError, ZeroDivisionError, OverflowError):  # 0/0 rationals, strings
+        return math.nan
     return None
+
+
+def focal_prior_problem(focal_px: float, width: int, height: int) -> str | None:
+    """Why ``focal_px`` cannot be a camera prior for a ``width`` x ``height`` image (None: it
+    can): not a finite number, or outside :data:`FOCAL_RANGE_DIAGONALS` of the diagonal."""
+    diagonal = math.hypot(width, height)
+    lo, hi = FOCAL_RANGE_DIAGONALS
+    if not math.isfinite(focal_px):
+        return "is not a number"
+    if not lo * diagonal <= focal_px <= hi * diagonal:
+        return (f"is {focal_px:.6g} px, outside {lo:g}-{hi:g} x the image diagonal ({diagonal:.0f} px: "
+                f"{lo * diagonal:.0f}-{hi * diagonal:.0f} px)")
+    return None
+
+
+def exif_focal(path: Path, width: int, height: int) -> tuple[float | None, str]:
+    """``(focal length in pixels, note)`` from a photograph's EXIF: the prior, or None with a
+    note saying why a tag was ignored (empty when there is no tag).
+
+    From the 35 mm-equivalent focal length (scaled by the diagonals of the frame and the
+    image), else from the focal length and the focal plane's resolution; a value that is not a
+    positive number within :data:`FOCAL_RANGE_DIAGONALS` of the diagonal is ignored.
+    """
+    focal = _exif_focal_px(path, width, height)
+    if focal is None:
+        return None, ""
+    why = focal_prior_problem(focal, width, height)
+    if why:
+        return None, f"EXIF focal length of {Path(path).name} {why}; ignored (COLMAP's default prior used)"
+    return focal, ""
+
+
+def exif_focal_px(path: Path, width: int, height: int) -> float | None:
+    """The focal length in pixels from a photograph's EXIF, or None (no tag, or an absurd one:
+    see :func:`exif_focal`)."""
+    return exif_focal(path, width, height)[0]
 
 
 class Photos(Subject):
@@ -178,10 +218,36 @@ def select(files: list[Path], folder_step: float, capture_step: float) -> list[t
     return [(round(i * folder_step, 6), f) for i, f in enumerate(files) if i % k == 0][:revolution(capture_step)]
 
 
+#: Pillow's modes of more than 8 bits a sample, which ``convert("RGB")`` would clip to white.
+HIGH_DEPTH_MODES = ("I;16", "I;16L", "I;16B", "I;16N", "I", "F")
+
+
+def to_8bit(samples: np.ndarray) -> np.ndarray:
+    """A high-depth grey image as 8-bit with its dynamic range: 16-bit (and 32-bit integers
+    within 16 bits) keep their high byte, as libpng's and OpenCV's 8-bit reads and COLMAP do;
+    float samples in [0, 1] scale by 255, larger ones by their maximum. ValueError for what
+    has no such reading (negative or non-finite samples, integers beyond 16 bits)."""
+    a = np.asarray(samples)
+    if a.dtype.kind == "f":
+        if not np.isfinite(a).all() or a.min() < 0:
+            raise ValueError("a float photograph with negative or non-finite samples")
+        top = max(1.0, float(a.max()))
+        return np.round(a.astype(np.float64) * (255.0 / top)).astype(np.uint8)
+    if a.dtype.kind in "iu":
+        if a.size and (a.min() < 0 or a.max() > 65535):
+            raise ValueError("an integer photograph with samples beyond 16 bits; save it as 8- or 16-bit")
+        return (a.astype(np.uint32) >> 8).astype(np.uint8)
+    raise ValueError(f"a photograph of {a.dtype} samples")
+
+
 def to_png(path: Path) -> np.ndarray:
     """A photograph as an 8-bit BGR array, its pixels as recorded (an EXIF orientation tag is
-    not applied, as COLMAP does not)."""
+    not applied, as COLMAP does not). 16-bit and float grey images keep their dynamic range
+    (:func:`to_8bit`); Pillow reads 16-bit colour as 8-bit itself."""
     from PIL import Image
 
     with Image.open(path) as im:
+        if im.mode in HIGH_DEPTH_MODES:
+            grey = to_8bit(np.asarray(im))
+            return np.repeat(grey[..., None], 3, axis=2)
         return np.asarray(im.convert("RGB"))[..., ::-1].copy()
