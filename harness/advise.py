@@ -17,6 +17,8 @@ prompted (ratio <= 50 %) and beyond which it would have been too late (< 30 %).
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import math
 import os
@@ -32,7 +34,7 @@ from . import logger
 from .analysis import compromise, highest_inliers, value_label
 from .config import ConfigError, Sweep
 from .options import PreprocessStep, ReconstructionOptions
-from .layout import atomic_write_text, view_name
+from .layout import atomic_write_text, view_name, write_csv
 from .reconstruct import extract, match_pairs, redirect_native_stderr
 from .preprocess import describe_steps
 from .stats import database_counts, summarise_pairs
@@ -134,8 +136,11 @@ def pair_statistics(images: list[Path], steps, pairs: list[tuple[int, int]], opt
     database = work / "database.db"
     database.unlink(missing_ok=True)
     with redirect_native_stderr(work / "colmap.log"):
-        extract(database, work / "images", names, options)
-        match_pairs(database, [(names[i], names[j]) for i, j in pairs], work / "pairs.txt", options, seed)
+        extract(database, work / "images", names, options)  # each image's features alone: any threads
+        # One matching thread, as the sweeps match by default: pairs matched concurrently are not
+        # promised to reproduce (once 246 putative matches instead of 514 for one pair).
+        match_pairs(database, [(names[i], names[j]) for i, j in pairs], work / "pairs.txt",
+                    dataclasses.replace(options, num_threads=1), seed)
     _, features, counts = database_counts(database, pairs)
     return features, counts
 
@@ -247,7 +252,7 @@ def advise(images: list[Path], cands: list[Candidate], options: ReconstructionOp
 def _write(advice: Advice, out: Path, angle_step) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     files = [out / "advice.csv"]
-    atomic_write_text(files[0], advice.table.to_csv(index=False))
+    write_csv(files[0], advice.table)
     summary = {"n_first": advice.n_first, "seconds": advice.seconds,
                "pick": advice.pick.label if advice.pick else None,
                "pick_value": advice.pick.value if advice.pick else None,
@@ -255,7 +260,7 @@ def _write(advice: Advice, out: Path, angle_step) -> list[Path]:
                "settings": json.loads(advice.table.to_json(orient="records"))}
     if advice.overlap is not None:
         o = advice.overlap
-        atomic_write_text(out / "overlap.csv", o.table.to_csv(index=False))
+        write_csv(out / "overlap.csv", o.table)
         files.append(out / "overlap.csv")
         summary["overlap"] = {
             "input_angle_step": angle_step, "prompt_k": o.prompt_k, "last_safe_k": o.last_safe_k,

@@ -32,7 +32,7 @@ import numpy as np
 from . import logger
 from .advise import PROMPT_BAND
 from .errors import ConfigError
-from .layout import atomic_write_text
+from .layout import atomic_write_text, write_csv
 
 #: Default fraction of the post-keyframe match count at which the next photograph is taken:
 #: the middle of the paper's band (seed 001, Appendix B: 30-50 %).
@@ -175,7 +175,49 @@ def geometric_inliers(a, b, matches: np.ndarray) -> int:
 class Frame:
     index: int
     time_s: float
-    image: np.ndarray  # BGR uint8, full resolution
+    image: np.ndarray | None  # BGR uint8, full resolution (None: the frame did not decode)
+    #: Why the frame cannot be used (a truncated file): it is flagged, never kept.
+    damaged: str = ""
+
+
+def check_frames(files: list[Path]) -> None:
+    """Refuse (ConfigError, every bad file named) a folder of frames holding a file that is not
+    an image or whose header declares a decompression bomb (more pixels than Pillow's limit),
+    from the headers alone, before any output folder is made."""
+    import warnings
+
+    from PIL import Image
+
+    problems = []
+    for path in files:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", Image.DecompressionBombWarning)
+                with Image.open(path) as im:
+                    w, h = im.size
+        except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
+            problems.append(f"{path}: refused as a decompression bomb ({exc}); a frame is at most "
+                            f"{Image.MAX_IMAGE_PIXELS} pixels")
+        except Exception as exc:  # Pillow raises OSError, SyntaxError, ValueError by format
+            problems.append(f"{path}: not an image ({type(exc).__name__}: {str(exc)[:100]})")
+        else:
+            if w * h == 0:
+                problems.append(f"{path}: an image of no pixels")
+    if problems:
+        raise ConfigError(problems)
+
+
+def frame_damage(path: Path) -> str:
+    """Why a frame's file does not decode completely ('' when it does): Pillow decodes every
+    byte, where OpenCV reads a truncated JPEG with only a warning from libjpeg."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            im.load()
+    except Exception as exc:
+        return f"damaged frame ({type(exc).__name__}: {str(exc)[:80]})"
+    return ""
 
 
 class Source:
@@ -195,6 +237,7 @@ class Source:
             from .advise import list_images
 
             self.files = list_images(Path(spec))
+            check_frames(self.files)
             self.fps = fps
         else:
             self.cap = cv2.VideoCapture(int(spec) if self.kind == "camera" else spec)
@@ -219,10 +262,13 @@ class Source:
         t0 = time.perf_counter()
         if self.kind == "folder":
             for i, path in enumerate(self.files):
-                image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+                t = i / self.fps if self.fps else float(i)
+                why = frame_damage(path)
+                image = None if why else cv2.imread(str(path), cv2.IMREAD_COLOR)
                 if image is None:
-                    raise ConfigError([f"{path}: cannot be read as an image"])
-                yield Frame(i, i / self.fps if self.fps else float(i), image)
+                    yield Frame(i, t, None, why or "damaged frame (OpenCV cannot decode it)")
+                    continue
+                yield Frame(i, t, image)
             return
         i = 0
         while True:
@@ -309,6 +355,13 @@ class Assistant:
         trigger (its few matches are the blur's or the noise's, not the turn's): the first good
         frame at or past the threshold is kept, so a flagged frame is never kept while a good one
         follows."""
+        if frame.damaged:  # a row that says so, and nothing else: never kept, never the reference
+            row = {"frame": frame.index, "time_s": frame.time_s, "kept": False, "keyframe": "",
+                   "matches_to_key": math.nan, "ratio": math.nan, "matches_to_first": math.nan,
+                   "warnings": "damaged_frame", "damage": frame.damaged}
+            self.warnings.append(f"frame {frame.index}: {frame.damaged}; skipped")
+            self.rows.append(row)
+            return row
         live = frame.image
         if live.shape[1] > LIVE_WIDTH:
             s = LIVE_WIDTH / live.shape[1]
@@ -432,15 +485,22 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
             source.close()
             raise ConfigError([f"--rpm {opts.rpm:g}: the source has no frame rate; give --fps as well"])
         degrees_per_frame = opts.rpm * 360.0 / 60.0 / source.fps
+    view = None
+    try:
+        claim(Path(out), "capture", create=False)  # every check before any folder is made
+        if opts.serve is not None:  # a port in use is refused before --out exists
+            from .liveview import LiveView
+
+            view = LiveView(opts.serve, opts.threshold)
+    except BaseException:
+        source.close()
+        raise
     out = claim(Path(out), "capture")
     keys_dir = out / "keyframes"
     keys_dir.mkdir(exist_ok=True)
     assistant = Assistant(threshold=opts.threshold)
-    view = None
-    if opts.serve is not None:
-        from .liveview import LiveView
-
-        view = LiveView(opts.serve, opts.threshold).start()
+    if view is not None:
+        view.start()
         print(f"harness capture: live page at {view.url}", file=sys.stderr, flush=True)
     advice = None
     written = 0
@@ -472,7 +532,7 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
             print(file=sys.stderr)
     seconds = time.perf_counter() - t0
     table = pd.DataFrame(assistant.rows)
-    atomic_write_text(out / "capture.csv", table.to_csv(index=False))
+    write_csv(out / "capture.csv", table)
     kept = [k.row for k in assistant.keyframes]
     gaps = np.diff([r["frame"] for r in kept]) if len(kept) > 1 else np.array([])
     step = float(np.median(gaps)) * degrees_per_frame if degrees_per_frame and len(gaps) else None

@@ -281,9 +281,16 @@ def clear(cache: Path, kinds=KINDS) -> int:
     unknown = sorted(set(kinds) - set(KINDS))
     if unknown:
         raise ConfigError([f"--kind {', '.join(unknown)}: expected one of {', '.join(KINDS)}"])
+    rows = [row for row in info(cache) if row["kind"] in kinds]
+    linked = [Path(cache) / row["kind"] for row in rows if (Path(cache) / row["kind"]).is_symlink()]
+    if linked:  # deleting through a link would delete outside the folder harness marked
+        raise ConfigError([f"{f}: is a link to {os.path.realpath(f)}; harness deletes only inside the cache it "
+                           f"made: remove the link, or clear that folder yourself; nothing was deleted"
+                           for f in linked])
     freed = 0
-    for row in info(cache):
-        if row["kind"] in kinds:
-            freed += row["bytes"]
-            shutil.rmtree(Path(cache) / row["kind"], ignore_errors=True)
+    for row in rows:
+        folder = Path(cache) / row["kind"]
+        shutil.rmtree(folder, ignore_errors=True)
+        left = sum(p.stat().st_size for p in folder.rglob("*") if p.is_file()) if folder.exists() else 0
+        freed += row["bytes"] - left  # what was really deleted, not what was there
     return freed

@@ -279,6 +279,7 @@ def run_cell(cell: Cell, layout: Layout, cache: bool = True) -> dict:
         done = saved_record(cell, layout)
         if done is not None:
             return done
+        _clean_cell_folder(cell_dir)
         for attempt in range(MAX_HEALS + 1):
             try:
                 row = _run_stages(cell, layout, StageCache(layout.cache) if cache else None)
@@ -292,6 +293,21 @@ def run_cell(cell: Cell, layout: Layout, cache: bool = True) -> dict:
             return write_record(cell, layout, row)
         except OSError as exc:
             raise EnvironmentFault(f"cell {cell.cell_id}: cannot write its record: {exc}") from exc
+
+
+def _clean_cell_folder(cell_dir: Path) -> None:
+    """Empty a cell folder that holds no record (but its lock): what a run that stopped half
+    way left (a half-written database after a full disk, a partial model) must never be read
+    by the next one, which then gives the table a clean run gives."""
+    import shutil
+
+    for entry in cell_dir.iterdir():
+        if entry.name == ".lock":
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry)
+        else:
+            entry.unlink()
 
 
 def _damaged(*folders: Path | None) -> list[str]:

@@ -90,7 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="views matched against view 0 for the overlap check (default 6; 0 skips it)")
     ad.add_argument("--angle-step", type=float, help="degrees between your photos (sweep mode: the sweep's)")
     ad.add_argument("--seed", type=int, help="capture seed (default the sweep's first) and RANSAC seed")
-    ad.add_argument("--threads", type=int, help="pycolmap threads (default every core)")
+    ad.add_argument("--threads", type=int, help="SIFT extraction threads (default every core); matching runs on "
+                    "one thread, so the advice is the same on every run")
     ad.add_argument("--out", type=Path, help="output folder (default results/<name>/advice)")
     ad.add_argument("--cache", type=Path, help="stage cache for renders (sweep mode)")
     _set_option(ad)
@@ -311,6 +312,10 @@ def cmd_targets(args) -> int:
         raise ConfigError([f"--out {args.out}: expected a .pdf or .png file"])
     if not 72 <= args.dpi <= 2400:
         raise ConfigError([f"--dpi {args.dpi}: expected 72 to 2400"])
+    if args.out.is_dir():
+        raise ConfigError([f"--out {args.out}: is a folder; expected the sheet's file name (.pdf or .png)"])
+    if not args.out.parent.is_dir():
+        raise ConfigError([f"--out {args.out}: no folder {args.out.parent} to write the sheet into"])
     from .targetsheet import print_sheet
 
     pages = print_sheet(targets, args.out, args.file.stem, args.paper, args.dpi)

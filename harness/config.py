@@ -126,6 +126,10 @@ class Sweep:
                     tuple(tuple(g) for g in (self.document.get("zip") or [])))
 
 
+#: A swept key path as a sweep file writes it (``preprocess[1].clip_limit``, ``scene``).
+KEY_PATH = re.compile(r"[A-Za-z_]\w{0,63}(?:\[\d{1,4}\])?(?:\.[A-Za-z_]\w{0,63}(?:\[\d{1,4}\])?){0,7}")
+
+
 @dataclass(frozen=True)
 class Grid:
     """What a results folder's analysis needs of the sweep that made it: its name, seeds, axes
@@ -152,16 +156,16 @@ class Grid:
         if not isinstance(data, dict):
             raise bad("not a JSON object")
         name, seeds, axes, groups = data.get("name"), data.get("seeds"), data.get("axes"), data.get("zip", [])
-        if not isinstance(name, str) or not name:
-            raise bad("no name")
+        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}", name):
+            raise bad("no sweep name")
         if not isinstance(seeds, list) or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
             raise bad("seeds are not integers")
         if not isinstance(axes, list) or not all(
-                isinstance(a, dict) and isinstance(a.get("path"), str) and isinstance(a.get("values"), list)
-                and a["values"] for a in axes):
+                isinstance(a, dict) and isinstance(a.get("path"), str) and KEY_PATH.fullmatch(a["path"])
+                and isinstance(a.get("values"), list) and a["values"] for a in axes):
             raise bad("axes are not key paths with values")
         if not isinstance(groups, list) or not all(
-                isinstance(g, list) and all(isinstance(q, str) for q in g) for g in groups):
+                isinstance(g, list) and all(isinstance(q, str) and KEY_PATH.fullmatch(q) for q in g) for g in groups):
             raise bad("zip groups are not lists of key paths")
 
         def frozen(v):
@@ -197,6 +201,20 @@ class _Parser:
         self.axes: list[Axis] = []
         #: The rig the sweep names: its name, file, and options (see :meth:`rig`).
         self.rig_name, self.rig_path, self.rig_doc = "clean", "", {}
+        self.rig_found: Path | None = None
+        #: The names of the subjects this sweep's scenes are (a rig's subjects: are checked against them).
+        self.subject_names: set[str] = set()
+
+    def check_rig_subjects(self) -> None:
+        """A rig's ``subjects:`` key that names no rendered built-in and none of this sweep's
+        subjects is a typo (``cubiod``) whose settings would silently not apply: refused."""
+        from .subjects import BUILTIN
+
+        accepted = [n for n in BUILTIN if get_subject(n).rendered] + sorted(self.subject_names - set(BUILTIN))
+        for key in self.rig_doc.get("subjects", {}):
+            if key not in accepted:
+                self.problem("rig", f"{self.rig_found}: subjects.{key}: not a rendered subject's name; accepted: "
+                                    f"{', '.join(accepted)}")
 
     def problem(self, path: str, message: str) -> None:
         self.problems.append(f"{self.source}: {path}: {message}")
@@ -303,6 +321,7 @@ class _Parser:
         except SubjectError as exc:
             self.problem("scene.type", str(exc) + (f" (set in {origin['type']})" if "type" in origin else ""))
             return {}, merged
+        self.subject_names.add(cls.name)
         if cls.rendered:
             # The rig's finish of the subject (its material, the cuboid printed) over the scene
             # file, beneath what the sweep sets itself.
@@ -432,6 +451,7 @@ class _Parser:
         if not isinstance(subjects, dict) or not all(isinstance(v, dict) for v in subjects.values()):
             self.problem("rig", f"{found}: subjects: expected a mapping of subject type to its options")
             subjects = {}
+        self.rig_found = found
         out["subjects"] = subjects
         name = found.stem if found.parent == RIGS_DIR else str(found)
         self.rig_name, self.rig_path, self.rig_doc = name, where, out
@@ -753,7 +773,8 @@ def find_preset(ref: str, base: Path | None, shipped: Path = SCENES_DIR) -> Path
         candidates = [Path(base) / ref_path] if base is not None else []
         candidates += [Path.cwd() / ref_path, SCENES_DIR.parent / ref_path, shipped / ref_path,
                        shipped / f"{ref}.yaml"]
-    return next((c for c in candidates if c.is_file()), None)
+    # Anything there but a folder: a FIFO or a device is then refused by its reader, by name.
+    return next((c for c in candidates if c.exists() and not c.is_dir()), None)
 
 
 def load_sweep(path: str | Path, overrides: list[str] | None = None, limits: Limits | None = None) -> Sweep:
@@ -805,6 +826,7 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
         tree["scene"], expanded = _scene_list(p, raw_scene, base)
     else:
         tree["scene"], expanded = p.scene(raw_scene, base)
+    p.check_rig_subjects()
     raw_capture = document.get("capture")
     capture_origin = {}
     photographed = "type" in tree["scene"] and not get_subject(tree["scene"]["type"]).rendered
@@ -888,6 +910,18 @@ def scene_label(raw: Any, checked: dict) -> str:
     return kind.rsplit(".", 1)[-1].rsplit(":", 1)[-1]
 
 
+#: What a scene's label may be: it names the scene in the table, the cell ids and the saved sweep.
+LABEL = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,39}")
+
+
+def safe_label(name: str) -> str:
+    """A derived label (a mesh file's name, a preset's) within :data:`LABEL`: every run of other
+    characters becomes one '-' (``mesh-Part 1 (v2)`` -> ``mesh-Part-1-v2``), so the saved sweep
+    that names it parses again."""
+    out = re.sub(r"[^A-Za-z0-9_.+-]+", "-", name).strip("-_.+")[:40].rstrip("-_.+")
+    return out if LABEL.fullmatch(out) else "scene"
+
+
 def _scene_list(p: _Parser, raw: list, base: Path | None) -> tuple[Any, list]:
     """``scene:`` as a list: one axis ``scene`` whose values are the scenes' labels, so one
     table holds the same grid on several subjects. A listed scene sweeps none of its options."""
@@ -900,7 +934,7 @@ def _scene_list(p: _Parser, raw: list, base: Path | None) -> tuple[Any, list]:
         checked, merged = p.scene(entry, base)
         p.problems[n_problems:] = [m.replace(f"{p.source}: scene", f"{p.source}: scene[{i}]", 1)
                                    for m in p.problems[n_problems:]]
-        if given is not None and not (isinstance(given, str) and re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,39}", given)):
+        if given is not None and not (isinstance(given, str) and LABEL.fullmatch(given)):
             p.problem(f"scene[{i}].label", f"{_show(given)} is not accepted; expected a name of up to 40 letters, "
                                            f"digits, '_', '.', '+', '-'")
             given = None
@@ -911,9 +945,9 @@ def _scene_list(p: _Parser, raw: list, base: Path | None) -> tuple[Any, list]:
                                      f"(list one scene per value instead)")
         if checked.get("type") and not get_subject(checked["type"]).rendered:
             p.problem(f"scene[{i}]", "photographs cannot be one of a list of scenes; run them as a sweep of their own")
-        label = given if isinstance(given, str) else scene_label(entry, checked)
+        label = given if isinstance(given, str) else safe_label(scene_label(entry, checked))
         if label in scenes:
-            label = f"{label}-{i}"
+            label = f"{label[:40 - len(str(i)) - 1]}-{i}"
         labels.append(label)
         scenes[label] = checked
         # The saved sweep names each scene as this one did, so its cells keep their ids.

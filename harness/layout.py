@@ -112,6 +112,35 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+#: A text cell starting with one of these is a formula to a spreadsheet (CSV injection).
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+
+
+def spreadsheet_safe(value):
+    """``value`` as a CSV cell a spreadsheet shows as text: a string that starts like a formula
+    and is not a number gets a leading ``'`` (``=HYPERLINK(...)`` -> ``'=HYPERLINK(...)``);
+    numbers (``-0.5``) and other values are unchanged."""
+    if not isinstance(value, str) or not value.startswith(FORMULA_STARTS):
+        return value
+    try:
+        float(value)
+        return value
+    except ValueError:
+        return "'" + value
+
+
+def write_csv(path: Path, table) -> None:
+    """Write a DataFrame as CSV for people to open, atomically, every text cell
+    :func:`spreadsheet_safe`."""
+    import pandas as pd
+
+    safe = table.copy()
+    for column in safe.columns:
+        if not pd.api.types.is_numeric_dtype(safe[column]) and not pd.api.types.is_bool_dtype(safe[column]):
+            safe[column] = safe[column].map(spreadsheet_safe)
+    atomic_write_text(path, safe.to_csv(index=False))
+
+
 # --------------------------------------------------------------------------------------------
 # Which folders are harness's: a marker file in each folder it made. Commands write into and
 # delete from marked folders only, so a mistyped --out or --cache never touches a user's files.

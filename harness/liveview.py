@@ -72,6 +72,14 @@ def _jpeg(image: np.ndarray, quality: int = 80) -> bytes:
     return data.tobytes() if ok else b""
 
 
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "[::1]")
+
+
+def allowed_hosts(port: int) -> set[str]:
+    """The ``Host`` headers the live page answers: a loopback name with this port."""
+    return {f"{host}:{port}" for host in LOOPBACK_HOSTS}
+
+
 class LiveView:
     """The page's state and its server; :meth:`update` after every frame."""
 
@@ -85,6 +93,11 @@ class LiveView:
 
         class Handler(BaseHTTPRequestHandler):
             def do_GET(self):  # noqa: N802 (the standard library's name)
+                # DNS rebinding: a page from anywhere can point its own name at 127.0.0.1 and
+                # read this one; only a request naming this machine's loopback host is answered.
+                if (self.headers.get("Host") or "").strip().lower() not in allowed_hosts(view.port):
+                    self.send_error(403, "unknown host: this page answers only http://127.0.0.1:PORT/")
+                    return
                 path = self.path.split("?", 1)[0]
                 with view.lock:
                     if path in ("/", "/index.html"):

@@ -53,7 +53,10 @@ def _style():
 
     plt.rcParams.update({"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": 6,
                          "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 1.0,
-                         "lines.markersize": 3, "savefig.dpi": 300, "pdf.fonttype": 42})
+                         "lines.markersize": 3, "savefig.dpi": 300, "pdf.fonttype": 42,
+                         # Labels, titles and legends come from a table (someone else's, maybe):
+                         # no '$' in them is read as mathtext, which can fail or draw formulas.
+                         "text.parse_math": False})
     return plt
 
 

@@ -295,7 +295,8 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
     database = cell_dir / "database.db"
     sparse = cell_dir / "sparse"
     log = cell_dir / "colmap.log"
-    for stale in (database, log):
+    # SQLite's journal beside a stale database would be replayed into the new one.
+    for stale in (database, database.with_name("database.db-wal"), database.with_name("database.db-shm"), log):
         stale.unlink(missing_ok=True)
     shutil.rmtree(sparse, ignore_errors=True)
     sparse.mkdir()

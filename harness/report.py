@@ -24,6 +24,7 @@ from .analysis import (
     pooled_agreement,
     value_label,
 )
+from .config import KEY_PATH
 from .layout import atomic_write_text, claim, figure_name
 from .plot import plot_results
 
@@ -35,14 +36,41 @@ def _fmt(v, sd=math.nan, digits=2) -> str:
     return s + (f" ± {sd:.{digits}f}" if isinstance(sd, float) and math.isfinite(sd) else "")
 
 
+#: Characters of a value that Markdown or HTML would read as markup, and what they become.
+_MARKUP = {"&": "&amp;", "<": "&lt;", ">": "&gt;", "\\": "\\\\", "`": "\\`", "[": "\\[", "]": "\\]",
+           "|": "\\|"}
+
+
+def markdown_text(text) -> str:
+    """A value taken from a table (a failure reason, a label, a setting) as inert Markdown
+    text: no HTML (``<script>``, ``<img onerror=...>`` become text), no link, image, code
+    span or table bar, and no newline that could start a heading of its own."""
+    flat = " ".join(str(text).split())
+    return "".join(_MARKUP.get(c, c) for c in flat)
+
+
 def markdown_cell(text) -> str:
-    """Text for a Markdown table cell: a zip group's values ("3 | 0.7 | 1.5") keep their bars
-    as text instead of splitting the row (GitHub splits on them even inside backticks)."""
-    return str(text).replace("|", "\\|")
+    """Text for a Markdown table cell (:func:`markdown_text`): a zip group's values
+    ("3 | 0.7 | 1.5") keep their bars as text instead of splitting the row."""
+    return markdown_text(text)
+
+
+def code_text(text) -> str:
+    """A key path as a Markdown code span: no backtick or newline can close or leave it (what
+    is inside a code span is never markup), and a table's bars stay text."""
+    flat = " ".join(str(text).split()).replace("`", "'")
+    return "`" + flat.replace("|", "\\|") + "`"
+
+
+def _label(v) -> str:
+    """A setting's value as inert Markdown text."""
+    return markdown_text(value_label(v))
 
 
 def _group_text(group: dict) -> str:
-    return ", ".join(f"{k} = {value_label(v)}" for k, v in group.items())
+    # A key path (letters, digits, dots, [n]) is no markup; anything else is escaped.
+    return ", ".join(f"{k if KEY_PATH.fullmatch(str(k)) else markdown_text(k)} = {_label(v)}"
+                     for k, v in group.items())
 
 
 @dataclass(frozen=True)
@@ -84,19 +112,19 @@ def per_subject(found) -> list[str]:
     for f in rows:
         others = {k: v for k, v in f.group.items() if k != SUBJECT_AXIS}
         key = (f.axis, tuple(sorted((k, str(v)) for k, v in others.items())))
-        pick = value_label(f.compromise_value) if f.compromise_value is not None else "–"
-        best = value_label(f.lowest_error_value) if f.lowest_error_value is not None else "–"
-        line = (f"| `{markdown_cell(f.axis)}` | {markdown_cell(value_label(f.group[SUBJECT_AXIS]))} | {markdown_cell(_group_text(others) or '–')} | "
-                f"{markdown_cell(best)} | {_fmt(f.lowest_error, digits=3)} | {markdown_cell(pick)} | {({True: 'yes', False: 'no', None: '–'})[f.agrees]} |")
+        pick = _label(f.compromise_value) if f.compromise_value is not None else "–"
+        best = _label(f.lowest_error_value) if f.lowest_error_value is not None else "–"
+        line = (f"| {code_text(f.axis)} | {_label(f.group[SUBJECT_AXIS])} | {_group_text(others) or '–'} | "
+                f"{best} | {_fmt(f.lowest_error, digits=3)} | {pick} | {({True: 'yes', False: 'no', None: '–'})[f.agrees]} |")
         if f.lowest_error_value is not None:
-            own.setdefault(key, set()).add(value_label(f.lowest_error_value))
+            own.setdefault(key, set()).add(_label(f.lowest_error_value))
         if bars:
             value, error = _lowest(f.summary, BARS)
-            line += f" {value_label(value) if value is not None else '–'} | {_fmt(error, digits=3)} |"
+            line += f" {_label(value) if value is not None else '–'} | {_fmt(error, digits=3)} |"
             if value is not None:
-                shared.setdefault(key, set()).add(value_label(value))
+                shared.setdefault(key, set()).add(_label(value))
         lines.append(line)
-    unmeasured = sorted({value_label(f.group[SUBJECT_AXIS]) for f in rows if f.lowest_error_value is None})
+    unmeasured = sorted({_label(f.group[SUBJECT_AXIS]) for f in rows if f.lowest_error_value is None})
     lines += ["", f"- One optimum of their own mean |%E| for every measured subject: "
                   f"**{'yes' if own and all(len(v) == 1 for v in own.values()) else 'no'}**"
               + (f" (no ok cell: {', '.join(unmeasured)})" if unmeasured else "") + "."]
@@ -111,8 +139,8 @@ def _seed_lines(f) -> list[str]:
     a = pooled_agreement(f.per_seed)
     if not a.compared:
         return []
-    picks = "; ".join(f"seed {v.seed}: {value_label(v.compromise_value) if v.compromise_value is not None else '–'}"
-                      f" vs {value_label(v.lowest_error_value) if v.lowest_error_value is not None else '–'}"
+    picks = "; ".join(f"seed {v.seed}: {_label(v.compromise_value) if v.compromise_value is not None else '–'}"
+                      f" vs {_label(v.lowest_error_value) if v.lowest_error_value is not None else '–'}"
                       for v in f.per_seed)
     return [f"- Seed by seed (the rule on each seed's own first-three statistics against that seed's lowest "
             f"error): agrees on {a.agree} of {a.compared} (Wilson 95 % interval {100 * a.low:.0f}-{100 * a.high:.0f} %;"
@@ -122,7 +150,7 @@ def _seed_lines(f) -> list[str]:
 def _effect_lines(f) -> list[str]:
     """Whether the setting changes the error beyond the seeds' scatter (Friedman, by permutation)."""
     e = f.effect
-    left = (f"; left out, a seed failed there: {', '.join(value_label(v) for v in f.effect_left_out)}"
+    left = (f"; left out, a seed failed there: {', '.join(_label(v) for v in f.effect_left_out)}"
             if f.effect_left_out else "")
     if e is None:
         return [f"- Does the setting change the error beyond the seeds' scatter? Not testable here (it needs "
@@ -148,7 +176,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
     corr = correlations(results.table)
     t = results.table
     n_ok = int((t["status"] == "ok").sum())
-    lines = [f"# Analysis of sweep `{results.sweep.name}`", "",
+    lines = [f"# Analysis of sweep {code_text(results.sweep.name)}", "",
              f"{len(t)} cells, {n_ok} ok, {len(t) - n_ok} failed; seeds {list(results.sweep.seeds)}. "
              f"Mean |%E| is the mean absolute percent length error of a cell (reference length "
              f"excluded), averaged over the seeds whose reconstruction succeeded (± sd across seeds), "
@@ -157,13 +185,13 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
              + ". Early statistics are those of the first three images.", ""]
     if len(t) - n_ok:
         fails = t[t["status"] != "ok"].groupby(["failure_stage", "failure_reason"]).size()
-        lines += ["Failures:", ""] + [f"- {n} × {stage}: {reason}" for (stage, reason), n in fails.items()] + [""]
+        lines += ["Failures:", ""] + [f"- {n} × {markdown_text(stage)}: {markdown_text(reason)}" for (stage, reason), n in fails.items()] + [""]
     for f in found:
-        title = f"## `{f.axis}`" + (f" ({_group_text(f.group)})" if f.group else "")
+        title = f"## {code_text(f.axis)}" + (f" ({_group_text(f.group)})" if f.group else "")
         lines += [title, "", "| value | ok / cells | mean abs %E | % matched | % inliers | features |",
                   "|---|---|---|---|---|---|"]
         for _, r in f.summary.iterrows():
-            lines.append(f"| {markdown_cell(r['label'])} | {r['n_ok']} / {r['n_cells']} | {_fmt(r.get(ERROR), r.get(ERROR + '_sd'), 3)} | "
+            lines.append(f"| {markdown_text(r['label'])} | {r['n_ok']} / {r['n_cells']} | {_fmt(r.get(ERROR), r.get(ERROR + '_sd'), 3)} | "
                          f"{_fmt(r.get('first3_pct_matched'), r.get('first3_pct_matched_sd'), 1)} | "
                          f"{_fmt(r.get('first3_pct_inliers'), r.get('first3_pct_inliers_sd'), 1)} | "
                          f"{_fmt(r.get('first3_features'), r.get('first3_features_sd'), 0)} |")
@@ -172,18 +200,18 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
             verdict += (" (first-three percent inliers is the same at every setting: this axis acts after the "
                         "first three images are matched, so the rule has no peak to point at)")
         lines += ["",
-                  f"- Lowest mean |%E|: {value_label(f.lowest_error_value) if f.lowest_error_value is not None else '–'}"
+                  f"- Lowest mean |%E|: {_label(f.lowest_error_value) if f.lowest_error_value is not None else '–'}"
                   f" ({_fmt(f.lowest_error, digits=3)} %).",
-                  f"- Peaks of first-three % inliers: {', '.join(value_label(v) for v in f.inlier_peaks) or '–'};"
-                  f" highest at {value_label(f.highest_inlier_value) if f.highest_inlier_value is not None else '–'}.",
-                  f"- Compromise rule picks {value_label(f.compromise_value) if f.compromise_value is not None else '–'}"
+                  f"- Peaks of first-three % inliers: {', '.join(_label(v) for v in f.inlier_peaks) or '–'};"
+                  f" highest at {_label(f.highest_inlier_value) if f.highest_inlier_value is not None else '–'}.",
+                  f"- Compromise rule picks {_label(f.compromise_value) if f.compromise_value is not None else '–'}"
                   f" (mean |%E| {_fmt(f.error_at_compromise, digits=3)} %): the rule and the lowest error {verdict}"
                   + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
                   *_seed_lines(f), *_effect_lines(f), ""]
         for kind in ("errors", "matching", "features"):
             fig = out / "figures" / f"{figure_name(kind, f.column)}.png"
             if fig in figures and f"figures/{fig.name}" not in "\n".join(lines):
-                lines.append(f"![{kind} against {f.axis}](figures/{fig.name})")
+                lines.append(f"![{kind} against {markdown_text(f.axis)}](figures/{fig.name})")
         lines.append("")
     lines += per_subject(found)
     for fig in figures:

@@ -14,7 +14,7 @@ import pandas as pd
 from .capture import capture_key, is_rendered, preprocess_key, render_key, view_angles
 from .config import Cell, ConfigError, Sweep
 from .options import config_hash, to_jsonable
-from .layout import Layout, atomic_write_text
+from .layout import Layout, atomic_write_text, write_csv
 from .preprocess import describe_steps
 
 #: The table's leading columns, in order; the rest follow in the order cells produced them.
@@ -55,7 +55,7 @@ def clean_row(row: dict) -> dict:
 def write_table(rows: list[dict], layout: Layout) -> None:
     df = pd.DataFrame([clean_row(r) for r in rows])
     cols = [c for c in FIRST_COLUMNS if c in df.columns] + [c for c in df.columns if c not in FIRST_COLUMNS]
-    atomic_write_text(layout.table, df[cols].to_csv(index=False))
+    write_csv(layout.table, df[cols])
 
 
 @dataclass(frozen=True)

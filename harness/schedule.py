@@ -231,6 +231,10 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
     done = saved_record(cell, layout)
     if done is not None:
         return done
+    full = _full_disk(layout.cell_dir(cell.cell_id), layout.cache)
+    if proc.returncode != 0 and full is not None:  # COLMAP aborts when SQLite cannot write: the disk's fault
+        raise EnvironmentFault(f"cell {cell.cell_id}: its process died (exit {proc.returncode}) with no space left "
+                               f"on the disk of {full}; nothing was recorded for it")
     if proc.returncode == -signal.SIGKILL and timeout is not None and seconds >= timeout:
         stage, reason = TIMEOUT_STAGE, f"--cell-timeout {timeout:g} s exceeded"
     elif proc.returncode < 0:
@@ -238,6 +242,21 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
     else:
         stage, reason = CRASH_STAGE, f"the cell's process exited {proc.returncode} without a record ({log.name})"
     return write_record(cell, layout, failed_row(cell, stage, reason, seconds))
+
+
+def _full_disk(*folders: Path) -> Path | None:
+    """The first of ``folders`` whose disk has almost no free space left (None: none has)."""
+    import shutil
+
+    from .errors import LOW_SPACE_BYTES
+
+    for folder in folders:
+        try:
+            if shutil.disk_usage(folder).free < LOW_SPACE_BYTES:
+                return folder
+        except OSError:
+            continue
+    return None
 
 
 def pending(sweep: Sweep, layout: Layout) -> tuple[list[int], dict[int, dict]]:

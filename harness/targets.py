@@ -137,8 +137,16 @@ def _checked(problems: list[str], path: str, value: Any, spec: Spec) -> Any:
     return out
 
 
-NUMBER = Spec(float)
-POSITIVE = Spec(float, lo=0.0, lo_open=True)
+#: Bounds that keep a targets file's numbers physical: a marker up to a metre wide, placed
+#: within 10 m of the turntable's centre, a bar up to 100 m; angles in [-360, 360] degrees.
+#: (1e300 passed ``targets check`` and failed later, in the sheet or mid-render.)
+MAX_MARKER_MM = 1000.0
+MAX_PLACEMENT_MM = 10_000.0
+MAX_BAR_MM = 100_000.0
+NUMBER = Spec(float, lo=-360.0, hi=360.0)
+MARKER_SIZE = Spec(float, lo=0.0, lo_open=True, hi=MAX_MARKER_MM)
+BAR_LENGTH = Spec(float, lo=0.0, lo_open=True, hi=MAX_BAR_MM)
+DIRECTION = Spec(float, n=3, lo=-1e6, hi=1e6)
 CORNER = Spec(int, lo=0, hi=3)
 
 
@@ -185,7 +193,7 @@ def parse_targets(doc: Any, source: str = "<targets>") -> Targets:
         if not _keys(problems, path, m, ("id", "size_mm", "on", "at_mm", "rotation_deg", "normal"), ("id", "size_mm")):
             continue
         mid = _checked(problems, f"{path}.id", m.get("id"), Spec(int, lo=0, hi=(size or 10**6) - 1))
-        side = _checked(problems, f"{path}.size_mm", m.get("size_mm"), POSITIVE)
+        side = _checked(problems, f"{path}.size_mm", m.get("size_mm"), MARKER_SIZE)
         rot = _checked(problems, f"{path}.rotation_deg", m.get("rotation_deg", 0.0), NUMBER)
         on, at, normal = m.get("on"), None, None
         if on is not None:
@@ -194,10 +202,10 @@ def parse_targets(doc: Any, source: str = "<targets>") -> Targets:
                 on = None
             else:
                 n = 3 if on == "pose" else 2
-                at = _checked(problems, f"{path}.at_mm", m.get("at_mm"), Spec(float, n=n)) if "at_mm" in m else \
+                at = _checked(problems, f"{path}.at_mm", m.get("at_mm"), Spec(float, n=n, lo=-MAX_PLACEMENT_MM, hi=MAX_PLACEMENT_MM)) if "at_mm" in m else \
                     problems.append(f"{path}.at_mm: missing; a marker on {on} needs its position ({n} numbers)")
                 if on == "pose":
-                    normal = _checked(problems, f"{path}.normal", m.get("normal"), Spec(float, n=3)) if "normal" in m else \
+                    normal = _checked(problems, f"{path}.normal", m.get("normal"), DIRECTION) if "normal" in m else \
                         problems.append(f"{path}.normal: missing; a marker at a pose needs its normal")
                     if normal is not None and np.linalg.norm(normal) < 1e-9:
                         problems.append(f"{path}.normal: {list(normal)} has no direction")
@@ -233,7 +241,7 @@ def parse_targets(doc: Any, source: str = "<targets>") -> Targets:
             ends.append(v)
         if ends[0] == ends[1] and ends[0] in ids and b.get("from_corner") == b.get("to_corner"):
             problems.append(f"{path}: joins marker {ends[0]} to itself")
-        length = _checked(problems, f"{path}.length_mm", b["length_mm"], POSITIVE) if "length_mm" in b else None
+        length = _checked(problems, f"{path}.length_mm", b["length_mm"], BAR_LENGTH) if "length_mm" in b else None
         corners = [_checked(problems, f"{path}.{k}", b[k], CORNER) if k in b else None
                    for k in ("from_corner", "to_corner")]
         bars.append(Bar(name, ends[0], ends[1], length, corners[0], corners[1]))

@@ -114,3 +114,23 @@ def test_format_advice_with_no_prompt_and_too_little_overlap():
     assert "matches stayed above 50 % up to 3 x input step: a larger step is likely safe" in text
     assert "WARNING: consecutive views overlap too little" in text
     assert "prompted" not in text
+
+
+def test_the_advisor_gives_the_same_advice_on_every_run_with_every_core(bare_folder, tmp_path, monkeypatch):
+    """Matching runs on one thread whatever --threads (concurrent matching is not promised to
+    reproduce): repeated runs with all cores give the same table, byte for byte."""
+    import os
+
+    photos, settings = bare_folder
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)  # more threads than this machine has cores
+    tables = []
+    for k in range(3):
+        out = tmp_path / f"advice{k}"
+        assert main(["advise", str(settings), "--images", str(photos), "--angle-step", "30",
+                     "--overlap-views", "3", "--out", str(out)]) == 0
+        table = pd.read_csv(out / "advice.csv").drop(columns=["seconds"])
+        tables.append((table, pd.read_csv(out / "overlap.csv"), json.loads((out / "advice.json").read_text())["pick"]))
+    for table, overlap, pick in tables[1:]:
+        pd.testing.assert_frame_equal(table, tables[0][0], check_exact=True)
+        pd.testing.assert_frame_equal(overlap, tables[0][1], check_exact=True)
+        assert pick == tables[0][2]

@@ -212,17 +212,20 @@ def test_a_folder_of_frames_is_the_same_code_path(video, tmp_path):
     (["nowhere.avi"], "not a camera index, a video file or a folder of frames"),
     (["{tmp}", "--threshold", "1.5"], "--threshold 1.5: expected a fraction in (0, 1)"),
     (["{tmp}/notes.txt"], "cannot be opened as a video"),
-    (["{tmp}/frames"], "cannot be read as an image"),
+    (["{tmp}/broken"], "f0001.png: not an image"),
     (["{tmp}/frames", "--serve", "70000"], "--serve 70000: expected a port"),
     (["{tmp}/frames", "--rpm", "2"], "--rpm 2: the source has no frame rate; give --fps as well"),
 ])
 def test_bad_sources_and_thresholds_are_exit_2(tmp_path, capsys, args, fragment):
     (tmp_path / "notes.txt").write_text("not a video")
     (tmp_path / "frames").mkdir()
-    (tmp_path / "frames" / "f0001.png").write_bytes(b"\x89PNG\r\n\x1a\n truncated")
+    cv2.imwrite(str(tmp_path / "frames" / "f0001.png"), np.full((24, 32, 3), 90, np.uint8))
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "f0001.png").write_bytes(b"\x89PNG\r\n\x1a\n truncated")
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     assert main(["capture", *args, "--out", str(tmp_path / "o")]) == 2
     assert fragment in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # refused before --out is made
 
 
 # --------------------------------------------------------------------------------------------

@@ -214,3 +214,30 @@ def test_a_full_disk_is_exit_1_not_a_failed_row_and_the_rerun_heals(baseline, tm
         pd.testing.assert_frame_equal(comparable_table(disk / "out" / "results.csv"), table, check_exact=True)
     finally:
         subprocess.run(["umount", "-l", str(disk)], capture_output=True)
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_a_results_disk_that_fills_mid_cell_resumes_to_the_clean_table(copy, tmp_path, jobs):
+    """The cache on a roomy disk, the results on a small one: the cell's own database fills it.
+    The run fails as a fault (with --jobs 1 COLMAP aborts the process itself when SQLite cannot
+    write, so it runs as a command here); the rerun after space is freed starts the cell from a
+    clean folder, not from the half-written database, and gives the clean run's table."""
+    import sys
+
+    sweep, _, cache, table = copy
+    disk = tmp_path / "small"
+    _mount_tmpfs(disk, "400k")
+    try:
+        argv = [sys.executable, "-m", "harness.cli", "sweep", str(sweep), "--out", str(disk / "out"),
+                "--cache", str(cache), "--no-progress", "--jobs", jobs]
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+        assert proc.returncode != 0 and proc.returncode != 2, proc.stderr
+        if jobs == "2":  # the parent saw its cell's process die on a full disk: a fault, exit 1
+            assert proc.returncode == 1 and "no space left" in proc.stderr.lower(), proc.stderr
+        assert not list((disk / "out").rglob("record.json"))  # nothing recorded as the cell's outcome
+        assert (disk / "out" / "cells").is_dir() and any((disk / "out" / "cells").rglob("database.db*"))
+        subprocess.run(["mount", "-o", "remount,size=200m", str(disk)], check=True)
+        assert rerun(sweep, disk / "out", cache) == 0
+        pd.testing.assert_frame_equal(comparable_table(disk / "out" / "results.csv"), table, check_exact=True)
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], capture_output=True)

@@ -86,6 +86,9 @@ def _resolve(name: str) -> type[Subject]:
         raise SubjectError(f"cannot import {module_name!r}: {exc} (is its folder on PYTHONPATH?)") from None
     except Exception as exc:  # the lab's module itself fails as it is imported
         raise SubjectError(f"importing {module_name!r} failed: {type(exc).__name__}: {exc}") from None
+    except SystemExit as exc:  # sys.exit() at import would end harness, exit 0 and silent
+        raise SubjectError(f"importing {module_name!r} called sys.exit({exc.code!r}); a subject module must only "
+                           f"define its class") from None
     if class_name:
         cls = getattr(module, class_name, None)
         if cls is None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,8 +80,14 @@ def scan(folder: str, step: float | None) -> tuple[list[Path], tuple[int, int] |
     sizes: dict[tuple[int, int], list[str]] = {}
     for f in files:
         try:
-            with Image.open(f) as im:
-                size = im.size
+            with warnings.catch_warnings():  # past Pillow's pixel limit: refused, not a warning
+                warnings.simplefilter("error", Image.DecompressionBombWarning)
+                with Image.open(f) as im:
+                    size = im.size
+        except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
+            problems.append(f"images: {f}: refused as a decompression bomb ({exc}); a photograph is at most "
+                            f"{Image.MAX_IMAGE_PIXELS} pixels"[:300])
+            continue
         except (OSError, UnidentifiedImageError, SyntaxError, ValueError) as exc:
             problems.append(f"images: {f}: not a readable image ({type(exc).__name__}: {exc})"[:300])
             continue
