@@ -179,3 +179,30 @@ def robust_similarity(src: np.ndarray, dst: np.ndarray, iterations: int = 10,
         mask = new
         sim = umeyama(src[mask], dst[mask])
     return sim, mask
+
+
+def trimmed_similarity(src: np.ndarray, dst: np.ndarray, keep: float = 0.75,
+                       iterations: int = 50, k: float = 3.0) -> tuple[Similarity, np.ndarray]:
+    """Least trimmed squares similarity (Rousseeuw's C-steps): fit on the ``keep`` share of
+    points that fit best, refit until that set stops changing; then every point within ``k``
+    robust standard deviations of that fit is an inlier, and the fit is redone on them.
+    Deterministic, and unlike a 3-sigma rejection after a least-squares fit it finds one gross
+    outlier among few points (a camera 5 mm off among eight)."""
+    src, dst = np.asarray(src, float), np.asarray(dst, float)
+    n = len(src)
+    h = max(3, int(math.ceil(keep * n)))
+    sim = umeyama(src, dst)
+    chosen = None
+    for _ in range(iterations):
+        r = np.linalg.norm(sim.apply(src) - dst, axis=1)
+        best = np.sort(np.argsort(r, kind="stable")[:h])
+        if chosen is not None and np.array_equal(best, chosen):
+            break
+        chosen = best
+        sim = umeyama(src[chosen], dst[chosen])
+    r = np.linalg.norm(sim.apply(src) - dst, axis=1)
+    sigma = 1.4826 * np.median(r[chosen])
+    mask = r <= max(k * sigma, 1e-9 * (1.0 + np.abs(dst).max()))
+    if mask.sum() >= 3:
+        sim = umeyama(src[mask], dst[mask])
+    return sim, mask
