@@ -105,9 +105,12 @@ def capture_key(scene: SubjectOptions, capture: CaptureOptions, seed: int) -> st
         from .subjects.photos import photo_files
 
         photos = [(f.name, file_sha256(f)) for f in photo_files(Path(scene.images))]
-        return stable_hash({"photos": photos, "folder_step": scene.angle_step,
-                            "dictionary": scene.targets.dictionary if scene.targets else None,
-                            "angle_step": capture.angle_step, "photo_capture": 1})
+        key = {"photos": photos, "folder_step": scene.angle_step,
+               "dictionary": scene.targets.dictionary if scene.targets else None,
+               "angle_step": capture.angle_step, "photo_capture": 1}
+        if getattr(scene, "angles", ""):  # an irregular ring: which photographs, by their angles
+            key.update(angles=file_sha256(Path(scene.angles)), subsample=scene.subsample)
+        return stable_hash(key)
     return stable_hash({"render": render_key(scene, capture), "capture": hash_form(capture), "seed": seed,
                         "sensor_model": 3})
 
@@ -371,6 +374,11 @@ def make_capture(layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
     build = _photo_capture if not is_rendered(scene) else _make_capture
     made = ensure_folder(layout.cache, "captures", key, folder,
                          lambda: build(folder, layout, scene, capture, seed, key))
+    if made is None and not is_rendered(scene):  # photographs: as many as the capture took
+        try:
+            return CaptureResult(folder, len(json.loads((folder / PHOTOS_FILE).read_text())["views"]), 0, 0.0)
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
     return made or CaptureResult(folder, capture.n_views, 0, 0.0)
 
 
@@ -441,11 +449,11 @@ def _photo_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture:
     decoded and written as PNG under the capture's view names, with where each came from."""
     import time
 
-    from .subjects.photos import exif_focal, photo_files, select, to_png
+    from .subjects.photos import choose, exif_focal, to_png
 
     t0 = time.perf_counter()
     (folder / "images").mkdir(parents=True, exist_ok=True)
-    chosen = select(photo_files(Path(scene.images)), scene.angle_step, capture.angle_step)
+    chosen, skipped = choose(scene, capture.angle_step)
     views, size = [], None
     for i, (angle, source) in enumerate(chosen):
         try:
@@ -458,12 +466,13 @@ def _photo_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture:
             raise ValueError(f"{source}: {image.shape[1]} x {image.shape[0]} px, not {size[1]} x {size[0]} as the first")
         name = view_name(i)
         write_image(folder / "images" / name, image)
-        views.append({"name": name, "angle_deg": angle, "source": str(source)})
+        views.append({"name": name, "angle_deg": angle if math.isfinite(angle) else None, "source": str(source)})
     focal, focal_note = exif_focal(chosen[0][1], size[1], size[0]) if chosen else (None, "")
     atomic_write_text(folder / PHOTOS_FILE, json.dumps(
-        {"images": scene.images, "folder_step": scene.angle_step, "angle_step": capture.angle_step,
+        {"images": scene.images, "folder_step": scene.angle_step,
+         "angle_step": capture.angle_step if (scene.angle_step or scene.subsample) else None,
          "width": int(size[1]), "height": int(size[0]), "focal_px": focal, "focal_note": focal_note,
-         "views": views, "capture_key": key}, indent=1, allow_nan=False))
+         "views": views, "skipped": skipped, "capture_key": key}, indent=1, allow_nan=False))
     if scene.targets is not None:  # once per capture, not once per cell
         detect_capture(folder, scene.targets.dictionary)
     write_manifest(folder, {"capture_key": key})
@@ -534,6 +543,16 @@ def camera_prior(folder: Path) -> float | None:
     except (OSError, ValueError, KeyError, TypeError):
         return None
     return None if focal_prior_problem(focal, width, height) else focal / width
+
+
+def photo_sources(folder: Path) -> dict[str, str]:
+    """A photos capture's view names (``view_000.png`` ...) -> the photographs' own file names
+    (how a truth model names them); empty for a render folder."""
+    try:
+        views = json.loads((Path(folder) / PHOTOS_FILE).read_text())["views"]
+        return {v["name"]: Path(v["source"]).name for v in views}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
 
 
 def camera_prior_note(folder: Path) -> str:

@@ -96,6 +96,8 @@ def capture_stage(state: CellState, options: CaptureOptions) -> None:
     state.capture = cap
     state.row.update(seconds_render=cap.seconds_render, seconds_capture=time.perf_counter() - t0,
                      render_dir=str(cap.path), capture_key=cap.path.name)
+    if not get_subject(c.scene.type).rendered:  # photographs: as many as the capture took
+        state.row["n_views"] = cap.n_views
 
 
 def preprocess_stage(state: CellState, steps: tuple[PreprocessStep, ...]) -> None:
@@ -127,7 +129,8 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
     row, folder = state.row, state.folder
     try:
         result = reconstruct(state.preprocessed / "images", folder, options, state.cell.config.seed,
-                             cache=state.cache, focal_ratio=camera_prior(state.capture.path))
+                             cache=state.cache, focal_ratio=camera_prior(state.capture.path),
+                             camera=known_camera(state) if options.intrinsics == "known" else None)
     finally:
         if (folder / "database.db").exists():
             row.update(database_statistics(folder / "database.db"))
@@ -172,6 +175,30 @@ def dense_stage(state: CellState, options: DenseOptions) -> None:
     row["seconds_dense"] = time.perf_counter() - t0
 
 
+def known_camera(state: CellState) -> tuple[str, str]:
+    """The truth model's camera of the cell's photographs, scaled to their preprocessed size:
+    ``(COLMAP model, parameters)``. StageError when the photographs have several cameras (one
+    is shared by every view) or the true camera cannot be scaled to them."""
+    import cv2
+
+    from .capture import photo_sources
+    from .truth import read_truth, scaled_camera
+
+    scene = state.cell.config.scene
+    truth = read_truth(Path(scene.truth.model), scene.truth.units)
+    index = truth.index()
+    cams = {truth.cameras[index[name]] for name in photo_sources(state.capture.path).values()}
+    if len(cams) != 1:
+        raise StageError("reconstruction", f"intrinsics: known takes one camera for every photograph; the truth "
+                                           f"model has {len(cams)} for these")
+    first = sorted((state.preprocessed / "images").glob("*.png"))[0]
+    h, w = cv2.imread(str(first), cv2.IMREAD_UNCHANGED).shape[:2]
+    try:
+        return scaled_camera(cams.pop(), w, h)
+    except ValueError as exc:
+        raise StageError("reconstruction", f"intrinsics: known: {exc}") from None
+
+
 def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
     """The subject's lengths and the alignment to ground truth, and the scale bars of its
     targets; a model too partial to measure is a failed cell, not an ok row with a blank error.
@@ -186,7 +213,7 @@ def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
     cls = get_subject(scene.type)  # the sweep's own subject: the folder's record is compared with it
     truth = Truth(state.capture.path, verify=False, subject=cls) if cls.rendered else None
     columns, detail = measure_with_targets(state.model, scene, state.capture.path, truth, options.reference,
-                                           options.target_gate_px, state.dense)
+                                           options.target_gate_px, state.dense, options.alignment)
     row.update(columns)
     if detail is not None:
         atomic_write_text(state.folder / "targets.json", json.dumps(detail, indent=1))
@@ -198,7 +225,7 @@ def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
     if not any(math.isfinite(e) for e in errors if e is not None):
         row.update(status="failed", failure_stage="measurement", failure_kind="scientific",
                    failure_reason=f"lengths unmeasurable, {row.get('registered', 0)} of "
-                                  f"{state.cell.config.capture.n_views} views registered: "
+                                  f"{row.get('n_views', state.cell.config.capture.n_views)} views registered: "
                                   f"{row.get('measure_notes', '')}"[:400])
 
 

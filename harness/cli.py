@@ -52,9 +52,15 @@ def build_parser() -> argparse.ArgumentParser:
     _set_option(r)
     _limit_options(r)
 
-    m = sub.add_parser("measure", help="measure a COLMAP model against a render folder's ground truth")
+    m = sub.add_parser("measure", help="measure a COLMAP model against a render folder's ground truth, or "
+                       "against a model of the true cameras")
     m.add_argument("model", type=Path, help="COLMAP model folder (cameras, images, points3D)")
-    m.add_argument("--scene", type=Path, required=True, help="render folder with ground_truth.json")
+    m.add_argument("--scene", type=Path, help="render folder with ground_truth.json")
+    m.add_argument("--truth", type=Path, metavar="DIR", help="a COLMAP model of the true cameras (as COLMAP's "
+                   "model comparer takes): pose errors, relative-pose AUC and the baselines' Eq. 6")
+    m.add_argument("--units", choices=("m", "cm", "mm"), default="m", help="the truth model's units (default m)")
+    m.add_argument("--alignment", choices=("least_squares", "robust"), default="least_squares",
+                   help="how the model's camera centres are aligned to the true ones (default least_squares)")
     m.add_argument("--reference", default=None,
                    help="length the model is scaled to (default: the subject's own, the cuboid's y1)")
     m.add_argument("--dense", type=Path, default=None, metavar="PLY",
@@ -127,6 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "frame with its matches, the ratio trace, kept frames, warnings)")
     cp.add_argument("--linger", type=float, metavar="SECONDS",
                     help="with --serve: keep the page up this long after the capture (default until Ctrl-C)")
+
+    tr = sub.add_parser("truth", help="make a truth model (COLMAP text) from another format of calibrated cameras")
+    tr.add_argument("format", choices=("middlebury",), help="middlebury: a *_par.txt (name, K, R, t per line)")
+    tr.add_argument("file", type=Path, help="the calibration file")
+    tr.add_argument("--out", type=Path, required=True, help="a new or empty folder for the COLMAP text model")
+    tr.add_argument("--size", type=int, nargs=2, metavar=("WIDTH", "HEIGHT"),
+                    help="image size (default: the first photograph's, beside the file)")
 
     tg = sub.add_parser("targets", help="check a targets file, or print its markers as a sheet at true scale")
     tg.add_argument("action", choices=("check", "print"), help="check: validate and list it; print: the sheet")
@@ -323,8 +336,39 @@ def cmd_targets(args) -> int:
     return 0
 
 
+def cmd_truth(args) -> int:
+    from .truth import import_middlebury, read_truth
+
+    out = Path(args.out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ConfigError([f"--out {out}: exists and is not an empty folder; harness writes a truth model only "
+                           f"into a new or empty one"])
+    import_middlebury(args.file, out, tuple(args.size) if args.size else None)
+    truth = read_truth(out, "m")
+    print(f"{out}: {len(truth.names)} calibrated cameras ({len(set(truth.cameras))} distinct) as a COLMAP text "
+          f"model; in metres as Middlebury's are: scene.truth: {{model: {out}, units: m}}")
+    return 0
+
+
 def cmd_measure(args) -> int:
     from .measure import main as measure
+
+    if (args.scene is None) == (args.truth is None):
+        raise ConfigError(["harness measure: give --scene RENDER_DIR or --truth MODEL_DIR (one of them)"])
+    if args.truth is not None:
+        from .capture import photo_sources
+        from .measure import load_model, provenance
+        from .truth import measure_poses, read_truth
+
+        # A cell's model names its views view_NNN.png; its capture says which photograph each is.
+        origin = provenance(args.model) or {}
+        names = photo_sources(Path(origin["render_dir"])) if isinstance(origin.get("render_dir"), str) else {}
+        row = measure_poses(load_model(args.model), read_truth(args.truth, args.units), names, args.alignment)
+        if not row["pose_alignment_cameras"] or row["pose_alignment_cameras"] < 3:
+            raise ConfigError([f"{args.model}: fewer than 3 of its images are in {args.truth} (matched by file "
+                               f"name); nothing to align"])
+        _print_row(row, args.json)
+        return 0
 
     subject = None
     if args.subject is not None:
@@ -335,13 +379,17 @@ def cmd_measure(args) -> int:
         except SubjectError as exc:
             raise ConfigError([f"--subject {args.subject}: {exc}"]) from None
     row = measure(args.model, args.scene, args.reference, force=args.force, dense_cloud=args.dense, subject=subject)
-    if args.json:
+    _print_row(row, args.json)
+    return 0
+
+
+def _print_row(row: dict, as_json: bool) -> None:
+    if as_json:
         print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                           for k, v in row.items()}, sort_keys=True))
     else:
         for k, v in row.items():
             print(f"{k:32s} {v}")
-    return 0
 
 
 def cmd_plot(args) -> int:
@@ -462,7 +510,8 @@ def cmd_capture(args) -> int:
     return 0
 
 
-COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "targets": cmd_targets, "measure": cmd_measure, "plot": cmd_plot,
+COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "targets": cmd_targets, "measure": cmd_measure, "truth": cmd_truth,
+            "plot": cmd_plot,
             "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "capture": cmd_capture,
             "cache": cmd_cache}
 

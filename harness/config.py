@@ -22,6 +22,7 @@ from typing import Any
 
 import yaml
 
+from . import logger
 from . import preprocess as _preprocess
 from .errors import ConfigError
 from .options import (_PYCOLMAP_SECTIONS, MAX_SEED, CaptureOptions, CellConfig, DenseOptions, MeasurementOptions, PreprocessStep,
@@ -277,6 +278,9 @@ class _Parser:
                 out[key] = self.targets(f"{path}.{key}", v, where)
             elif f.metadata.get("spheres"):
                 out[key] = self.spheres(f"{path}.{key}", v)
+            elif f.metadata.get("truth"):  # a photograph set's calibrated cameras, found beside the file
+                where = Path(origin[key]).parent if origin and key in origin else self.base
+                out[key] = self.truth(f"{path}.{key}", v, where)
         if origin:  # say where a preset's key was set
             for i in range(problems, len(self.problems)):
                 m = re.match(re.escape(f"{self.source}: {path}.") + r"([A-Za-z_0-9]+)", self.problems[i])
@@ -345,6 +349,10 @@ class _Parser:
             from .options import to_jsonable
 
             merged["targets"] = to_jsonable(out["targets"])
+        if out.get("truth") is not None:  # and its truth with absolute paths
+            from .options import to_jsonable
+
+            merged["truth"] = to_jsonable(out["truth"])
         return out, merged
 
     def spheres(self, path: str, raw: Any) -> tuple:
@@ -372,6 +380,40 @@ class _Parser:
                 continue
             out.append((*centre, d))
         return tuple(out)
+
+    def truth(self, path: str, raw: Any, base: Path | None):
+        """``{model: DIR, units: m | cm | mm, cloud: FILE}`` (or just the model's folder) as a
+        :class:`~harness.subjects.photos.TruthSource` with absolute paths; None (with the
+        problems noted) when it is not one. The model itself is read by the subject's check."""
+        from .subjects.photos import TRUTH_KEYS, TruthSource
+        from .truth import UNITS
+
+        if raw is None:
+            return None
+        if isinstance(raw, str):
+            raw = {"model": raw}
+        if not isinstance(raw, dict):
+            self.problem(path, f"{_show(raw)} is not accepted; expected {{model: DIR, units: m, cloud: FILE}}")
+            return None
+        bad = False
+        for key in raw:
+            if key not in TRUTH_KEYS:
+                self.problem(f"{path}.{key}", f"unknown key {_show(key)}; accepted: {', '.join(TRUTH_KEYS)}")
+                bad = True
+        model, units, cloud = raw.get("model"), raw.get("units", "m"), raw.get("cloud", "")
+        if not isinstance(model, str) or not model.strip():
+            self.problem(f"{path}.model", f"{_show(model)} is not accepted; expected the folder of a COLMAP model "
+                                          f"of the true cameras")
+            bad = True
+        if units not in UNITS:
+            self.problem(f"{path}.units", f"{_show(units)} is not accepted; expected one of {', '.join(UNITS)}")
+            bad = True
+        if not isinstance(cloud, str):
+            self.problem(f"{path}.cloud", f"{_show(cloud)} is not accepted; expected the path of a PLY scan")
+            bad = True
+        if bad:
+            return None
+        return TruthSource(str(find_path(model, base)), units, str(find_path(cloud, base)) if cloud else "")
 
     def targets(self, path: str, raw: Any, base: Path | None):
         """A targets file by path (looked up like a preset, and in scenes/targets/) or inline;
@@ -845,7 +887,10 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
     _check_lens(p, raw_capture, capture_origin)
     tree["preprocess"] = p.preprocess(document.get("preprocess"))
     _check_reference(p, tree)
-    _check_photographed(p, tree, document.get("capture"))
+    _check_photographed(p, tree, document.get("capture"), document.get("reconstruction"))
+    if "known" in _values(p, tree, "reconstruction.intrinsics", "estimate") and tree["scene"].get("truth") is None:
+        p.problem("reconstruction.intrinsics", "'known' takes the cameras of the scene's truth model; a scene without "
+                                               "truth: has none (use estimate)")
 
     seeds_raw = document.get("seeds", [0])
     if isinstance(seeds_raw, int) and not isinstance(seeds_raw, bool):
@@ -973,7 +1018,7 @@ def _check_lens(p: _Parser, capture: Any, origin: dict[str, str]) -> None:
                                       f"focal_length_mm (the aperture is focal length / f-number)")
 
 
-def _check_photographed(p: _Parser, tree: dict, capture: Any) -> None:
+def _check_photographed(p: _Parser, tree: dict, capture: Any, reconstruction: Any = None) -> None:
     """A subject that is photographed, not rendered: only ``capture.angle_step`` applies, it is
     a multiple of the folder's step, and it defaults to it."""
     if "type" not in tree["scene"] or get_subject(tree["scene"]["type"]).rendered:
@@ -985,6 +1030,28 @@ def _check_photographed(p: _Parser, tree: dict, capture: Any) -> None:
             p.problem(f"capture.{key}", f"photographs are not rendered; only {', '.join(CAPTURE_KEYS)} applies "
                                         f"to a {tree['scene']['type']} scene (remove {key})")
     folder_step = tree["scene"].get("angle_step")
+    given = isinstance(capture, dict) and "angle_step" in capture
+    if folder_step is None:
+        from .subjects.photos import photo_files
+
+        reconstruction = reconstruction if isinstance(reconstruction, dict) else {}
+        if "matcher" not in reconstruction:  # no order to rely on: every pair
+            tree["reconstruction"]["matcher"] = "exhaustive"
+        if tree["scene"].get("angles"):
+            tree["scene"]["subsample"] = given
+        elif given:
+            p.problem("capture.angle_step", "a folder without angle_step or angles is a set as it comes: every "
+                                            "photograph is used; give scene.angles (a CSV of name,angle_deg) to "
+                                            "take photographs at a step")
+        images = tree["scene"].get("images")
+        if not given and isinstance(images, str) and Path(images).is_dir():
+            n = len(photo_files(Path(images)))
+            if n:  # the row's angle_step: the ring's mean step (its n_views is then n)
+                tree["capture"]["angle_step"] = 360.0 / n
+            if n > 300 and tree["reconstruction"].get("matcher") == "exhaustive":
+                logger.warning("%s: %d photographs matched exhaustively: %d pairs; a few hundred images take hours on "
+                               "2 cores (matcher: sequential with angles is cheaper)", images, n, n * (n - 1) // 2)
+        return
     if not isinstance(folder_step, float):
         return
     if "angle_step" not in tree["capture"]:
@@ -999,9 +1066,11 @@ def _target_problems(cls, scene) -> list[tuple[str, str]]:
     from .targets import check_for_rendering
 
     targets = scene.targets
+    if targets is None and getattr(scene, "truth", None) is not None:
+        return []  # measured against the calibrated cameras
     if targets is None:
         what = (f"a {cls.name} has no lengths of its own and is" if cls.rendered
-                else "photographs have no lengths of their own and are")
+                else "photographs have no lengths of their own and are (or against a truth: model)")
         return [] if cls.references else [("scene.targets", f"missing; {what} measured by the scale bars of "
                                                             f"targets (a targets file)")]
     if not cls.rendered:

@@ -309,7 +309,7 @@ def measure_dense(cloud, truth: Truth, reference: str | None = None, scale_mm: f
 
 
 def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, reference: str | None = None,
-                         gate_px: float = 2.0, cloud=None) -> tuple[dict, dict | None]:
+                         gate_px: float = 2.0, cloud=None, alignment: str = "least_squares") -> tuple[dict, dict | None]:
     """Everything measurable of a model of a capture: against ground truth where there is one
     (a render), and by the scene's targets where it has any; ``(columns, targets detail)``.
 
@@ -333,6 +333,18 @@ def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, ref
             row["mean_abs_pct_error"] = bars["bars_mean_abs_pct_error"]
             row["reference_length"] = scene.targets.reference
             row["measure_notes"] = "; ".join(n for n in (row.get("measure_notes"), bars["bars_notes"]) if n)
+    if getattr(scene, "truth", None) is not None:  # photographs against their calibrated cameras
+        from .capture import photo_sources
+        from .truth import measure_poses, read_truth
+
+        cameras = read_truth(Path(scene.truth.model), scene.truth.units)
+        row.update(measure_poses(rec, cameras, photo_sources(capture_dir), alignment))
+        row["photos_given"] = len(photo_sources(capture_dir))
+        row["mean_abs_pct_error"] = row["baselines_mean_abs_pct_error"]
+        row["reference_length"] = "camera baselines"
+        if not row["baselines"]:
+            row["measure_notes"] = "; ".join(n for n in (row.get("measure_notes"), "no registered camera pair "
+                                             f"{90:g} degrees apart: no baseline to measure") if n)
     if truth is not None:
         scale = detail.get("scale_mm_per_unit") if detail else None
         row.update(truth.subject.vdi(points, math.nan if scale is None else scale))

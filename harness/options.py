@@ -268,6 +268,13 @@ class ReconstructionOptions:
     #: on a machine without. GPU SIFT finds other features than CPU SIFT, so the device is part
     #: of the feature and match cache keys and recorded per cell (``extract_device``).
     device: str = opt("auto", Spec(str, choices=("auto", "cpu", "cuda")), omit_default=True)
+    #: The camera's intrinsics: ``estimate`` (from EXIF or COLMAP's prior, refined in bundle
+    #: adjustment) or ``known``: each photograph's calibrated camera from the scene's truth model,
+    #: scaled with any resize, held fixed in bundle adjustment (photographs with a truth only).
+    intrinsics: str = opt("estimate", Spec(str, choices=("estimate", "known")), omit_default=True)
+    #: Refine the principal point in bundle adjustment (``estimate`` only). COLMAP's default is
+    #: no: with few, similar views it is poorly constrained and drifts.
+    refine_principal_point: bool = opt(False, Spec(bool), omit_default=True)
     sift: tuple = ()
     matching: tuple = ()
     verification: tuple = ()
@@ -285,6 +292,10 @@ class MeasurementOptions:
     #: Scale bars: a target corner's views must reproject its triangulated point within this
     #: many pixels (of the model's images) to count.
     target_gate_px: float = opt(2.0, Spec(float, lo=0.05, hi=100.0), omit_default=True)
+    #: Photographs with a truth model: how the model's camera centres are aligned to the true
+    #: ones before pose errors and baselines are read: ``least_squares`` over every registered
+    #: camera, or ``robust`` (least trimmed squares, then the cameras within 3 robust sd).
+    alignment: str = opt("least_squares", Spec(str, choices=("least_squares", "robust")), omit_default=True)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -8,6 +8,7 @@ mapper made under ``sparse/<k>/`` (COLMAP's binary format, for any COLMAP tool),
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import shutil
 import sys
@@ -281,8 +282,11 @@ def camera_params(model: str, width: int, height: int, focal_px: float) -> str:
 
 
 def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: int,
-         cache=None, focal_ratio: float | None = None) -> ReconstructionResult:
+         cache=None, focal_ratio: float | None = None, camera: tuple[str, str] | None = None) -> ReconstructionResult:
     """Reconstruct the images in ``image_dir`` into ``cell_dir``; raise StageError on failure.
+
+    ``camera``: a known calibration ``(COLMAP model, comma-separated parameters)`` for the
+    images as they are, held fixed in bundle adjustment (``focal_ratio`` is then unused).
 
     ``focal_ratio`` (focal length / image width, e.g. from EXIF) becomes the camera's prior.
 
@@ -304,7 +308,10 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
     if len(names) < 2:
         raise StageError("extraction", f"{len(names)} image(s); a reconstruction needs at least 2")
     params = ""
-    if focal_ratio:
+    if camera is not None:  # a known calibration: its model and parameters, held fixed below
+        options = dataclasses.replace(options, camera_model=camera[0])
+        params = camera[1]
+    elif focal_ratio:
         import cv2
 
         h, w = cv2.imread(str(image_dir / names[0]), cv2.IMREAD_UNCHANGED).shape[:2]
@@ -315,6 +322,12 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
     mapping.num_threads = options.num_threads
     mapping.mapper.num_threads = options.num_threads  # its own default is every core
     mapping.random_seed = seed
+    if camera is not None:
+        mapping.ba_refine_focal_length = False
+        mapping.ba_refine_principal_point = False
+        mapping.ba_refine_extra_params = False
+    elif options.refine_principal_point:
+        mapping.ba_refine_principal_point = True
     _apply(mapping, options.mapper)
 
     pairs = ring_pairs(names, options.overlap) if options.matcher == "sequential" else all_pairs(names)

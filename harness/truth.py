@@ -350,8 +350,12 @@ def read_middlebury(par_file: Path) -> tuple[list[str], np.ndarray, np.ndarray, 
         if len(words) != 22 or len(values) != 21 or not all(math.isfinite(v) for v in values):
             raise ConfigError([f"{par_file}: line {i}: expected a name and 21 numbers (K, R row by row, t)"])
         k, r = np.array(values[:9]).reshape(3, 3), np.array(values[9:18]).reshape(3, 3)
-        if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0:
+        # Printed rotations are orthonormal to their digits (dinoSparseRing's to 1.5e-6): within
+        # 1e-4 they are taken as the nearest rotation (by SVD), beyond it refused.
+        if not np.allclose(r @ r.T, np.eye(3), atol=1e-4) or np.linalg.det(r) < 0:
             raise ConfigError([f"{par_file}: line {i}: R is not a rotation"])
+        u, _, vt = np.linalg.svd(r)
+        r = u @ vt
         if abs(k[2, 2] - 1) > 1e-9 or k[1, 0] or k[2, 0] or k[2, 1] or k[0, 0] <= 0 or k[1, 1] <= 0:
             raise ConfigError([f"{par_file}: line {i}: K is not an upper-triangular calibration with k33 = 1"])
         names.append(words[0])

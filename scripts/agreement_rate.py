@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from harness.analysis import SeedVerdict, pooled_agreement, value_label  # noqa: E402
-from harness.report import markdown_cell  # noqa: E402
+from harness.report import code_text, markdown_cell  # noqa: E402
 
 
 class Refused(Exception):
@@ -66,12 +66,13 @@ def table(paths: list[Path]) -> str:
         for axis in data["axes"]:
             found = verdicts_of(path, axis)
             group = axis.get("group") or {}
-            name = markdown_cell(axis.get("axis")) + (
-                " (" + ", ".join(f"{k} = {_label(v)}" for k, v in group.items()) + ")" if group else "")
+            # A code span: what is inside is never markup (code_text keeps it closed).
+            name = code_text(str(axis.get("axis")) + (
+                " (" + ", ".join(f"{k} = {value_label(v)}" for k, v in group.items()) + ")" if group else ""))
             for v in found:
                 verdicts.append(v)
                 agree = {True: "yes", False: "no", None: "–"}[v.agrees]
-                lines.append(f"| {markdown_cell(data.get('sweep'))} | `{name}` | {v.seed} | {_label(v.compromise_value)} | "
+                lines.append(f"| {markdown_cell(data.get('sweep'))} | {name} | {v.seed} | {_label(v.compromise_value)} | "
                              f"{_label(v.lowest_error_value)} | {agree} |")
     a = pooled_agreement(verdicts)
     if a.compared:

@@ -18,8 +18,9 @@ from __future__ import annotations
 import math
 import re
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,15 +39,45 @@ RENDER_ONLY_SCENE_KEYS = ("texture_seed", "texture_scale_mm", "turntable_texture
 FILM_DIAGONAL_MM = math.hypot(36.0, 24.0)
 
 
+@dataclass(frozen=True)
+class TruthSource:
+    """Where a photograph set's ground truth is: a COLMAP model of its calibrated cameras (text
+    or binary; points optional) in ``units``, and optionally a reference scan (a PLY in the
+    model's frame and units)."""
+
+    model: str
+    units: str = "m"
+    cloud: str = ""
+
+
+#: The keys of ``scene.truth``.
+TRUTH_KEYS = ("model", "units", "cloud")
+
+
 @dataclass(frozen=True, kw_only=True)
 class PhotosOptions(SubjectOptions):
-    """A folder of photographs of one turntable revolution."""
+    """A folder of photographs: one turntable revolution at a known step, a ring at the angles a
+    file gives, or a set as it comes (no step, no angles: every photograph, in no order)."""
 
     type: str = opt("photos", Spec(str, sweep=False))
     #: The folder of photographs (relative to the sweep file; stored absolute).
     images: str = opt("", Spec(str, sweep=False))
-    #: Turntable rotation between consecutive photographs of the folder, in degrees.
+    #: Turntable rotation between consecutive photographs of the folder, in degrees: the folder
+    #: is then exactly one revolution in name order. Without it (and without ``angles``) the
+    #: folder is a set as it comes: every photograph is used, matched exhaustively by default.
     angle_step: float | None = opt(None, Spec(float, lo=0.0, lo_open=True, hi=180.0, sweep=False, optional=True))
+    #: A CSV of each photograph's turntable angle (``name,angle_deg``; relative to the sweep
+    #: file): an irregular ring with gaps. ``capture.angle_step`` then takes the photograph
+    #: nearest each multiple of the step (naming what it skipped); without it, every photograph
+    #: in the order of its angle.
+    angles: str = opt("", Spec(str, sweep=False), omit_default=True)
+    #: Set by harness: whether ``capture.angle_step`` was given and so subsamples ``angles``.
+    subsample: bool = opt(False, Spec(bool, sweep=False), omit_default=True)
+    #: The set's ground truth, ``{model: DIR, units: m | cm | mm, cloud: FILE}``: the calibrated
+    #: cameras as a COLMAP model (matched to the photographs by file name) and optionally a
+    #: reference scan. With it every cell records pose errors and the baselines' Eq. 6 (its
+    #: mean |%E|), and targets are optional.
+    truth: Any = field(default=None, repr=False, metadata={"truth": True, "omit_default": True})
 
 
 def _natural(name: str) -> list:
@@ -182,16 +213,22 @@ class Photos(Subject):
     references = ()
     rendered = False
     #: Options naming files, resolved against the sweep file's folder.
-    path_options = ("images",)
+    path_options = ("images", "angles")
 
     @classmethod
     def check(cls, options: PhotosOptions) -> list[tuple[str, str]]:
         out = []
-        if options.angle_step is None:
-            out.append(("scene.angle_step", "missing; the turntable's rotation between the folder's photographs, "
-                                            "in degrees"))
-        _, _, problems = scan(options.images, options.angle_step)
+        if options.angle_step is not None and options.angles:
+            out.append(("scene.angles", "give the folder's angle_step or an angles file, not both"))
+        files, _, problems = scan(options.images, options.angle_step)
         out += [("scene." + p.split(":", 1)[0], p.split(":", 1)[1].strip()) for p in problems]
+        if options.angles and not problems:
+            try:
+                read_angles(Path(options.angles), files)
+            except ValueError as exc:
+                out.append(("scene.angles", str(exc)))
+        if options.truth is not None and not problems:
+            out += truth_problems(options.truth, files)
         return out
 
     @classmethod
@@ -206,6 +243,105 @@ class Photos(Subject):
 
     def measure(self, points, known, reference) -> dict:
         return {"mean_abs_pct_error": math.nan, "reference_length": "", "measure_notes": ""}
+
+
+def read_angles(path: Path, files: list[Path]) -> dict[str, float]:
+    """Each photograph's turntable angle from a CSV of ``name,angle_deg`` (a header line is
+    allowed; angles in degrees, any real number, taken modulo 360); ValueError naming the line
+    when a row is malformed, names no photograph of the folder, repeats one, or a photograph has
+    no angle."""
+    from ..errors import ConfigError
+    from ..userfiles import read_bounded
+
+    try:
+        text = read_bounded(path, 16 * 2**20, "an angles file (CSV: name,angle_deg)").decode("utf-8")
+    except ConfigError as exc:
+        raise ValueError(exc.problems[0]) from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not UTF-8 text") from None
+    names = {f.name for f in files}
+    out: dict[str, float] = {}
+    for i, line in enumerate(text.splitlines(), start=1):
+        cells = [c.strip() for c in line.split(",")]
+        if not line.strip() or (i == 1 and cells[-1:] and cells[-1].lower().startswith("angle")):
+            continue
+        try:
+            if len(cells) != 2:
+                raise ValueError
+            angle = float(cells[1])
+            if not math.isfinite(angle):
+                raise ValueError
+        except ValueError:
+            raise ValueError(f"{path}: line {i}: expected name,angle_deg (a photograph and a number)") from None
+        if cells[0] not in names:
+            raise ValueError(f"{path}: line {i}: {cells[0]!r} is not a photograph of the folder")
+        if cells[0] in out:
+            raise ValueError(f"{path}: line {i}: {cells[0]!r} is given twice")
+        out[cells[0]] = angle % 360.0
+    missing = sorted(names - set(out), key=_natural)
+    if missing:
+        raise ValueError(f"{path}: no angle for {len(missing)} photograph(s), e.g. {missing[0]}")
+    return out
+
+
+def truth_problems(truth: TruthSource, files: list[Path]) -> list[tuple[str, str]]:
+    """Why ``truth`` cannot be the ground truth of the photographs ``files`` (empty when it can):
+    an unreadable model, or photographs it has no camera for."""
+    from ..errors import ConfigError
+    from ..truth import read_truth
+
+    try:
+        cams = read_truth(Path(truth.model), truth.units)
+    except ConfigError as exc:
+        return [("scene.truth.model", p) for p in exc.problems]
+    known = set(cams.names)
+    missing = [f.name for f in files if f.name not in known]
+    out = []
+    if missing:
+        out.append(("scene.truth.model", f"{truth.model}: has no camera for {len(missing)} of the {len(files)} "
+                                         f"photographs, e.g. {missing[0]} (its images are matched by file name; "
+                                         f"it has {', '.join(sorted(known)[:3])} ...)"))
+    if truth.cloud:
+        from ..userfiles import regular_file
+
+        try:
+            regular_file(Path(truth.cloud), "a reference scan (PLY)")
+        except ConfigError as exc:
+            out.append(("scene.truth.cloud", exc.problems[0]))
+    return out
+
+
+def choose(options: PhotosOptions, capture_step: float) -> tuple[list[tuple[float, Path]], list[str]]:
+    """The photographs a capture takes, each with its angle (NaN: a set as it comes), and the
+    names of those it skipped:
+
+    * a folder with ``angle_step``: every k-th photograph of one revolution (:func:`select`);
+    * with ``angles``: in the order of their angles; with ``subsample``, for each multiple of
+      ``capture_step`` from the first photograph's angle the nearest photograph within half a
+      step (a gap takes none; a photograph is never taken twice);
+    * otherwise every photograph, in name order.
+    """
+    files = photo_files(Path(options.images))
+    if options.angle_step is not None:
+        chosen = select(files, options.angle_step, capture_step)
+        taken = {p for _, p in chosen}
+        return chosen, [f.name for f in files if f not in taken]
+    if not options.angles:
+        return [(math.nan, f) for f in files], []
+    angles = read_angles(Path(options.angles), files)
+    ring = sorted(files, key=lambda f: (angles[f.name], _natural(f.name)))
+    if not options.subsample:
+        return [(angles[f.name], f) for f in ring], []
+    start = angles[ring[0].name]
+    chosen, used = [], set()
+    for k in range(revolution(capture_step)):
+        target = (start + k * capture_step) % 360.0
+        gap = {f: abs((angles[f.name] - target + 180.0) % 360.0 - 180.0) for f in ring if f not in used}
+        best = min(gap, key=lambda f: (gap[f], _natural(f.name)), default=None)
+        if best is not None and gap[best] <= capture_step / 2 + 1e-9:
+            used.add(best)
+            chosen.append((angles[best.name], best))
+    return chosen, [f.name for f in ring if f not in used]
 
 
 def step_problems(folder_step: float, steps: list[float]) -> list[str]:
