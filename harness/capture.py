@@ -479,16 +479,45 @@ def _photo_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture:
     return CaptureResult(folder, len(views), 0, time.perf_counter() - t0)
 
 
-def export_destinations(photos: Path, name: str) -> tuple[Path, Path]:
+def export_destinations(photos: Path, name: str) -> tuple[Path, Path, Path, Path]:
     """Where :func:`export_photos` puts capture ``name`` in folder ``photos``: its folder of
-    photographs and its targets file beside it."""
-    return Path(photos) / name, Path(photos) / f"{name}-targets.yaml"
+    photographs, and beside it its targets file, its true cameras (a COLMAP text model, mm) and
+    its reference scan (a PLY of the subject's true surface, mm)."""
+    photos = Path(photos)
+    return photos / name, photos / f"{name}-targets.yaml", photos / f"{name}-truth", photos / f"{name}-scan.ply"
 
 
-def export_photos(capture: Path, out: Path) -> Path:
+def scan_points(capture: Path, truth: dict, voxel_mm: float = 0.25) -> np.ndarray:
+    """A reference scan of a render: the true position of every pixel that sees the subject (not
+    the turntable, the backdrop or nothing), in every view, one point per ``voxel_mm`` cube
+    (the first in view and pixel order): the visible surface as a structured-light scanner of
+    that resolution would give it, in the object frame (mm)."""
+    from .subjects.base import RIG_PARTS
+
+    cam = Camera(**truth["camera"])
+    ids = [int(i) for i, name in truth["parts"].items() if name not in RIG_PARTS]
+    points = []
+    for view in truth["views"]:
+        labels = cv2.imread(str(Path(capture) / "labels" / view["name"]), cv2.IMREAD_UNCHANGED)
+        seen = load_positions(Path(capture), view["name"], cam)[np.isin(labels, ids)].astype(float)
+        seen = seen[np.isfinite(seen).all(axis=1)]
+        _, first = np.unique(np.floor(seen / voxel_mm).astype(np.int64), axis=0, return_index=True)
+        points.append(seen[np.sort(first)])  # one a voxel per view, in pixel order
+    if not points:
+        return np.zeros((0, 3))
+    every = np.concatenate(points)
+    _, first = np.unique(np.floor(every / voxel_mm).astype(np.int64), axis=0, return_index=True)
+    return every[np.sort(first)]  # the first view's point of each voxel
+
+
+def export_photos(capture: Path, out: Path, subject: Subject | None = None) -> Path:
     """A rendered capture's images as a plain folder of photographs (``IMG_0001.png`` ..., in
     turntable order, no ground truth), with ``targets.yaml`` giving every bar its exact length
-    as a lab would enter its calipers' numbers (and no placement: photographs have none).
+    as a lab would enter its calipers' numbers (and no placement: photographs have none), and the
+    ground truth a real set carries: the true cameras as a COLMAP text model (``-truth/``, in mm,
+    named as the photographs) and the subject's visible surface as a reference scan
+    (``-scan.ply``, mm; :func:`scan_points`). ``scene.truth: {model: ..-truth, units: mm, cloud: ..-scan.ply}`` then
+    sweeps the folder as a lab's calibrated set.
 
     ``out`` and its targets file must not exist (ConfigError; nothing is overwritten): the
     photographs are written into a scratch folder beside it and renamed into place, so a failed
@@ -500,8 +529,8 @@ def export_photos(capture: Path, out: Path) -> Path:
 
     truth = load_truth(capture)
     out = Path(out)
-    folder, targets_file = export_destinations(out.parent, out.name)
-    for p in (folder, targets_file):
+    folder, targets_file, truth_dir, scan_file = export_destinations(out.parent, out.name)
+    for p in (folder, targets_file, truth_dir, scan_file):
         if os.path.lexists(p):
             raise ConfigError([f"{p}: exists; harness never overwrites exported photographs or their targets file"])
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -513,6 +542,15 @@ def export_photos(capture: Path, out: Path) -> Path:
     except BaseException:
         shutil.rmtree(scratch, ignore_errors=True)
         raise
+    from .truth import write_scan, write_truth_model
+
+    cam = Camera(**truth["camera"])
+    model, params = cam.colmap()
+    views = truth["views"]
+    write_truth_model(truth_dir, [f"IMG_{i:04d}.png" for i in range(1, len(views) + 1)],
+                      [np.array(v["R"], float) for v in views], [np.array(v["t"], float) for v in views],
+                      [(model, cam.width, cam.height, tuple(params))] * len(views))
+    write_scan(scan_file, scan_points(Path(capture), truth))
     scene = truth["scene"]
     if scene.get("targets"):
         from .targets import parse_targets, true_bar_lengths

@@ -304,7 +304,7 @@ def cmd_render(args) -> int:
               f"{result.seconds_render:.1f} s)")
         if photos is not None:
             folder = export_photos(result.path, photos / result.path.name)
-            print(f"  photographs: {folder}")
+            print(f"  photographs: {folder} (true cameras in {folder.name}-truth/, in mm)")
     return 0
 
 

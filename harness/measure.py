@@ -335,10 +335,22 @@ def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, ref
             row["measure_notes"] = "; ".join(n for n in (row.get("measure_notes"), bars["bars_notes"]) if n)
     if getattr(scene, "truth", None) is not None:  # photographs against their calibrated cameras
         from .capture import photo_sources
-        from .truth import measure_poses, read_truth
+        from .truth import measure_cloud, pose_fit, read_truth
 
         cameras = read_truth(Path(scene.truth.model), scene.truth.units)
-        row.update(measure_poses(rec, cameras, photo_sources(capture_dir), alignment))
+        poses, sim = pose_fit(rec, cameras, photo_sources(capture_dir), alignment)
+        row.update(poses)
+        if scene.truth.cloud and sim is not None:  # the reference scan, in the truth's frame and units
+            from .dense import read_ply
+
+            try:
+                scan = read_ply(Path(scene.truth.cloud)).xyz
+            except ValueError as exc:
+                raise ConfigError([f"scene.truth.cloud: {exc}"]) from None
+            sparse = np.array([p.xyz for p in rec.points3D.values()], float).reshape(-1, 3)
+            row.update(measure_cloud(sparse, sim, scan, cameras.mm_per_unit, "cloud"))
+            if cloud is not None:
+                row.update(measure_cloud(cloud.xyz, sim, scan, cameras.mm_per_unit, "dense_cloud"))
         row["photos_given"] = len(photo_sources(capture_dir))
         row["mean_abs_pct_error"] = row["baselines_mean_abs_pct_error"]
         row["reference_length"] = "camera baselines"

@@ -186,6 +186,64 @@ def baseline_pct_errors(C_est: np.ndarray, C_true: np.ndarray, pairs, scale: flo
     return np.asarray(out, float)
 
 
+#: Completeness is reported at these distances, mm (DTU's and ETH3D's scale for small objects).
+COMPLETENESS_TAUS_MM = (1.0, 2.0, 5.0)
+
+
+def nearest_distances(points: np.ndarray, to: np.ndarray) -> np.ndarray:
+    """For each of ``points (n, 3)``, the distance to the nearest of ``to (m, 3)``."""
+    from scipy.spatial import cKDTree
+
+    points, to = np.asarray(points, float).reshape(-1, 3), np.asarray(to, float).reshape(-1, 3)
+    if not len(points) or not len(to):
+        return np.full(len(points), np.inf)
+    return cKDTree(to).query(points, k=1)[0]
+
+
+def cloud_accuracy(points: np.ndarray, scan: np.ndarray) -> float:
+    """Median distance from the reconstructed ``points`` to the reference ``scan`` (both in one
+    frame and unit): the benchmarks' accuracy. A scan's spacing adds up to half of itself (the
+    nearest scan point, not the surface); NaN without points."""
+    d = nearest_distances(points, scan)
+    return float(np.median(d)) if len(d) else math.nan
+
+
+def cloud_completeness(points: np.ndarray, scan: np.ndarray, tau: float) -> float:
+    """Percent of the ``scan``'s points with a reconstructed point within ``tau``: the
+    benchmarks' completeness."""
+    d = nearest_distances(scan, points)
+    return float(100.0 * np.mean(d <= tau)) if len(d) else math.nan
+
+
+#: Reconstructed points farther outside the scan's bounding box than this share of its diagonal
+#: are the background (a turntable, a table) that a scan of the specimen does not cover; they are
+#: left out of the accuracy, as the benchmarks crop to the region they observed.
+SCAN_MARGIN = 0.05
+
+
+def crop_to_scan(points: np.ndarray, scan: np.ndarray, margin: float = SCAN_MARGIN) -> np.ndarray:
+    """The ``points`` inside the ``scan``'s bounding box grown by ``margin`` of its diagonal."""
+    points, scan = np.asarray(points, float).reshape(-1, 3), np.asarray(scan, float).reshape(-1, 3)
+    lo, hi = scan.min(0), scan.max(0)
+    grow = margin * float(np.linalg.norm(hi - lo))
+    inside = np.all((points >= lo - grow) & (points <= hi + grow), axis=1)
+    return points[inside]
+
+
+def measure_cloud(points: np.ndarray, sim: Similarity, scan: np.ndarray, mm_per_unit: float, prefix: str = "cloud") -> dict:
+    """Accuracy and completeness (mm) of model-frame ``points`` moved into the truth's frame by
+    the cameras' alignment ``sim``, against ``scan`` (truth units), on the points within the
+    scan's region (:func:`crop_to_scan`; ``<prefix>_points`` counts them, of ``_points_all``)."""
+    everything = sim.apply(np.asarray(points, float).reshape(-1, 3)) * mm_per_unit
+    scan_mm = np.asarray(scan, float).reshape(-1, 3) * mm_per_unit
+    moved = crop_to_scan(everything, scan_mm)
+    out = {f"{prefix}_accuracy_median_mm": cloud_accuracy(moved, scan_mm), f"{prefix}_points": len(moved),
+           f"{prefix}_points_all": len(everything)}
+    for tau in COMPLETENESS_TAUS_MM:
+        out[f"{prefix}_completeness_pct_{tau:g}mm"] = cloud_completeness(moved, scan_mm, tau)
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # A model against the truth
 
@@ -201,6 +259,13 @@ def measure_poses(rec, truth: TruthCameras, truth_name: dict[str, str] | None = 
     """Pose and baseline columns of pycolmap model ``rec`` against ``truth``. ``truth_name``
     maps the model's image names to the truth's (a photos capture renames its views); images
     the truth does not have are left out. The baselines' mean |%E| is ``baselines_mean_abs_pct_error``."""
+    return pose_fit(rec, truth, truth_name, alignment)[0]
+
+
+def pose_fit(rec, truth: TruthCameras, truth_name: dict[str, str] | None = None,
+             alignment: str = "least_squares") -> tuple[dict, Similarity | None]:
+    """:func:`measure_poses`'s columns and the alignment they were read after (None: too few
+    cameras to align)."""
     truth_name = truth_name or {}
     index = truth.index()
     rows = []
@@ -216,7 +281,7 @@ def measure_poses(rec, truth: TruthCameras, truth_name: dict[str, str] | None = 
     out = {c: math.nan for c in POSE_COLUMNS}
     out.update(baselines=0, pose_alignment=alignment, pose_alignment_cameras=len(rows))
     if len(rows) < 3:
-        return out
+        return out, None
     ks = np.array([r[0] for r in rows])
     R_est, t_est = np.stack([r[1] for r in rows]), np.stack([r[2] for r in rows])
     C_est = -np.einsum("nji,nj->ni", R_est, t_est)
@@ -224,7 +289,7 @@ def measure_poses(rec, truth: TruthCameras, truth_name: dict[str, str] | None = 
     try:
         sim, used = align_centres(C_est, C_true, alignment)
     except ValueError:
-        return out
+        return out, None
     rot, cen = pose_errors(R_est, C_est, R_true, C_true, sim)
     mm = truth.mm_per_unit
     out.update(pose_rotation_error_median_deg=float(np.median(rot)), pose_rotation_error_max_deg=float(rot.max()),
@@ -235,13 +300,13 @@ def measure_poses(rec, truth: TruthCameras, truth_name: dict[str, str] | None = 
     try:
         centre = ring_centre(truth.R, truth.centres)  # of every true camera, registered or not
     except ValueError:
-        return out
+        return out, sim
     pairs = baseline_pairs(C_true, centre)
     if pairs:
         pct = baseline_pct_errors(C_est, C_true, pairs, sim.s)
         out.update(baselines=len(pairs), baselines_mean_abs_pct_error=float(np.mean(np.abs(pct))),
                    baselines_max_abs_pct_error=float(np.max(np.abs(pct))))
-    return out
+    return out, sim
 
 
 # --------------------------------------------------------------------------------------------
@@ -326,6 +391,17 @@ def write_truth_model(folder: Path, names, R, t, cameras) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     rec.write_text(str(folder))
     return folder
+
+
+def write_scan(path: Path, xyz: np.ndarray) -> Path:
+    """A reference scan as a binary little-endian PLY of float32 x, y, z (no faces)."""
+    xyz = np.ascontiguousarray(np.asarray(xyz, "<f4").reshape(-1, 3))
+    header = (f"ply\nformat binary_little_endian 1.0\ncomment reference scan written by harness\n"
+              f"element vertex {len(xyz)}\nproperty float x\nproperty float y\nproperty float z\nend_header\n")
+    from .integrity import atomic_write_bytes
+
+    atomic_write_bytes(Path(path), header.encode("ascii") + xyz.tobytes())
+    return Path(path)
 
 
 def read_middlebury(par_file: Path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:

@@ -234,7 +234,8 @@ def test_render_photos_follows_the_folder_rule_and_never_overwrites(tmp_path, ca
     photos = tmp_path / "photos"
     assert main(["render", str(sweep), "--out", str(cache), "--photos", str(photos)]) == 0
     capsys.readouterr()
-    (folder,) = [p for p in photos.iterdir() if p.is_dir()]
+    (folder,) = [p for p in photos.iterdir() if p.is_dir() and not p.name.endswith("-truth")]
+    assert (photos / f"{folder.name}-truth" / "images.txt").is_file() and (photos / f"{folder.name}-scan.ply").is_file()
     targets = photos / f"{folder.name}-targets.yaml"
     assert sorted(p.name for p in folder.iterdir()) == [f"IMG_{i:04d}.png" for i in range(1, 5)]
     targets.write_text(targets.read_text().replace("a0-3", "a0-3") + "# my calipers: 103.98 mm\n")

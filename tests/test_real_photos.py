@@ -191,3 +191,46 @@ def test_every_cell_of_real_photographs_carries_pose_errors_and_analyze_ranks_th
     assert main(["measure", row["model_dir"], "--truth", str(TRUTH), "--json"]) == 0
     measured = json.loads(capsys.readouterr().out)
     assert measured["pose_centre_error_median_mm"] == pytest.approx(row["pose_centre_error_median_mm"], rel=1e-9)
+
+
+def test_a_rendered_capture_exported_as_photographs_sweeps_to_the_rendered_cells_model(tmp_path, capsys):
+    """Rehearsal: render --photos writes the images, the true cameras and the scan; swept as a
+    lab's calibrated set (the same matcher and order) it gives the rendered cell's model, so the
+    pose errors against the exported truth are the rendered cell's."""
+    from harness.capture import photo_sources
+    from harness.truth import measure_poses
+
+    sweep = tmp_path / "r.yaml"
+    sweep.write_text("name: r\nscene: {type: cuboid, size_mm: [60, 40, 30]}\n"
+                     "capture: {angle_step: 15, resolution: [320, 240], spp: 2, noise: 0.005}\nseeds: [0]\n")
+    cache = tmp_path / "cache"
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "rendered"), "--cache", str(cache),
+                 "--no-progress"]) == 0
+    rendered = pd.read_csv(tmp_path / "rendered" / "results.csv").iloc[0]
+    assert rendered["status"] == "ok"
+    assert main(["render", str(sweep), "--out", str(cache), "--photos", str(tmp_path / "photos")]) == 0
+    key = rendered["capture_key"]
+    exported = tmp_path / "photos" / key
+    truth = read_truth(tmp_path / "photos" / f"{key}-truth", "mm")
+    assert len(truth.names) == 24 and (tmp_path / "photos" / f"{key}-scan.ply").stat().st_size > 1000
+    lab = tmp_path / "lab.yaml"
+    lab.write_text(yaml.safe_dump({"name": "lab", "scene": {
+        "type": "photos", "images": str(exported),
+        "truth": {"model": str(tmp_path / "photos" / f"{key}-truth"), "units": "mm",
+                  "cloud": str(tmp_path / "photos" / f"{key}-scan.ply")}},
+        "reconstruction": {"matcher": "sequential"}, "seeds": [0]}))
+    assert main(["sweep", str(lab), "--out", str(tmp_path / "lab"), "--cache", str(cache), "--no-progress"]) == 0
+    row = pd.read_csv(tmp_path / "lab" / "results.csv").iloc[0]
+    assert row["status"] == "ok" and row["registered"] == rendered["registered"] == 24
+    # The rendered cell's own model against the exported truth (its views named as exported).
+    names = {f"view_{k:03d}.png": f"IMG_{k + 1:04d}.png" for k in range(24)}
+    own = measure_poses(pycolmap.Reconstruction(rendered["model_dir"]), truth, names)
+    for col in ("pose_rotation_error_median_deg", "pose_centre_error_median_mm", "pose_auc_1deg",
+                "baselines_mean_abs_pct_error"):
+        assert row[col] == pytest.approx(own[col], rel=1e-6, abs=1e-9), col
+    assert row["pose_centre_error_median_mm"] < 1.0 and row["pose_rotation_error_median_deg"] < 0.5
+    # The rendered cell's camera errors, computed by its own alignment, agree to a few tenths.
+    assert abs(row["pose_rotation_error_median_deg"] - rendered["mean_rotation_error_deg"]) < 0.3
+    # The scan: the sparse points lie on the cuboid's surface within a fraction of a millimetre.
+    assert row["cloud_accuracy_median_mm"] < 0.5 and row["cloud_completeness_pct_5mm"] > 10
+    assert set(photo_sources(Path(row["render_dir"])).values()) == set(truth.names)

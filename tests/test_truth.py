@@ -227,3 +227,27 @@ def test_a_true_camera_scales_with_resized_photographs():
     assert scaled_camera(("SIMPLE_RADIAL", 640, 480, (800.0, 320.0, 240.0, 0.1)), 320, 240)[1].endswith(",0.1")
     with pytest.raises(ValueError, match="another shape"):
         scaled_camera(cam, 640, 640)
+
+
+def test_cloud_accuracy_and_completeness_hand_worked():
+    from harness.geometry import Similarity
+    from harness.truth import cloud_accuracy, cloud_completeness, measure_cloud
+
+    scan = np.array([[0.0, 0, 0], [10, 0, 0], [20, 0, 0], [30, 0, 0]])
+    # Points 0.5, 1.5 and 3 mm off the scan: median accuracy 1.5.
+    points = np.array([[0.0, 0.5, 0], [10, 1.5, 0], [20, 0, 3]])
+    assert cloud_accuracy(points, scan) == pytest.approx(1.5)
+    # Scan points with a point within 1 mm: the first only (1 of 4); within 2: three; the fourth never.
+    assert cloud_completeness(points, scan, 1.0) == pytest.approx(25.0)
+    assert cloud_completeness(points, scan, 2.0) == pytest.approx(50.0)
+    assert cloud_completeness(points, scan, 5.0) == pytest.approx(75.0)
+    assert cloud_accuracy(scan, scan) == 0.0 and cloud_completeness(scan, scan, 0.1) == 100.0
+    # Through the alignment and the units: a model at half scale, in metres.
+    half = Similarity(2.0, np.eye(3), np.zeros(3))
+    row = measure_cloud(scan / 2 / 1000, half, scan / 1000, 1000.0)
+    assert row["cloud_accuracy_median_mm"] == pytest.approx(0.0, abs=1e-9)
+    assert row["cloud_completeness_pct_1mm"] == 100.0 and row["cloud_points"] == 4
+    assert math.isnan(cloud_accuracy(np.zeros((0, 3)), scan))
+    # The background far from the scan (a turntable 100 mm away) is cropped, and counted.
+    row = measure_cloud(np.vstack([scan, [[15.0, 100.0, 0.0]]]), Similarity(1.0, np.eye(3), np.zeros(3)), scan, 1.0)
+    assert row["cloud_points"] == 4 and row["cloud_points_all"] == 5 and row["cloud_accuracy_median_mm"] == 0.0
