@@ -55,11 +55,12 @@ def markdown_cell(text) -> str:
     return markdown_text(text)
 
 
-def code_text(text) -> str:
+def code_text(text, in_table: bool = True) -> str:
     """A key path as a Markdown code span: no backtick or newline can close or leave it (what
-    is inside a code span is never markup), and a table's bars stay text."""
+    is inside a code span is never markup); in a table cell its bars are escaped, as a table
+    would split on them even there."""
     flat = " ".join(str(text).split()).replace("`", "'")
-    return "`" + flat.replace("|", "\\|") + "`"
+    return "`" + (flat.replace("|", "\\|") if in_table else flat) + "`"
 
 
 def _label(v) -> str:
@@ -176,7 +177,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
     corr = correlations(results.table)
     t = results.table
     n_ok = int((t["status"] == "ok").sum())
-    lines = [f"# Analysis of sweep {code_text(results.sweep.name)}", "",
+    lines = [f"# Analysis of sweep {code_text(results.sweep.name, in_table=False)}", "",
              f"{len(t)} cells, {n_ok} ok, {len(t) - n_ok} failed; seeds {list(results.sweep.seeds)}. "
              f"Mean |%E| is the mean absolute percent length error of a cell (reference length "
              f"excluded), averaged over the seeds whose reconstruction succeeded (± sd across seeds), "
@@ -187,7 +188,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
         fails = t[t["status"] != "ok"].groupby(["failure_stage", "failure_reason"]).size()
         lines += ["Failures:", ""] + [f"- {n} × {markdown_text(stage)}: {markdown_text(reason)}" for (stage, reason), n in fails.items()] + [""]
     for f in found:
-        title = f"## {code_text(f.axis)}" + (f" ({_group_text(f.group)})" if f.group else "")
+        title = f"## {code_text(f.axis, in_table=False)}" + (f" ({_group_text(f.group)})" if f.group else "")
         lines += [title, "", "| value | ok / cells | mean abs %E | % matched | % inliers | features |",
                   "|---|---|---|---|---|---|"]
         for _, r in f.summary.iterrows():

@@ -103,7 +103,7 @@ def main(sweep: Sweep, layout: Layout, opts: Options | None = None) -> StudyResu
 def _markdown(d: dict, finding, analysis_report: Path) -> str:
     from .report import _label as lab, code_text
 
-    lines = [f"# Agreement study: {code_text(d['sweep'])}, axis {code_text(d['axis'])}", "",
+    lines = [f"# Agreement study: {code_text(d['sweep'], False)}, axis {code_text(d['axis'], False)}", "",
              f"Lowest mean |%E| over {d['n_seeds']} seeds: **{lab(d['lowest_mean_error_value'])}** "
              f"({d['lowest_mean_error']:.3f} %). The compromise rule on the sweep's own first-three statistics "
              f"(averaged over seeds) picks {lab(d['sweep_compromise_value'])}.", "",

@@ -197,7 +197,7 @@ def test_a_preset_error_is_exit_2_with_the_shipped_presets_listed(tmp_path, caps
     sweep.write_text("name: s\nscene: {preset: cuboid-papr}\n")
     assert main(["sweep", str(sweep), "--dry-run"]) == 2
     err = capsys.readouterr().err
-    assert "shipped presets: ball-bar, cuboid-paper, cylinder, dragonfly-paper, stepped-block" in err and "Traceback" not in err
+    assert "shipped presets: ball-bar, cuboid-paper, cylinder, dino-sparse-ring, dragonfly-paper, stepped-block" in err and "Traceback" not in err
 
 
 def test_every_shipped_sweep_uses_a_preset():

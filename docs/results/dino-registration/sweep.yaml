@@ -1,0 +1,22 @@
+name: dino-registration
+scene:
+  type: photos
+  images: /work/main/scenes/photos/dinoSparseRing
+  truth:
+    model: /work/main/scenes/photos/dinoSparseRing/truth
+    units: m
+    cloud: ''
+reconstruction:
+  intrinsics:
+  - estimate
+  - known
+  sift:
+    peak_threshold:
+    - 0.0066667
+    - 0.004
+    - 0.002
+    - 0.001
+seeds:
+- 0
+- 1
+- 2
