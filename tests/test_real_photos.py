@@ -234,3 +234,37 @@ def test_a_rendered_capture_exported_as_photographs_sweeps_to_the_rendered_cells
     # The scan: the sparse points lie on the cuboid's surface within a fraction of a millimetre.
     assert row["cloud_accuracy_median_mm"] < 0.5 and row["cloud_completeness_pct_5mm"] > 10
     assert set(photo_sources(Path(row["render_dir"])).values()) == set(truth.names)
+
+
+def test_refining_the_principal_point_moves_it_and_the_default_keeps_it(dino_six, tmp_path):
+    root, t = dino_six
+    est = t[(t["reconstruction_intrinsics"] == "estimate") & (t["preprocess_0_factor"] == 1.0)].iloc[0]
+    (cam,) = pycolmap.Reconstruction(est["model_dir"]).cameras.values()
+    assert tuple(cam.params[1:3]) == (320.0, 240.0)  # COLMAP's default: the image centre, kept
+    photos = root / "photos"
+    doc = sweep_doc(photos, reconstruction={"refine_principal_point": True})
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(doc))
+    assert main(["sweep", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "out"), "--cache", str(root / "c"),
+                 "--no-progress"]) == 0
+    row = pd.read_csv(tmp_path / "out" / "results.csv").iloc[0]
+    (cam,) = pycolmap.Reconstruction(row["model_dir"]).cameras.values()
+    assert np.hypot(cam.params[1] - 320.0, cam.params[2] - 240.0) > 0.5  # refined away from the centre
+
+
+def test_mixed_exposures_sweep_and_record_what_registered(tmp_path):
+    """Two of six photographs 40 % darker: the folder is taken as it is (nothing refused), and
+    the row records what SfM made of it: here all six register, with camera centres 1.5 mm off
+    (1.6 mm at one exposure). The same two darker photographs in a five-photograph gapped folder
+    cost two registrations (3 of 5): on this untextured object exposure matters near the limit."""
+    import cv2
+
+    photos = folder_of(tmp_path, SIX)
+    for name in (SIX[1], SIX[4]):
+        image = cv2.imread(str(photos / name))
+        cv2.imwrite(str(photos / name), (image * 0.6).astype(np.uint8))
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(sweep_doc(photos, reconstruction={"intrinsics": "known"})))
+    assert main(["sweep", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "out"), "--cache", str(tmp_path / "c"),
+                 "--no-progress"]) == 0
+    row = pd.read_csv(tmp_path / "out" / "results.csv").iloc[0]
+    assert row["n_views"] == 6 and row["registered"] >= 5
+    assert row["pose_alignment_cameras"] == row["registered"] and row["pose_centre_error_median_mm"] < 10.0
