@@ -75,10 +75,16 @@ def is_environment_error(exc: BaseException, *folders: Path) -> bool:
         return True
     if _ENV_TEXT.search(str(exc)):
         return True
+    return full_disk(*folders) is not None
+
+
+def full_disk(*folders: Path) -> Path | None:
+    """The first of ``folders`` whose disk has less than :data:`LOW_SPACE_BYTES` free (None:
+    none has, or none can be asked)."""
     for folder in folders:
         try:
             if shutil.disk_usage(folder).free < LOW_SPACE_BYTES:
-                return True
+                return Path(folder)
         except OSError:
             continue
-    return False
+    return None

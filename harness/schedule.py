@@ -41,7 +41,7 @@ import pandas as pd
 
 from .capture import capture_key, is_rendered, render_key, view_angles
 from .config import ConfigError, Sweep
-from .errors import EnvironmentFault
+from .errors import EnvironmentFault, full_disk
 from .integrity import is_complete
 from .layout import Layout, render_file
 
@@ -231,7 +231,7 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
     done = saved_record(cell, layout)
     if done is not None:
         return done
-    full = _full_disk(layout.cell_dir(cell.cell_id), layout.cache)
+    full = full_disk(layout.cell_dir(cell.cell_id), layout.cache)
     if proc.returncode != 0 and full is not None:  # COLMAP aborts when SQLite cannot write: the disk's fault
         raise EnvironmentFault(f"cell {cell.cell_id}: its process died (exit {proc.returncode}) with no space left "
                                f"on the disk of {full}; nothing was recorded for it")
@@ -242,21 +242,6 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
     else:
         stage, reason = CRASH_STAGE, f"the cell's process exited {proc.returncode} without a record ({log.name})"
     return write_record(cell, layout, failed_row(cell, stage, reason, seconds))
-
-
-def _full_disk(*folders: Path) -> Path | None:
-    """The first of ``folders`` whose disk has almost no free space left (None: none has)."""
-    import shutil
-
-    from .errors import LOW_SPACE_BYTES
-
-    for folder in folders:
-        try:
-            if shutil.disk_usage(folder).free < LOW_SPACE_BYTES:
-                return folder
-        except OSError:
-            continue
-    return None
 
 
 def pending(sweep: Sweep, layout: Layout) -> tuple[list[int], dict[int, dict]]:
