@@ -340,6 +340,8 @@ def cmd_truth(args) -> int:
     from .truth import import_middlebury, read_truth
 
     out = Path(args.out)
+    if args.size and not all(1 <= v <= 100_000 for v in args.size):
+        raise ConfigError([f"--size {args.size[0]} {args.size[1]}: expected a width and height in pixels, 1 to 100000"])
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ConfigError([f"--out {out}: exists and is not an empty folder; harness writes a truth model only "
                            f"into a new or empty one"])

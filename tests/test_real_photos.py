@@ -268,3 +268,22 @@ def test_mixed_exposures_sweep_and_record_what_registered(tmp_path):
     row = pd.read_csv(tmp_path / "out" / "results.csv").iloc[0]
     assert row["n_views"] == 6 and row["registered"] >= 5
     assert row["pose_alignment_cameras"] == row["registered"] and row["pose_centre_error_median_mm"] < 10.0
+
+
+def test_the_truth_and_measure_commands_refuse_what_they_cannot_use(tmp_path, capsys):
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "mine.txt").write_text("a lab's notes")
+    par = DINO / "dinoSR_par.txt"
+    assert main(["truth", "middlebury", str(par), "--out", str(tmp_path / "full")]) == 2
+    assert "not an empty folder" in capsys.readouterr().err and (tmp_path / "full" / "mine.txt").read_text() == "a lab's notes"
+    assert main(["truth", "middlebury", str(par), "--out", str(tmp_path / "t"), "--size", "0", "480"]) == 2
+    assert "--size 0 480" in capsys.readouterr().err and not (tmp_path / "t").exists()
+    (tmp_path / "bad_par.txt").write_text("1\nx.png 1 2\n")
+    assert main(["truth", "middlebury", str(tmp_path / "bad_par.txt"), "--out", str(tmp_path / "t")]) == 2
+    assert "line 2: expected a name and 21 numbers" in capsys.readouterr().err
+    assert main(["truth", "middlebury", str(par), "--out", str(tmp_path / "t")]) == 0
+    assert "16 calibrated cameras (1 distinct)" in capsys.readouterr().out
+    model = tmp_path / "t"  # any COLMAP model: the truth itself has no points, so it is refused as a model
+    for argv in (["measure", str(model)], ["measure", str(model), "--scene", str(tmp_path), "--truth", str(TRUTH)]):
+        assert main(argv) == 2
+        assert "give --scene RENDER_DIR or --truth MODEL_DIR" in capsys.readouterr().err
