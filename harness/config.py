@@ -1019,8 +1019,11 @@ def _check_lens(p: _Parser, capture: Any, origin: dict[str, str]) -> None:
 
 
 def _check_photographed(p: _Parser, tree: dict, capture: Any, reconstruction: Any = None) -> None:
-    """A subject that is photographed, not rendered: only ``capture.angle_step`` applies, it is
-    a multiple of the folder's step, and it defaults to it."""
+    """A subject that is photographed, not rendered: only ``capture.angle_step`` applies. For one
+    revolution (the folder's ``angle_step``) it is a multiple of the folder's step and defaults
+    to it; with ``angles`` it subsamples the ring when given; for a set as it comes it is refused
+    and stands for the ring's mean step (360 / photographs). Without an order to rely on,
+    matching is exhaustive unless the sweep names a matcher."""
     if "type" not in tree["scene"] or get_subject(tree["scene"]["type"]).rendered:
         return
     from .subjects.photos import CAPTURE_KEYS, step_problems
