@@ -78,7 +78,9 @@ def test_a_coarser_step_takes_every_kth_photograph(tmp_path):
      "IMG_7.JPG: 50 x 40 px, but 11 of the photographs are 64 x 48"),
     (lambda p: [f.unlink() for f in sorted(p.iterdir())[:2]], {},
      "10 photographs, but one revolution at 30 degrees is 12"),
-    (lambda p: None, {"scene": {"angle_step": None}}, "scene.angle_step: missing"),
+    # Without the folder's step the folder is a set as it comes: a capture step has nothing to step by.
+    (lambda p: None, {"scene": {"angle_step": None}, "capture": {"angle_step": 30}},
+     "capture.angle_step: a folder without angle_step or angles is a set as it comes"),
     (lambda p: None, {"capture": {"angle_step": 45}}, "45 degrees is not a multiple of the folder's 30-degree step"),
     (lambda p: None, {"capture": {"resolution": [640, 480]}},
      "capture.resolution: photographs are not rendered; only angle_step applies"),
