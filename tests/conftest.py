@@ -32,13 +32,48 @@ def tiny_render(cache_layout, tiny_scene, tiny_capture):
 
 
 #: Fixtures that render with Mitsuba: a test that uses one (directly or through another) is slow.
-RENDERING_FIXTURES = {"tiny_render", "render", "two_scenes", "video", "captured", "rig", "photographed"}
+#: (Fixtures of module or session scope are set up before the fast tier's guard, so a fixture that
+#: renders or runs a sweep must be named here.)
+RENDERING_FIXTURES = {"tiny_render", "render", "two_scenes", "video", "captured", "rig", "photographed", "dino_six"}
+
+
+def pytest_addoption(parser):
+    parser.addoption("--all", action="store_true",
+                     help="run every test, the slow ones (renders, sweeps) too: what CI runs")
 
 
 def pytest_collection_modifyitems(config, items):
+    """Tiers: ``pytest`` runs the fast tier (pure functions, tiny cells, no renders), ``pytest
+    --all`` everything, ``pytest -m slow`` the slow tier alone (a ``-m`` expression decides)."""
     for item in items:
         if RENDERING_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.slow)
+    if config.getoption("--all") or config.option.markexpr:
+        return
+    slow = [item for item in items if item.get_closest_marker("slow")]
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        items[:] = [item for item in items if not item.get_closest_marker("slow")]
+
+
+@pytest.fixture(autouse=True)
+def _fast_tier_guard(request, monkeypatch):
+    """A test not marked slow that renders a view or runs a sweep's cell fails by itself, naming
+    the fix: the fast tier stays fast because it cannot grow a render unnoticed. (A sweep
+    refused before any work, or a tiny reconstruction of images a test made, is fast.)"""
+    if request.node.get_closest_marker("slow"):
+        return
+    import harness.cell
+    import harness.rig
+    import harness.schedule
+
+    def refuse(*args, **kwargs):
+        pytest.fail("this test renders or runs a sweep's cell but is not marked slow: add @pytest.mark.slow "
+                    "(or use a fixture in conftest.RENDERING_FIXTURES)", pytrace=False)
+
+    monkeypatch.setattr(harness.rig.Renderer, "__init__", refuse)
+    monkeypatch.setattr(harness.cell, "run_cell", refuse)  # a cell in this process
+    monkeypatch.setattr(harness.schedule, "run_isolated", refuse)  # a cell in a child process
 
 
 def pytest_configure(config):

@@ -134,6 +134,7 @@ def test_marker_size_must_leave_the_inner_edges_apart():
     assert [c.config.scene.body_contrast for c in ok.cells] == [0.3, 1.0]
 
 
+@pytest.mark.slow
 def test_renders_are_reproducible_to_the_bit():
     """Three renders of one view are identical, radiance and positions. With the fore and hind
     wings coplanar where they overlap (VERSION 1), 5 to 54 pixels of a 240 x 180 view differed

@@ -41,6 +41,7 @@ def test_advise_on_a_bare_folder_of_photographs(tiny_render, tmp_path, monkeypat
     assert advice["pick"] in labels
 
 
+@pytest.mark.slow
 def test_render_takes_set(tmp_path, capsys):
     sweep = tmp_path / "s.yaml"
     sweep.write_text(TINY_SWEEP)

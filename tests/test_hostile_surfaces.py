@@ -220,6 +220,7 @@ def test_render_photos_naming_a_file_is_refused_before_rendering(tmp_path, capsy
 # 2. render --photos never overwrites a user's files
 
 
+@pytest.mark.slow
 def test_render_photos_follows_the_folder_rule_and_never_overwrites(tmp_path, capsys, user_folder):
     sweep = tmp_path / "s.yaml"
     sweep.write_text(textwrap.dedent(f"""

@@ -109,6 +109,7 @@ def test_renders_are_reused_across_angle_steps_and_seeds(cache_layout, tiny_scen
     assert again.path == tiny_render.path and again.rendered == 0
 
 
+@pytest.mark.slow
 def test_sensor_noise_depends_on_seed(cache_layout, tiny_scene, tiny_capture):
     from dataclasses import replace
 
@@ -120,6 +121,7 @@ def test_sensor_noise_depends_on_seed(cache_layout, tiny_scene, tiny_capture):
     assert np.abs(ia - ib).mean() > 1.0
 
 
+@pytest.mark.slow
 def test_radial_distortion_ground_truth_stays_exact(cache_layout, tiny_scene, tiny_capture):
     from dataclasses import replace
 
@@ -131,6 +133,7 @@ def test_radial_distortion_ground_truth_stays_exact(cache_layout, tiny_scene, ti
     assert row["mean_abs_pct_error"] < 0.05
 
 
+@pytest.mark.slow
 def test_defocus_blurs_and_exposure_brightens(cache_layout, tiny_scene, tiny_capture):
     from dataclasses import replace
 

@@ -67,6 +67,7 @@ def test_a_set_as_it_comes_uses_every_photograph_and_matches_exhaustively(tmp_pa
         parse_sweep(sweep_doc(photos, capture={"angle_step": 45}))
 
 
+@pytest.mark.slow
 def test_a_gapped_shuffled_folder_with_odd_names_sweeps_and_measures(tmp_path):
     # Names that sort in another order than the ring, one view missing (a deleted frame).
     order = {n: f"shot-{'zyxwvu'[k]}.png" for k, n in enumerate(SIX)}
@@ -193,6 +194,7 @@ def test_every_cell_of_real_photographs_carries_pose_errors_and_analyze_ranks_th
     assert measured["pose_centre_error_median_mm"] == pytest.approx(row["pose_centre_error_median_mm"], rel=1e-9)
 
 
+@pytest.mark.slow
 def test_a_rendered_capture_exported_as_photographs_sweeps_to_the_rendered_cells_model(tmp_path, capsys):
     """Rehearsal: render --photos writes the images, the true cameras and the scan; swept as a
     lab's calibrated set (the same matcher and order) it gives the rendered cell's model, so the
@@ -236,6 +238,7 @@ def test_a_rendered_capture_exported_as_photographs_sweeps_to_the_rendered_cells
     assert set(photo_sources(Path(row["render_dir"])).values()) == set(truth.names)
 
 
+@pytest.mark.slow
 def test_refining_the_principal_point_moves_it_and_the_default_keeps_it(dino_six, tmp_path):
     root, t = dino_six
     est = t[(t["reconstruction_intrinsics"] == "estimate") & (t["preprocess_0_factor"] == 1.0)].iloc[0]
@@ -251,6 +254,7 @@ def test_refining_the_principal_point_moves_it_and_the_default_keeps_it(dino_six
     assert np.hypot(cam.params[1] - 320.0, cam.params[2] - 240.0) > 0.5  # refined away from the centre
 
 
+@pytest.mark.slow
 def test_mixed_exposures_sweep_and_record_what_registered(tmp_path):
     """Two of six photographs 40 % darker: the folder is taken as it is (nothing refused), and
     the row records what SfM made of it: here all six register, with camera centres 1.5 mm off

@@ -52,6 +52,7 @@ def test_the_field_of_view_and_aperture_follow_from_the_optics():
     assert cam.f == pytest.approx(12.0 * 2048 / 7.07)
 
 
+@pytest.mark.slow
 def test_depth_of_field_follows_the_f_number():
     lens = dict(focal_length_mm=12.0, sensor_width_mm=7.07, focus_mm=120.0)  # focused well in front
     sharp = _sharpness(_render(dataclasses.replace(TINY, spp=16, **lens))[0])
@@ -119,6 +120,7 @@ def test_opencv_distortion_ground_truth_stays_exact(cache_layout, tiny_scene, ti
 # -- motion blur ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_motion_blur_sub_frames_span_the_exposure():
     renderer = Renderer(subject_for(CuboidOptions()), dataclasses.replace(TINY, spp=16, shutter_s=0.1, turntable_dps=20.0))
     try:
@@ -139,6 +141,7 @@ def test_motion_blur_sub_frames_span_the_exposure():
     still.close()
 
 
+@pytest.mark.slow
 def test_motion_blur_smears_along_the_turn_and_is_reproducible():
     base = dataclasses.replace(TINY, resolution=(160, 120), spp=16)
     blurred = dataclasses.replace(base, shutter_s=0.5, turntable_dps=12.0)  # 6 degrees
@@ -169,6 +172,7 @@ def test_soft_boxes_stand_inside_the_walls_and_light_like_the_lamp():
         assert boxes["softbox_left"]["radiance"] * side ** 2 / r ** 2 == pytest.approx(2.5)
 
 
+@pytest.mark.slow
 def test_soft_boxes_light_their_sides_and_their_shading_turns_with_the_subject():
     lit = dataclasses.replace(TINY, lamp=0.0, softboxes=1.0)
     renderer = Renderer(subject_for(CuboidOptions()), lit)
@@ -206,6 +210,7 @@ def test_plastic_coats_every_diffuse_of_the_subject():
     assert plastic({"type": "conductor"}, 0.3) == {"type": "conductor"}
 
 
+@pytest.mark.slow
 def test_plastic_shows_a_highlight_and_keeps_the_ground_truth():
     flat = CuboidOptions(texture="plain")
     level = dataclasses.replace(TINY, spp=8, elevation_deg=0.0)  # the -y face looks at the lens at angle 0
@@ -247,6 +252,7 @@ def test_printed_albedo_is_one_colour_with_faint_defects():
     assert np.abs(p - 0.5).max() > 0.1  # and a few blobs
 
 
+@pytest.mark.slow
 def test_a_printed_cuboid_renders_plain_with_lines_and_keeps_its_geometry():
     printed_scene = CuboidOptions(texture="printed")
     speckle = _render(dataclasses.replace(TINY, resolution=(160, 120)))[0]
