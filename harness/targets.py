@@ -518,34 +518,37 @@ def _dlt(views: list[View], xy: np.ndarray) -> np.ndarray:
 
 
 def triangulate(views: list[View], uv: np.ndarray, gate_px: float = 2.0) -> Triangulated:
-    """A point seen at pixels ``uv (N, 2)`` in ``views``: the two-view DLT point that the most
-    views reproject within ``gate_px`` of (ties: least total error), refined by least squares
-    on the reprojection errors of those views, whose set is then settled once more."""
+    """A point seen at pixels ``uv (N, 2)`` in ``views``: COLMAP's robust multi-view
+    triangulation (``pycolmap.estimate_triangulation``: LO-RANSAC on the reprojection error,
+    ``gate_px``, views at least :data:`MIN_PAIR_ANGLE_DEG` apart, a fixed seed), refined by
+    least squares on the reprojection errors of the views it kept, whose set is then settled
+    once more. (It replaced a search over every two-view DLT, quadratic in the views:
+    ``benchmarks/triangulation.py`` measures both.)"""
+    import pycolmap
     from scipy.optimize import least_squares
 
     n = len(views)
     if n < 2:
         return Triangulated(np.full(3, np.nan), (), math.nan, f"seen in {n} registered view{'s' * (n != 1)}")
     uv = np.asarray(uv, float)
-    xy = np.array([np.asarray(v.camera.cam_from_img(uv[i][None]))[0] for i, v in enumerate(views)])
-    rays = [v.R.T @ np.append(p, 1.0) for v, p in zip(views, xy)]
-    rays = [r / np.linalg.norm(r) for r in rays]
-    best, best_key = None, None
-    for i in range(n):
-        for j in range(i + 1, n):
-            if math.degrees(math.acos(min(1.0, abs(float(rays[i] @ rays[j]))))) < MIN_PAIR_ANGLE_DEG:
-                continue
-            X = _dlt([views[i], views[j]], xy[[i, j]])
-            if not np.all(np.isfinite(X)):
-                continue
-            err = _reprojection(views, uv, X)
-            ok = err < gate_px
-            key = (int(ok.sum()), -float(np.sum(np.minimum(err, gate_px))))
-            if best_key is None or key > best_key:
-                best, best_key = X, key
-    if best is None:
-        return Triangulated(np.full(3, np.nan), (), math.nan,
-                            f"its {n} views are less than {MIN_PAIR_ANGLE_DEG:g} degrees apart")
+    options = pycolmap.EstimateTriangulationOptions()
+    options.residual_type = pycolmap.TriangulationResidualType.REPROJECTION_ERROR
+    options.ransac.max_error = gate_px
+    options.ransac.random_seed = 0  # LO-RANSAC draws: seeded, so a corner is the same on every run
+    options.ransac.num_threads = 1
+    options.min_tri_angle = math.radians(MIN_PAIR_ANGLE_DEG)
+    found = pycolmap.estimate_triangulation(uv, [pycolmap.Rigid3d(pycolmap.Rotation3d(v.R), v.t) for v in views],
+                                            [v.camera for v in views], options)
+    if found is None or not np.all(np.isfinite(found["xyz"])):
+        xy = np.array([np.asarray(v.camera.cam_from_img(uv[i][None]))[0] for i, v in enumerate(views)])
+        rays = np.array([v.R.T @ np.append(p, 1.0) for v, p in zip(views, xy)])
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        widest = math.degrees(math.acos(min(1.0, float(np.min(np.abs(rays @ rays.T))))))
+        if widest < MIN_PAIR_ANGLE_DEG:
+            return Triangulated(np.full(3, np.nan), (), math.nan,
+                                f"its {n} views are less than {MIN_PAIR_ANGLE_DEG:g} degrees apart")
+        return Triangulated(np.full(3, np.nan), (), math.nan, f"no two of its {n} views agree within {gate_px:g} px")
+    best = np.asarray(found["xyz"], float)
     inliers = _reprojection(views, uv, best) < gate_px
     X = best
     for _ in range(2):

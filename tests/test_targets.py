@@ -314,3 +314,25 @@ def test_a_marker_printed_on_a_face_renders_where_its_truth_says():
     ids = subject.part_ids()
     u, v = np.rint(project(intrinsics(capture), R, t, corners[5].mean(0)[None])[0][0]).astype(int)
     assert labels[v, u] == ids["-y"]  # a marker on a face is labelled as that face
+
+
+def test_triangulation_is_the_same_on_every_run_and_keeps_the_agreeing_views():
+    """pycolmap's LO-RANSAC draws are seeded: the same corner, to the bit, on every run; a
+    wrong detection is left out of the views kept."""
+    import sys as _sys
+    from pathlib import Path as _Path
+
+    _sys.path.insert(0, str(_Path(__file__).resolve().parents[1] / "benchmarks"))
+    from triangulation import observations, ring
+
+    from harness.targets import triangulate
+
+    views = ring(12)
+    X = np.array([5.0, 3.0, 10.0])
+    uv = observations(views, X, 2, np.random.default_rng(1))
+    first = triangulate(views, uv, 2.0)
+    for _ in range(3):
+        again = triangulate(views, uv, 2.0)
+        assert np.array_equal(again.xyz, first.xyz) and again.views == first.views
+    assert len(first.views) == 10 and "v000" not in first.views and "v001" not in first.views
+    assert np.linalg.norm(first.xyz - X) < 0.05
