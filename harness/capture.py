@@ -39,7 +39,7 @@ from . import logger
 from .errors import CacheCorrupt, ConfigError
 from . import groundtruth
 from .geometry import Camera, camera_centre, project, undistort
-from .integrity import (atomic_write_bytes, is_complete, load_npz, save_npz, verify_manifest, write_image,
+from .integrity import (atomic_write_bytes, load_npz, save_npz, verify_manifest, write_image,
                         write_manifest)
 from .layout import Layout, atomic_write_text, render_file, view_name
 from .options import CaptureOptions, hash_form, stable_hash, to_jsonable
@@ -510,7 +510,7 @@ def scan_points(capture: Path, truth: dict, voxel_mm: float = 0.25) -> np.ndarra
     return every[np.sort(first)]  # the first view's point of each voxel
 
 
-def export_photos(capture: Path, out: Path, subject: Subject | None = None) -> Path:
+def export_photos(capture: Path, out: Path) -> Path:
     """A rendered capture's images as a plain folder of photographs (``IMG_0001.png`` ..., in
     turntable order, no ground truth), with ``targets.yaml`` giving every bar its exact length
     as a lab would enter its calipers' numbers (and no placement: photographs have none), and the

@@ -136,8 +136,9 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
             row.update(database_statistics(folder / "database.db"))
     for k, v in result.seconds.items():
         row[f"seconds_{k}"] = v
-    if camera_prior_note(state.capture.path):  # an absurd EXIF focal length, ignored: say so in the row
-        row["camera_prior_note"] = camera_prior_note(state.capture.path)
+    note = camera_prior_note(state.capture.path)
+    if note:  # an absurd EXIF focal length, ignored: say so in the row
+        row["camera_prior_note"] = note
     row["images_extracted"] = result.counts.get("extracted")
     row["pairs_matched"] = result.counts.get("matched_pairs")
     row["extract_device"] = row["match_device"] = result.device

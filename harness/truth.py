@@ -26,6 +26,7 @@ Every metric is a pure function of arrays; :func:`measure_poses` applies them to
 
 from __future__ import annotations
 
+import functools
 import math
 import shutil
 import tempfile
@@ -335,16 +336,25 @@ def _complete_model(folder: Path, scratch: Path) -> Path:
 def read_truth(folder: Path, units: str = "m") -> TruthCameras:
     """The calibrated cameras of a COLMAP model folder (text or binary; points optional) in
     ``units`` (m, cm or mm); ConfigError when it is not one (read first in a child process:
-    a damaged model can abort COLMAP's reader)."""
-    import pycolmap
-
-    from .measure import _probe_model
-
+    a damaged model can abort COLMAP's reader). Read once while its files are unchanged (a
+    cell asks for it for known intrinsics and again for the measurement)."""
     folder = Path(folder)
     if units not in UNITS:
         raise ConfigError([f"truth units {units!r}: expected one of {', '.join(UNITS)}"])
     if not folder.is_dir():
         raise ConfigError([f"{folder}: no such folder (a COLMAP model of the true cameras)"])
+    stamp = tuple(sorted((p.name, st.st_size, st.st_mtime_ns) for p in folder.iterdir()
+                         if p.is_file() and (st := p.stat())))
+    return _read_truth(str(folder.resolve()), units, stamp)
+
+
+@functools.lru_cache(maxsize=8)
+def _read_truth(folder_name: str, units: str, stamp: tuple) -> TruthCameras:
+    import pycolmap
+
+    from .measure import _probe_model
+
+    folder = Path(folder_name)
     with tempfile.TemporaryDirectory(prefix="harness-truth-") as tmp:
         model = _complete_model(folder, Path(tmp))
         _probe_model(model)
