@@ -103,6 +103,11 @@ def test_truth_whose_names_do_not_match_the_photographs_is_refused_before_any_wo
     text = str(exc.value)
     assert "scene.truth.units: 'feet' is not accepted; expected one of m, cm, mm" in text
     assert "scene.truth.colour: unknown key" in text
+    (tmp_path / "scan.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 2\nend_header\n1 2\n")
+    doc = sweep_doc(photos)
+    doc["scene"]["truth"]["cloud"] = str(tmp_path / "scan.ply")
+    with pytest.raises(ConfigError, match="scene.truth.cloud: .*scan.ply"):
+        parse_sweep(doc)
 
 
 def test_known_intrinsics_need_a_truth(tmp_path):

@@ -301,13 +301,13 @@ def truth_problems(truth: TruthSource, files: list[Path]) -> list[tuple[str, str
         out.append(("scene.truth.model", f"{truth.model}: has no camera for {len(missing)} of the {len(files)} "
                                          f"photographs, e.g. {missing[0]} (its images are matched by file name; "
                                          f"it has {', '.join(sorted(known)[:3])} ...)"))
-    if truth.cloud:
-        from ..userfiles import regular_file
+    if truth.cloud:  # parsed now, so a damaged scan is refused before any work, not in every cell
+        from ..dense import read_ply
 
         try:
-            regular_file(Path(truth.cloud), "a reference scan (PLY)")
-        except ConfigError as exc:
-            out.append(("scene.truth.cloud", exc.problems[0]))
+            read_ply(Path(truth.cloud))
+        except ValueError as exc:
+            out.append(("scene.truth.cloud", str(exc)))
     return out
 
 
