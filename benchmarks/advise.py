@@ -17,15 +17,14 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
-
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from harness.advise import Candidate, advise  # noqa: E402
-from harness.capture import sensor  # noqa: E402
+import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
+from harness.analysis.advise import Candidate, advise  # noqa: E402
 from harness.options import CaptureOptions, PreprocessStep, ReconstructionOptions  # noqa: E402
-from harness.rig import Renderer  # noqa: E402
+from harness.render.rig import Renderer  # noqa: E402
+from harness.render.sensor import sensor  # noqa: E402
 from harness.subjects.cuboid import Cuboid, CuboidOptions  # noqa: E402
 
 CLIPS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0)

@@ -20,14 +20,13 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
-
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from harness.capture import make_capture  # noqa: E402
-from harness.layout import Layout  # noqa: E402
+import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
 from harness.options import CaptureOptions  # noqa: E402
+from harness.render.capture import make_capture  # noqa: E402
+from harness.store.layout import Layout  # noqa: E402
 from harness.subjects.cuboid import CuboidOptions  # noqa: E402
 
 GOAL_FPS = 5.0
@@ -71,7 +70,7 @@ def main() -> int:
     ap.add_argument("--step", type=float, default=1.0, help="degrees per frame (default 1)")
     ap.add_argument("--keep", type=Path, help="work here and keep the folders (default: a temp dir)")
     args = ap.parse_args()
-    from harness.assistant import AssistantOptions, run
+    from harness.assistant.session import AssistantOptions, run
 
     with tempfile.TemporaryDirectory(prefix="harness-bench-capture-") as tmp:
         root = args.keep or Path(tmp)

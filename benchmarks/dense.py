@@ -26,17 +26,17 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from harness.cell import run_cell  # noqa: E402
-from harness.config import parse_sweep  # noqa: E402
-from harness.layout import Layout  # noqa: E402
+from harness.engine.cell import run_cell  # noqa: E402
+from harness.engine.results import prepare  # noqa: E402
 from harness.options import DenseOptions  # noqa: E402
-from harness.results import prepare  # noqa: E402
+from harness.store.layout import Layout  # noqa: E402
+from harness.sweep.parser import parse_sweep  # noqa: E402
 
 CHILD = """
 import json, resource, sys, time
 from pathlib import Path
 import pycolmap
-from harness import dense
+from harness.pipeline import dense
 from harness.options import DenseOptions
 rec = pycolmap.Reconstruction(sys.argv[1])
 t0 = time.perf_counter()
@@ -109,7 +109,7 @@ def main() -> int:
 
 
 def _preprocess_key(cell) -> str:
-    from harness.capture import preprocess_key
+    from harness.render.capture import preprocess_key
 
     return preprocess_key(cell.config)
 

@@ -19,11 +19,10 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
-
 import numpy as np  # noqa: E402
 
-from harness.integrity import load_npz, save_npz, verify_manifest, write_manifest  # noqa: E402
+import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
+from harness.store.integrity import load_npz, save_npz, verify_manifest, write_manifest  # noqa: E402
 
 VIEW_FILES = {"images/view_{:03d}.png": 5.6e6, "labels/view_{:03d}.png": 0.1e6,
               "positions/view_{:03d}.npz": 25e6}

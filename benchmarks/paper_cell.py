@@ -49,13 +49,13 @@ from pathlib import Path
 import harness  # before numpy: it pins OpenBLAS, which numpy loads a copy of
 import numpy as np
 
-import harness.capture as capture
-import harness.integrity as integrity
-import harness.rig as rig
-from harness.cell import run_cell
-from harness.config import parse_sweep
-from harness.layout import Layout
-from harness.results import prepare
+import harness.render.capture as capture
+import harness.store.integrity as integrity
+import harness.render.rig as rig
+from harness.engine.cell import run_cell
+from harness.sweep.parser import parse_sweep
+from harness.store.layout import Layout
+from harness.engine.results import prepare
 
 doc, root, views = json.loads(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3])
 seconds = defaultdict(float)
@@ -126,7 +126,7 @@ seconds["render: encoding and writing"] = seconds["render: all"] - sum(seconds[k
 seconds["capture: all"] -= seconds["render: all"]  # the capture renders what it lacks first
 parts = [k for k in seconds if k.startswith("capture: ") and k != "capture: all"]
 seconds["capture: encoding and writing"] = seconds["capture: all"] - sum(seconds[k] for k in parts)
-from harness.variant import choose_variant
+from harness.render.variant import choose_variant
 row.setdefault("mitsuba_variant", choose_variant())
 try:  # what the code paths actually were (older versions of harness have no machine module)
     from harness.machine import llvm_target

@@ -19,13 +19,12 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
-
 import numpy as np  # noqa: E402
 
-from harness.config import parse_sweep  # noqa: E402
-from harness.rig import Renderer  # noqa: E402
+import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
+from harness.render.rig import Renderer  # noqa: E402
 from harness.subjects import subject_for  # noqa: E402
+from harness.sweep.parser import parse_sweep  # noqa: E402
 
 SCENES = {"cuboid": "scenes/cuboid-paper.yaml", "dragonfly": "scenes/dragonfly-paper.yaml"}
 

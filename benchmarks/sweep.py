@@ -25,16 +25,15 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
-
 import pandas as pd  # noqa: E402
 import yaml  # noqa: E402
 
-from harness.config import parse_sweep  # noqa: E402
-from harness.layout import Layout  # noqa: E402
-from harness.schedule import Options, run_sweep  # noqa: E402
-from harness.cell import run_cell  # noqa: E402
-from harness.results import prepare  # noqa: E402
+import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
+from harness.engine.cell import run_cell  # noqa: E402
+from harness.engine.results import prepare  # noqa: E402
+from harness.engine.schedule import Options, run_sweep  # noqa: E402
+from harness.store.layout import Layout  # noqa: E402
+from harness.sweep.parser import parse_sweep  # noqa: E402
 
 STAGES = ("render", "capture", "preprocess", "extract", "match", "map", "measure")
 

@@ -18,12 +18,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import harness  # noqa: E402,F401  (first: it pins numpy's code paths)
 import numpy as np  # noqa: E402
 import pycolmap  # noqa: E402
 
+import harness  # noqa: E402,F401  (first: it pins numpy's code paths)
 from harness.geometry import look_at  # noqa: E402
-from harness.targets import View, triangulate  # noqa: E402
+from harness.targets.triangulate import View, triangulate  # noqa: E402
 
 
 def ring(n: int, radius: float = 300.0, height: float = 120.0):

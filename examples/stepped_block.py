@@ -27,7 +27,7 @@ import numpy as np
 
 from harness.metrics import fit_plane, mean_abs, scaled_percent_errors
 from harness.options import Spec, opt
-from harness.subjects import PointTruth, Subject, SubjectOptions, TruthPoints
+from harness.subjects.base import PointTruth, Subject, SubjectOptions, TruthPoints
 from harness.subjects.textures import albedo_map, pattern
 
 LENGTHS = ("height", "step", "riser")

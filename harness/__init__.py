@@ -1,6 +1,6 @@
 """harness: photogrammetry image-preprocessing studies as reproducible experiments.
 
-A cell's stages (one module each) are run in order by :mod:`harness.cell`:
+A cell's stages (one module each) are run in order by :mod:`harness.engine.cell`:
 
 ``config`` (sweep files, into ``options``) -> ``capture`` (a ``subjects`` subject on the ``rig``,
 rendered, with the sensor model and ground truth) -> ``preprocess`` (image ops) -> ``reconstruct``
@@ -21,13 +21,13 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-__version__ = "0.2.0"
+from ._version import __version__  # noqa: E402
 
 logger = logging.getLogger("harness")
 logger.addHandler(logging.NullHandler())
 
-from .errors import ConfigError, EnvironmentFault, ReproducibilityWarning  # noqa: E402 (light: no heavy imports)
-from .machine import pin_blas  # noqa: E402
+from harness.errors import ConfigError, EnvironmentFault, ReproducibilityWarning  # noqa: E402 (light: no heavy imports)
+from harness.machine import pin_blas  # noqa: E402
 
 # Before anything imports pycolmap or numpy: OpenBLAS reads its kernel choice once, when it is loaded.
 pin_blas()
@@ -36,10 +36,10 @@ __all__ = ["__version__", "ConfigError", "EnvironmentFault", "ReproducibilityWar
 
 
 def load_results(directory: str | Path):
-    """A results folder written by ``harness sweep``: a :class:`harness.analysis.Results` with
+    """A results folder written by ``harness sweep``: a :class:`harness.analysis.load.Results` with
     ``.table`` (pandas DataFrame), ``.sweep`` (the parsed sweep) and ``.axes`` (swept parameters).
     Raises :class:`harness.errors.ConfigError` when the folder is not one."""
-    from .analysis import load_results as _load
+    from harness.analysis.load import load_results as _load
 
     return _load(Path(directory))
 
@@ -47,16 +47,16 @@ def load_results(directory: str | Path):
 def run_sweep(sweep_file: str | Path, out: str | Path | None = None, cache: str | Path | None = None,
               set: list[str] | tuple[str, ...] = (), **options):
     """Run (or resume) a sweep file, as ``harness sweep`` does; return its
-    :class:`harness.schedule.Outcome` (``.table`` is the results table).
+    :class:`harness.engine.schedule.Outcome` (``.table`` is the results table).
 
     ``out`` defaults to ``results/<name>``, ``cache`` to ``results/.cache`` (or
     ``$HARNESS_CACHE``); ``set`` holds ``KEY.PATH=VALUE`` overrides; ``options`` are those of
-    :class:`harness.schedule.Options` (``jobs``, ``cell_timeout``, ``overwrite``, ...).
+    :class:`harness.engine.schedule.Options` (``jobs``, ``cell_timeout``, ``overwrite``, ...).
     """
-    from .config import load_sweep
-    from .layout import DEFAULT_RESULTS, Layout, default_cache
-    from .schedule import Options
-    from .schedule import run_sweep as _run
+    from harness.engine.schedule import Options
+    from harness.engine.schedule import run_sweep as _run
+    from harness.store.layout import DEFAULT_RESULTS, Layout, default_cache
+    from harness.sweep.parser import load_sweep
 
     sweep = load_sweep(Path(sweep_file), list(set))
     layout = Layout(Path(out) if out else DEFAULT_RESULTS / sweep.name, Path(cache) if cache else default_cache())

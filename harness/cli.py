@@ -17,9 +17,10 @@ import os
 import sys
 from pathlib import Path
 
-from .config import ConfigError, Limits, load_sweep
-from .errors import EnvironmentFault
-from .layout import DEFAULT_RESULTS, Layout, default_cache
+from harness.errors import ConfigError, EnvironmentFault
+from harness.store.layout import DEFAULT_RESULTS, Layout, default_cache
+from harness.sweep.grid import Limits
+from harness.sweep.parser import load_sweep
 
 SWEEP_FILE_HELP = "sweep file (YAML): scene, capture, preprocess, reconstruction, seeds; see sweeps/"
 
@@ -186,7 +187,7 @@ def _run_options(p) -> None:
 
 
 def _options(args):
-    from .schedule import Options
+    from harness.engine.schedule import Options
 
     problems = []
     if args.jobs < 1:
@@ -212,8 +213,8 @@ def _limits(args) -> Limits:
 
 def _load(args, path: Path):
     sweep = load_sweep(path, getattr(args, "set", None), _limits(args) if hasattr(args, "max_cells") else None)
-    from .advise import check_images
-    from .subjects import get_subject
+    from harness.analysis.advise import check_images
+    from harness.subjects import get_subject
 
     for scene in dict.fromkeys(c.config.scene for c in sweep.cells):  # once here, not in every worker
         files = get_subject(scene.type).input_files(scene)
@@ -227,12 +228,12 @@ def _check_machine(sweep, opts) -> None:
     SIFT on ``reconstruction.device: cuda``, without CUDA (on a Dask cluster the workers'
     machines decide, not this one). A bad ``HARNESS_PIN`` is refused here too, before any folder
     is written."""
-    from .machine import pin_level
+    from harness.machine import pin_level
 
     pin_level()
     if opts.backend == "dask":
         return
-    from . import dense, reconstruct
+    from harness.pipeline import dense, reconstruct
 
     needs = []  # (what the sweep asks for, what to use instead, the probe that says it can run)
     if any(c.config.reconstruction.device == "cuda" for c in sweep.cells):
@@ -248,8 +249,8 @@ def _check_machine(sweep, opts) -> None:
 
 
 def cmd_sweep(args) -> int:
-    from .schedule import run_sweep, summary
-    from .results import axis_column, plan
+    from harness.engine.results import axis_column, plan
+    from harness.engine.schedule import run_sweep, summary
 
     sweep = _load(args, args.file)
     opts = _options(args)  # checked before a dry run too
@@ -280,10 +281,8 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from .capture import make_capture
-    from .layout import claim
-
-    from .capture import capture_key, export_destinations, export_photos
+    from harness.render.capture import capture_key, export_destinations, export_photos, make_capture
+    from harness.store.layout import claim
 
     sweep = _load(args, args.file)
     captures = list(dict.fromkeys((c.config.scene, c.config.capture, c.config.seed) for c in sweep.cells))
@@ -309,7 +308,7 @@ def cmd_render(args) -> int:
 
 
 def cmd_targets(args) -> int:
-    from .targets import load_targets
+    from harness.targets.spec import load_targets
 
     targets = load_targets(args.file)
     if args.action == "check":
@@ -329,7 +328,7 @@ def cmd_targets(args) -> int:
         raise ConfigError([f"--out {args.out}: is a folder; expected the sheet's file name (.pdf or .png)"])
     if not args.out.parent.is_dir():
         raise ConfigError([f"--out {args.out}: no folder {args.out.parent} to write the sheet into"])
-    from .targetsheet import print_sheet
+    from harness.targets.sheet import print_sheet
 
     pages = print_sheet(targets, args.out, args.file.stem, args.paper, args.dpi)
     print(f"{args.out}: {pages} page(s) at true scale on {args.paper}; print at 100 %, check the 50 mm line")
@@ -337,7 +336,7 @@ def cmd_targets(args) -> int:
 
 
 def cmd_truth(args) -> int:
-    from .truth import import_middlebury, read_truth
+    from harness.truth.cameras import import_middlebury, read_truth
 
     out = Path(args.out)
     if args.size and not all(1 <= v <= 100_000 for v in args.size):
@@ -353,14 +352,16 @@ def cmd_truth(args) -> int:
 
 
 def cmd_measure(args) -> int:
-    from .measure import main as measure
+    from harness.pipeline.measure import main as measure
 
     if (args.scene is None) == (args.truth is None):
         raise ConfigError(["harness measure: give --scene RENDER_DIR or --truth MODEL_DIR (one of them)"])
     if args.truth is not None:
-        from .capture import photo_sources
-        from .measure import load_model, provenance
-        from .truth import measure_poses, read_truth
+        from harness.pipeline.measure import provenance
+        from harness.render.capture import photo_sources
+        from harness.store.colmap import load_model
+        from harness.truth.accuracy import measure_poses
+        from harness.truth.cameras import read_truth
 
         # A cell's model names its views view_NNN.png; its capture says which photograph each is.
         origin = provenance(args.model) or {}
@@ -374,7 +375,7 @@ def cmd_measure(args) -> int:
 
     subject = None
     if args.subject is not None:
-        from .subjects import SubjectError, get_subject
+        from harness.subjects import SubjectError, get_subject
 
         try:
             subject = get_subject(args.subject)  # named by the user on the command line
@@ -395,8 +396,8 @@ def _print_row(row: dict, as_json: bool) -> None:
 
 
 def cmd_plot(args) -> int:
-    from .analysis import load_results
-    from .plot import plot_results
+    from harness.analysis.load import load_results
+    from harness.analysis.plot import plot_results
 
     results = load_results(args.results, args.points)
     files = plot_results(results, args.out or results.directory / (
@@ -410,7 +411,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_analyze(args) -> int:
-    from .report import analyze
+    from harness.analysis.report import analyze
 
     result = analyze(args.results, args.out, args.points)
     print(result.report.read_text())
@@ -419,7 +420,7 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_advise(args) -> int:
-    from .advise import advise, candidates, default_sweep, format_advice, list_images
+    from harness.analysis.advise import advise, candidates, default_sweep, format_advice, list_images
 
     if args.first < 2:
         raise ConfigError([f"--first {args.first}: the advisor compares settings on at least 2 images"])
@@ -431,7 +432,7 @@ def cmd_advise(args) -> int:
         sweep = default_sweep()
     else:
         sweep = _load(args, args.settings)
-    from .layout import claim
+    from harness.store.layout import claim
 
     first = sweep.cells[0].config
     seed = first.seed if args.seed is None else args.seed
@@ -441,7 +442,7 @@ def cmd_advise(args) -> int:
         out = claim(args.out or DEFAULT_RESULTS / sweep.name / f"advice-{args.images.resolve().name}", "advice",
                     create=False)
     else:
-        from .capture import make_capture
+        from harness.render.capture import make_capture
 
         out = claim(args.out or DEFAULT_RESULTS / sweep.name / "advice", "advice", create=False)
         layout = Layout(DEFAULT_RESULTS / sweep.name, claim(args.cache or default_cache(), "cache"))
@@ -456,7 +457,7 @@ def cmd_advise(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from .study import main as study
+    from harness.analysis.study import main as study
 
     sweep = _load(args, args.file)
     opts = _options(args)
@@ -469,7 +470,7 @@ def cmd_study(args) -> int:
 
 
 def cmd_cache(args) -> int:
-    from .cache import KINDS, clear, info
+    from harness.store.cache import KINDS, clear, info
 
     root = args.cache or default_cache()
     if args.action == "info":
@@ -488,7 +489,7 @@ def cmd_cache(args) -> int:
 
 
 def cmd_capture(args) -> int:
-    from .assistant import DEFAULT_THRESHOLD, AssistantOptions, run
+    from harness.assistant.session import DEFAULT_THRESHOLD, AssistantOptions, run
 
     if args.max_frames is not None and args.max_frames < 1:
         raise ConfigError([f"--max-frames {args.max_frames}: expected at least 1"])
@@ -522,7 +523,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    from .schedule import SweepBusy
+    from harness.engine.schedule import SweepBusy
 
     try:
         return COMMANDS[args.command](args)

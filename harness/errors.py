@@ -88,3 +88,9 @@ def full_disk(*folders: Path) -> Path | None:
         except OSError:
             continue
     return None
+
+
+#: Exit status and stderr prefix of a child task that hit an environment fault (EX_TEMPFAIL):
+#: the worker writes them, the scheduler reads them.
+FAULT_EXIT = 75
+FAULT_PREFIX = "harness-environment-fault: "

@@ -83,7 +83,7 @@ def pin_level() -> str | None:
     if value in ("0", "false", "no", "off", "host"):
         return None
     if value not in _PIN_VALUES:
-        from .errors import ConfigError
+        from harness.errors import ConfigError
 
         raise ConfigError([f"{PIN_ENV}={value!r}: expected v3 (the default), v4 or 0 (host-native code)"])
     levels = [lvl for lvl in TARGETS if lvl <= _PIN_VALUES[value]]  # x86-64-v3 < x86-64-v4
@@ -108,7 +108,7 @@ def pin_blas() -> None:
     a bad ``HARNESS_PIN`` is reported where the pin is next read, not at import). Warns
     (:class:`~harness.errors.ReproducibilityWarning`) where a copy already loaded runs other
     kernels: its numbers in this process may then differ in the last bits from a sweep's."""
-    from .errors import ConfigError, ReproducibilityWarning
+    from harness.errors import ConfigError, ReproducibilityWarning
 
     try:
         level = pin_level()

@@ -1,7 +1,7 @@
 """Option dataclasses: the single source of every option's default, type and range.
 
 Each option is a dataclass field whose metadata holds a :class:`Spec` (how a sweep file's value
-is checked). :mod:`harness.config` parses sweep files into these; a subject's own options
+is checked). :mod:`harness.sweep.parser` parses sweep files into these; a subject's own options
 (:mod:`harness.subjects`) are declared the same way. Nothing here parses files or imports the
 pipeline, so every module can import it.
 """
@@ -165,7 +165,7 @@ class CaptureOptions:
     focus_mm: float | None = opt(None, Spec(float, lo=1.0, hi=100000.0, optional=True))
     #: Radial distortion of the lens, COLMAP's SIMPLE_RADIAL k1 (normalised coordinates).
     k1: float = opt(0.0, Spec(float, lo=-0.5, hi=0.5))
-    # Camera effects of the sensor model (harness.capture.sensor). Each is off at its default
+    # Camera effects of the sensor model (harness.render.sensor.sensor). Each is off at its default
     # and then left out of every hash, so captures made before they existed keep their keys.
     #: Natural vignetting: irradiance falls as cos^4 of the angle off the optical axis.
     cos4_falloff: bool = opt(False, Spec(bool), omit_default=True)
@@ -300,7 +300,7 @@ class MeasurementOptions:
 
 @dataclass(frozen=True, kw_only=True)
 class DenseOptions:
-    """The dense stage (harness.dense): depth maps of every registered view, fused into a point
+    """The dense stage (harness.pipeline.dense): depth maps of every registered view, fused into a point
     cloud that every subject is measured on beside its sparse points."""
 
     #: Run the dense stage and measure on its cloud too (``dense_*`` columns).
@@ -371,7 +371,7 @@ class CellConfig:
 
 
 def to_jsonable(obj: Any) -> Any:
-    if hasattr(type(obj), "__json__"):  # a value with a file form of its own (harness.targets.Targets)
+    if hasattr(type(obj), "__json__"):  # a value with a file form of its own (harness.targets.spec.Targets)
         return to_jsonable(obj.__json__())
     if dataclasses.is_dataclass(obj):
         # A field marked ``omit_default`` (one added after results were hashed) is left out at

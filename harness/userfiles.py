@@ -6,15 +6,29 @@ checked with :func:`regular_file` before anything opens it, including the files 
 reader would open itself (an OBJ's ``mtllib``, a texture). :func:`read_bounded` opens without
 blocking, checks again on the open descriptor (the name may have been swapped in between) and
 reads at most its bound. Both raise :class:`~harness.errors.ConfigError`: bad input, exit 2.
+
+YAML is read with :func:`load_yaml`: PyYAML's safe loader (no tags that construct objects),
+duplicate keys refused, and the document's size and depth bounded before it is composed.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import stat
 from pathlib import Path
+from typing import Any
 
-from .errors import ConfigError
+import yaml
+
+from harness.errors import ConfigError
+
+
+def show_value(value: Any, width: int = 60) -> str:
+    """``repr`` cut to ``width`` characters, so a message never quotes a megabyte back."""
+    text = repr(value)
+    return text if len(text) <= width else text[: width - 5] + " ...]"
+
 
 #: The largest text input harness reads whole (a sweep, a rig, a targets file, a record).
 MAX_TEXT_BYTES = 16 * 2**20
@@ -70,3 +84,100 @@ def read_bounded(path: Path | str, max_bytes: int = MAX_TEXT_BYTES, what: str = 
     if len(data) > max_bytes:
         raise ConfigError([f"{path}: more than {max_bytes} bytes; {what} is at most {max_bytes} bytes"])
     return data
+
+
+# --------------------------------------------------------------------------------------------
+# YAML
+
+
+#: A sweep file larger than this is refused before it is parsed.
+MAX_FILE_BYTES = 1 << 20
+#: Values (scalars, lists and mappings) a sweep document may hold once YAML aliases are expanded.
+MAX_DOCUMENT_NODES = 100_000
+MAX_DOCUMENT_DEPTH = 32
+
+
+class StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader (no Python objects), stricter where a sweep file needs it: a
+    repeated key is an error instead of the last one silently winning, and ``1e-3`` is a number
+    (YAML 1.2) instead of the string YAML 1.1 makes of it."""
+
+
+def mapping_without_duplicates(loader: StrictLoader, node, deep: bool = False):
+    loader.flatten_mapping(node)
+    seen: dict = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {show_value(key)} (first given on line {seen[key]})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line + 1
+        except TypeError:  # an unhashable key; construct_mapping reports it
+            continue
+    return loader.construct_mapping(node, deep=deep)
+
+
+def load_yaml(text: str, max_depth: int = MAX_DOCUMENT_DEPTH) -> Any:
+    """Parse YAML text with :class:`StrictLoader`; raises ``yaml.YAMLError``, also for a
+    document nested deeper than ``max_depth``. The depth is counted on PyYAML's event stream,
+    which is read without recursion, before the (recursive) composer builds anything: a file
+    of 5000 nested brackets is a message, not a RecursionError."""
+    depth = 0
+    for event in yaml.parse(text, Loader=StrictLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > max_depth:
+                mark = event.start_mark
+                raise yaml.YAMLError(f"nested deeper than {max_depth} levels (line {mark.line + 1}, column "
+                                     f"{mark.column + 1}); no harness file nests that deep")
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+    return yaml.load(text, Loader=StrictLoader)  # noqa: S506 - StrictLoader is a SafeLoader
+
+
+def check_size(document: Any, source: str, max_nodes: int = MAX_DOCUMENT_NODES,
+               max_depth: int = MAX_DOCUMENT_DEPTH) -> None:
+    """Refuse a document that expands (YAML aliases share nodes) past ``max_nodes`` values or
+    nests deeper than ``max_depth``, before anything walks it for real."""
+    count = 0
+    stack = [(document, 0)]
+    while stack:
+        node, depth = stack.pop()
+        count += 1
+        if count > max_nodes:
+            raise ConfigError([f"{source}: expands to more than {max_nodes} values (YAML anchors and "
+                               f"aliases are expanded); a sweep file is a few dozen options"])
+        if depth > max_depth:
+            raise ConfigError([f"{source}: nested deeper than {max_depth} levels"])
+        if isinstance(node, dict):
+            stack.extend((v, depth + 1) for kv in node.items() for v in kv)
+        elif isinstance(node, list):
+            stack.extend((v, depth + 1) for v in node)
+
+
+def read_yaml_file(path: Path, what: str = "a sweep file") -> Any:
+    """A YAML file's document, read with every guard of a sweep file (size, encoding, strict
+    safe loading, expanded size); ConfigError naming the file otherwise."""
+    pass
+
+    path = Path(path)
+    try:
+        if path.is_dir():
+            raise ConfigError([f"{path}: is a folder; expected {what} (YAML)"])
+        text = read_bounded(path, MAX_FILE_BYTES, what).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError([f"{path}: not UTF-8 text (byte {exc.start}); {what} is YAML"]) from None
+    try:
+        document = load_yaml(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError([f"{path}: not valid YAML: {' '.join(str(exc).split())}"]) from None
+    check_size(document, str(path))
+    return document
+
+
+StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping_without_duplicates)
+# YAML 1.1 reads 1e-3 as a string; a sweep's numbers are read as YAML 1.2 does.
+StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))

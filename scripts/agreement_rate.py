@@ -24,8 +24,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from harness.analysis import SeedVerdict, pooled_agreement, value_label  # noqa: E402
-from harness.report import code_text, markdown_cell  # noqa: E402
+from harness.analysis.findings import SeedVerdict, pooled_agreement
+from harness.analysis.load import value_label  # noqa: E402
+from harness.analysis.report import code_text, markdown_cell  # noqa: E402
 
 
 class Refused(Exception):

@@ -2,7 +2,7 @@
 
 For each cell folder given (a cell of a sweep with the dense stage on, whose render folder is
 still in the cache), the dense cloud is labelled by the render's ground truth and aligned to it
-by the robust similarity the measurement uses (``harness.measure.point_errors``). For every face
+by the robust similarity the measurement uses (``harness.pipeline.measure.point_errors``). For every face
 (and the turntable) it prints the median and interquartile range of the signed offset of its
 points from their true positions along the face's outward normal, in mm: positive is outside
 the true surface. Opposite faces both outside make that length read long.
@@ -23,12 +23,11 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
-
 import numpy as np  # noqa: E402
 
-from harness.config import ConfigError  # noqa: E402
-from harness.measure import Truth, label_dense, load_cloud, load_model, point_errors  # noqa: E402
+import harness  # noqa: E402,F401  (before numpy: it pins OpenBLAS, which numpy loads a copy of)
+from harness.errors import ConfigError  # noqa: E402
+from harness.pipeline.measure import Truth, label_dense, load_cloud, load_model, point_errors  # noqa: E402
 
 SKIP = ("none", "backdrop")
 
@@ -36,7 +35,7 @@ SKIP = ("none", "backdrop")
 def face_offsets(points, truth) -> list[tuple[str, int, float, float, float]]:
     """``(part, points, median, first quartile, third quartile)`` of the signed offset (mm) of
     each part's points from their true positions along its outward normal, after the robust
-    similarity fit; ``points`` as :func:`harness.measure.label_dense` labels them."""
+    similarity fit; ``points`` as :func:`harness.pipeline.measure.label_dense` labels them."""
     sim = point_errors(points, truth, 20000)["_similarity"]
     names = {v: k for k, v in points.part_ids.items()}
     ok = np.all(np.isfinite(points.gt_xyz), axis=1)

@@ -3,8 +3,8 @@ import os
 import pytest
 
 from harness.options import CaptureOptions
+from harness.store.layout import Layout
 from harness.subjects.cuboid import CuboidOptions
-from harness.layout import Layout
 
 
 @pytest.fixture(scope="session")
@@ -26,7 +26,7 @@ def cache_layout(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def tiny_render(cache_layout, tiny_scene, tiny_capture):
-    from harness.capture import make_capture
+    from harness.render.capture import make_capture
 
     return make_capture(cache_layout, tiny_scene, tiny_capture, seed=0)
 
@@ -63,17 +63,17 @@ def _fast_tier_guard(request, monkeypatch):
     refused before any work, or a tiny reconstruction of images a test made, is fast.)"""
     if request.node.get_closest_marker("slow"):
         return
-    import harness.cell
-    import harness.rig
-    import harness.schedule
+    import harness.engine.cell
+    import harness.engine.schedule
+    import harness.render.rig
 
     def refuse(*args, **kwargs):
         pytest.fail("this test renders or runs a sweep's cell but is not marked slow: add @pytest.mark.slow "
                     "(or use a fixture in conftest.RENDERING_FIXTURES)", pytrace=False)
 
-    monkeypatch.setattr(harness.rig.Renderer, "__init__", refuse)
-    monkeypatch.setattr(harness.cell, "run_cell", refuse)  # a cell in this process
-    monkeypatch.setattr(harness.schedule, "run_isolated", refuse)  # a cell in a child process
+    monkeypatch.setattr(harness.render.rig.Renderer, "__init__", refuse)
+    monkeypatch.setattr(harness.engine.cell, "run_cell", refuse)  # a cell in this process
+    monkeypatch.setattr(harness.engine.schedule, "run_isolated", refuse)  # a cell in a child process
 
 
 def pytest_configure(config):

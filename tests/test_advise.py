@@ -7,9 +7,9 @@ import textwrap
 import pandas as pd
 import pytest
 
-from harness.advise import PROMPT_BAND, candidates, list_images
+from harness.analysis.advise import PROMPT_BAND, candidates, list_images
 from harness.cli import main
-from harness.config import load_sweep
+from harness.sweep.parser import load_sweep
 
 SETTINGS = textwrap.dedent("""
     name: settings
@@ -81,7 +81,7 @@ def test_advise_on_an_empty_folder_is_a_clear_error(bare_folder, tmp_path, capsy
 
 
 def _advice(ratios, consecutive_ok=True):
-    from harness.advise import Advice, Candidate, Overlap
+    from harness.analysis.advise import Advice, Candidate, Overlap
 
     table = pd.DataFrame([{"setting": "none", "value": 0.0, "features": 1000.0, "putative": 400.0,
                            "inliers": 380.0, "pct_matched": 40.0, "pct_inliers": 95.0, "inlier_peak": True}])
@@ -97,7 +97,7 @@ def _advice(ratios, consecutive_ok=True):
 
 
 def test_format_advice_says_where_the_app_would_prompt():
-    from harness.advise import format_advice
+    from harness.analysis.advise import format_advice
 
     text = format_advice(_advice([1.0, 0.62, 0.41, 0.22]), angle_step=15)
     assert "k=1 100%, k=2 62%, k=3 41%, k=4 22%" in text
@@ -108,7 +108,7 @@ def test_format_advice_says_where_the_app_would_prompt():
 
 
 def test_format_advice_with_no_prompt_and_too_little_overlap():
-    from harness.advise import format_advice
+    from harness.analysis.advise import format_advice
 
     text = format_advice(_advice([1.0, 0.9, 0.8], consecutive_ok=False))
     assert "matches stayed above 50 % up to 3 x input step: a larger step is likely safe" in text

@@ -11,22 +11,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from harness.analysis import (
-    AxisInfo,
-    SeedVerdict,
-    compromise,
-    friedman_permutation,
-    highest_inliers,
-    load_results,
-    local_peaks,
-    lowest_error,
-    pooled_agreement,
-    spearman,
-    summarise,
-    wilson_interval,
-)
+from harness.analysis.findings import SeedVerdict, pooled_agreement
+from harness.analysis.load import AxisInfo, load_results, summarise
+from harness.analysis.report import analyze
+from harness.analysis.rules import compromise, highest_inliers, local_peaks, lowest_error
+from harness.analysis.significance import friedman_permutation, spearman, wilson_interval
 from harness.cli import main
-from harness.report import analyze
 
 NAN = math.nan
 ROOT = Path(__file__).resolve().parents[1]

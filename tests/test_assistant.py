@@ -11,9 +11,19 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from harness.assistant import (BLUR_FRACTION, DEFAULT_THRESHOLD, DOF_LIMIT, UNEVEN_LIMIT, Matcher, blur_score,
-                               clipped_fractions, geometric_inliers, illumination_unevenness, sharp_fraction,
-                               subject_tiles)
+from harness.assistant.indicators import (
+    BLUR_FRACTION,
+    DOF_LIMIT,
+    UNEVEN_LIMIT,
+    Matcher,
+    blur_score,
+    clipped_fractions,
+    geometric_inliers,
+    illumination_unevenness,
+    sharp_fraction,
+    subject_tiles,
+)
+from harness.assistant.session import DEFAULT_THRESHOLD
 from harness.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -152,7 +162,7 @@ def test_it_never_keeps_a_blurred_frame_and_flags_exactly_the_bad_ones(captured)
 def test_the_first_photo_is_taken_where_the_advisors_overlap_check_prompts(captured, tmp_path):
     """The same rule offline: `harness advise` matches view 0 with views 1..K and prompts where
     the count falls to 50 % of pair (0, 1)'s; the assistant takes its second photo there too."""
-    from harness.advise import overlap_check
+    from harness.analysis.advise import overlap_check
     from harness.options import ReconstructionOptions
 
     _, made, summary, _ = captured
@@ -172,7 +182,7 @@ def test_the_advisor_ran_on_the_first_pair(captured):
 
 def test_every_kept_view_reconstructs(captured, tmp_path):
     from harness.options import ReconstructionOptions
-    from harness.reconstruct import main as reconstruct
+    from harness.pipeline.reconstruct import main as reconstruct
 
     out, _, summary, _ = captured
     result = reconstruct(out / "keyframes", tmp_path / "rec", ReconstructionOptions(), seed=0)
@@ -238,8 +248,8 @@ def test_the_live_page_renders_in_headless_chromium(video, tmp_path, capsys):
     import urllib.error
     import urllib.request
 
-    from harness.assistant import Assistant, Frame
-    from harness.liveview import LiveView
+    from harness.assistant.liveview import LiveView
+    from harness.assistant.session import Assistant, Frame
 
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:

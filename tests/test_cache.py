@@ -4,10 +4,10 @@ reconstruction from cached features and matches equals one computed from scratch
 import numpy as np
 import pytest
 
-from harness.cache import StageCache, feature_key, file_digest, lock, match_key
-from harness.config import ReconstructionOptions
-from harness.reconstruct import main as reconstruct
-from harness.stats import database_statistics, model_statistics
+from harness.options import ReconstructionOptions
+from harness.pipeline.reconstruct import main as reconstruct
+from harness.pipeline.sfm_stats import database_statistics, model_statistics
+from harness.store.cache import StageCache, feature_key, file_digest, lock, match_key
 
 
 def test_features_and_matches_round_trip(tmp_path):
@@ -55,8 +55,8 @@ def test_lock_excludes_a_second_holder(tmp_path):
 
 @pytest.mark.slow
 def test_cached_reconstruction_equals_uncached(cache_layout, tiny_scene, tmp_path):
-    from harness.capture import make_capture
-    from harness.config import CaptureOptions
+    from harness.options import CaptureOptions
+    from harness.render.capture import make_capture
 
     # 320 x 240 at 15 degrees: small, but enough for the mapper to make a model.
     capture = CaptureOptions(angle_step=15.0, resolution=(320, 240), spp=4, noise=0.005)
@@ -85,9 +85,9 @@ def test_a_pairs_matches_do_not_depend_on_the_batch(cache_layout, tiny_scene, tm
 
     import pycolmap
 
-    from harness.capture import make_capture
-    from harness.config import CaptureOptions
-    from harness.reconstruct import _matching_identity, extract, match_pairs, ring_pairs
+    from harness.options import CaptureOptions
+    from harness.pipeline.reconstruct import _matching_identity, extract, match_pairs, ring_pairs
+    from harness.render.capture import make_capture
 
     capture = CaptureOptions(angle_step=15.0, resolution=(320, 240), spp=4, noise=0.005)
     images = make_capture(cache_layout, tiny_scene, capture, seed=0).path / "images"

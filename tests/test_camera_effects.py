@@ -1,4 +1,4 @@
-"""Camera effects of the sensor model (harness.capture.sensor), each on a tiny image with a known
+"""Camera effects of the sensor model (harness.render.sensor.sensor), each on a tiny image with a known
 answer, and the keys of captures made before they existed."""
 
 import dataclasses
@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from harness.capture import bayer_demosaic, capture_key, jpeg, magnify, render_key, sensor, vignetting_gain
 from harness.geometry import Camera
 from harness.options import CaptureOptions
+from harness.render.capture import capture_key, render_key
+from harness.render.sensor import bayer_demosaic, jpeg, magnify, sensor, vignetting_gain
 from harness.subjects.cuboid import CuboidOptions
 
 CAM = Camera(f=100.0, cx=40.0, cy=30.0, width=80, height=60)
@@ -126,8 +127,8 @@ def test_captures_keep_their_keys_and_each_effect_changes_them(monkeypatch):
 def test_the_effects_are_checked_in_a_sweep_file():
     import yaml
 
-    from harness.config import parse_sweep
     from harness.errors import ConfigError
+    from harness.sweep.parser import parse_sweep
 
     doc = "name: e\nscene: {type: cuboid}\ncapture: {%s}\n"
     sweep = parse_sweep(yaml.safe_load(doc % "jpeg_quality: [0, 50], bayer: true, vignetting: 0.2"))

@@ -5,12 +5,12 @@ import errno
 
 import pytest
 
-from harness import cell as cell_module
-from harness.cell import STAGES, Stage, _run_stages
-from harness.config import parse_sweep
+from harness.engine import cell as cell_module
+from harness.engine.cell import STAGES, Stage, _run_stages
 from harness.errors import EnvironmentFault
-from harness.layout import Layout
 from harness.options import CaptureOptions, MeasurementOptions, ReconstructionOptions
+from harness.store.layout import Layout
+from harness.sweep.parser import parse_sweep
 
 
 @pytest.fixture

@@ -4,7 +4,8 @@ import textwrap
 
 import pytest
 
-from harness.config import ConfigError, load_sweep, parse_sweep
+from harness.errors import ConfigError
+from harness.sweep.parser import load_sweep, parse_sweep
 
 BASE = {"name": "t", "scene": {"type": "cuboid"}, "capture": {"angle_step": 9}}
 
@@ -137,7 +138,7 @@ def test_config_hash_changes_with_options_only():
 
 
 def test_command_line_overrides_layer_over_the_file(tmp_path):
-    from harness.config import apply_overrides
+    from harness.sweep.overrides import apply_overrides
 
     doc = {"name": "a", "scene": {"type": "cuboid"}, "capture": {"angle_step": [9, 18]},
            "preprocess": [{"op": "convolution", "kernel": [1, 3]}]}
@@ -153,7 +154,7 @@ def test_command_line_overrides_layer_over_the_file(tmp_path):
     assert len(err.value.problems) == 2
     f = tmp_path / "s.yaml"
     f.write_text("name: s\nscene: {type: cuboid}\ncapture: {angle_step: 30}\n")
-    from harness.config import load_sweep
+    from harness.sweep.parser import load_sweep
 
     sweep = load_sweep(f, ["capture.resolution=[64, 48]", "capture.angle_step=[30, 60]"])
     assert [c.config.capture.resolution for c in sweep.cells] == [(64, 48), (64, 48)]

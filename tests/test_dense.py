@@ -1,4 +1,4 @@
-"""The dense stage (harness.dense) and measurement on dense points (harness.measure).
+"""The dense stage (harness.pipeline.dense) and measurement on dense points (harness.pipeline.measure).
 
 Known answers: SGBM depth of a textured plane seen by exact cameras; fusion keeping exactly
 the points its neighbours confirm; dense points sampled from a render's true surfaces measure
@@ -16,8 +16,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from harness import dense
 from harness.options import DenseOptions
+from harness.pipeline import dense
 
 W, H, F = 320, 240, 400.0
 ROOT = Path(__file__).resolve().parents[1]
@@ -204,7 +204,7 @@ def _truth_cloud(truth, stride=1):
 
 
 def test_true_dense_points_measure_the_cuboid_exactly(tiny_render):
-    from harness.measure import Truth, measure_dense
+    from harness.pipeline.measure import Truth, measure_dense
 
     truth = Truth(tiny_render.path)
     row = measure_dense(_truth_cloud(truth), truth)
@@ -217,7 +217,7 @@ def test_true_dense_points_measure_the_cuboid_exactly(tiny_render):
 
 
 def test_a_two_percent_stretch_along_x_is_recovered(tiny_render):
-    from harness.measure import Truth, measure_dense
+    from harness.pipeline.measure import Truth, measure_dense
 
     truth = Truth(tiny_render.path)
     cloud = _truth_cloud(truth)
@@ -235,7 +235,7 @@ def test_face_offsets_find_a_face_pushed_out(tiny_render):
     similarity is held by the other parts)."""
     import importlib.util
 
-    from harness.measure import Truth, label_dense
+    from harness.pipeline.measure import Truth, label_dense
 
     spec = importlib.util.spec_from_file_location("face_offsets", ROOT / "scripts" / "face_offsets.py")
     module = importlib.util.module_from_spec(spec)
@@ -269,7 +269,7 @@ def test_face_offsets_refuses_what_is_not_a_cell(tmp_path):
 
 
 def test_a_plateau_on_a_face_is_its_flatness_error(tiny_render):
-    from harness.measure import Truth, measure_dense
+    from harness.pipeline.measure import Truth, measure_dense
 
     truth = Truth(tiny_render.path)
     cloud = _truth_cloud(truth)
@@ -345,7 +345,7 @@ def test_the_dense_stage_measures_a_plain_cuboid_the_sparse_model_cannot(tmp_pat
 def _sweep(extra: str):
     import yaml
 
-    from harness.config import parse_sweep
+    from harness.sweep.parser import parse_sweep
 
     return parse_sweep(yaml.safe_load("name: d\nscene: {type: cuboid}\n" + extra))
 
@@ -393,7 +393,7 @@ def test_silhouette_fringes_are_dropped_and_plain_regions_are_not_discontinuitie
 
 def _ball_bar(spheres):
     from harness.subjects.mesh import Mesh, MeshOptions
-    from harness.config import SCENES_DIR
+    from harness.sweep.presets import SCENES_DIR
 
     return Mesh(MeshOptions(mesh=str(SCENES_DIR / "meshes" / "ball-bar.ply"), spheres=spheres))
 
@@ -438,7 +438,7 @@ def test_spheres_are_checked_where_the_sweep_gives_them():
     base = "name: b\nscene: {preset: scenes/ball-bar.yaml, spheres: %s}\n"
     import yaml
 
-    from harness.config import parse_sweep
+    from harness.sweep.parser import parse_sweep
 
     ok = parse_sweep(yaml.safe_load(base % "[{centre_mm: [-30, 0, 22], diameter_mm: 20}]"))
     assert ok.cells[0].config.scene.spheres == ((-30.0, 0.0, 22.0, 20.0),)
@@ -451,7 +451,7 @@ def test_spheres_are_checked_where_the_sweep_gives_them():
 
 
 def test_the_analysis_can_rank_by_the_dense_measurement():
-    from harness.analysis import on_dense_points
+    from harness.analysis.load import on_dense_points
     from harness.errors import ConfigError
 
     table = pd.DataFrame({"cell_id": ["a", "b"], "mean_abs_pct_error": [math.nan, 0.2],

@@ -7,14 +7,15 @@ import cv2
 import numpy as np
 import pycolmap
 import pytest
-
-from harness.capture import load_truth, make_capture
-from harness.config import ConfigError, parse_sweep
-from harness.measure import Truth, measure_reconstruction
-from harness.options import CaptureOptions
-from harness.subjects.dragonfly import DragonflyOptions, marker_edges, markers
-
 from conftest import part_ids
+
+from harness.errors import ConfigError
+from harness.options import CaptureOptions
+from harness.pipeline.measure import Truth, measure_reconstruction
+from harness.render.capture import make_capture
+from harness.render.folder import load_truth
+from harness.subjects.dragonfly import DragonflyOptions, marker_edges, markers
+from harness.sweep.parser import parse_sweep
 
 SCENE = DragonflyOptions()
 PART_IDS = part_ids("dragonfly")
@@ -100,7 +101,7 @@ def test_ground_truth_model_measures_zero_error(gt):
 def test_moving_one_marker_gives_the_expected_error(gt, shift_mm):
     rec, truth = gt
     lay = markers(SCENE)
-    from harness.measure import label_points
+    from harness.pipeline.measure import label_points
 
     points = label_points(rec, truth)
     b = set(points.ids[points.part == PART_IDS["marker_b"]])
@@ -139,7 +140,7 @@ def test_renders_are_reproducible_to_the_bit():
     """Three renders of one view are identical, radiance and positions. With the fore and hind
     wings coplanar where they overlap (VERSION 1), 5 to 54 pixels of a 240 x 180 view differed
     from run to run: the hit there depended on the ray tracer's traversal order."""
-    from harness.rig import Renderer
+    from harness.render.rig import Renderer
     from harness.subjects.dragonfly import Dragonfly
 
     renderer = Renderer(Dragonfly(SCENE), CaptureOptions(resolution=(240, 180), spp=1))

@@ -11,10 +11,10 @@ import subprocess
 
 import pandas as pd
 import pytest
-
 from conftest import TINY_SWEEP, comparable_table
+
 from harness.cli import main
-from harness.integrity import verify_manifest
+from harness.store.integrity import verify_manifest
 
 pytestmark = pytest.mark.slow
 
@@ -117,7 +117,7 @@ def test_an_entry_deleted_while_the_cell_runs(copy, kind, monkeypatch):
     (features, matches) is recomputed, one already read changes nothing, and one the cell reads
     again (images, labels, positions, ground truth) is found by the check after the cell and the
     cell reruns on the remade inputs."""
-    import harness.cell as sweep_module
+    import harness.engine.cell as sweep_module
 
     sweep, out, cache, table = copy
     real = sweep_module.reconstruct
@@ -153,7 +153,7 @@ def test_a_record_missing_keys_reruns_its_cell(copy, capsys):
 def test_an_input_that_keeps_changing_is_exit_1_and_records_nothing(copy, monkeypatch, capsys):
     """Something deletes a preprocessed image every time the cell runs: after two heals the
     sweep gives up with exit 1 rather than write a row from images it cannot trust."""
-    import harness.cell as sweep_module
+    import harness.engine.cell as sweep_module
 
     sweep, out, cache, _ = copy
     real = sweep_module.reconstruct
@@ -171,7 +171,7 @@ def test_an_input_that_keeps_changing_is_exit_1_and_records_nothing(copy, monkey
 
 
 def test_a_fault_that_cannot_be_healed_is_exit_1_and_records_nothing(copy, monkeypatch, capsys):
-    import harness.cell as sweep_module
+    import harness.engine.cell as sweep_module
 
     sweep, out, cache, _ = copy
 

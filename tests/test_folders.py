@@ -7,10 +7,10 @@ with exit 2 and a message, and every file there is as it was."""
 import subprocess
 
 import pytest
-
 from conftest import TINY_SWEEP, snapshot
+
 from harness.cli import main
-from harness.layout import MARKER, claim, folder_kind
+from harness.store.layout import MARKER, claim, folder_kind
 
 
 @pytest.fixture

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import TINY_SWEEP
 
 import harness
-from conftest import TINY_SWEEP
-from harness.advise import DEFAULT_SETTINGS
+from harness.analysis.advise import DEFAULT_SETTINGS
 from harness.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

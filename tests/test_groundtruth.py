@@ -1,12 +1,12 @@
-"""Ground-truth positions as quantised depth (harness.groundtruth): hand-worked pixels, a plane
+"""Ground-truth positions as quantised depth (harness.render.groundtruth): hand-worked pixels, a plane
 seen obliquely, no-hit pixels, far scenes, refused input; and a capture's positions are its
 render's file, stored once."""
 
 import numpy as np
 import pytest
 
-from harness import groundtruth as gt
 from harness.geometry import look_at
+from harness.render import groundtruth as gt
 
 
 def positions_of_plane(R, t, f, cx, cy, w, h, normal, d):
@@ -77,10 +77,11 @@ def test_bad_input_is_refused():
 @pytest.mark.slow
 def test_a_captures_positions_are_its_renders_file_and_match_the_renderer(tiny_render, tiny_scene, tiny_capture,
                                                                          cache_layout):
-    from harness.capture import load_positions, load_truth, positions_file, render_key
     from harness.geometry import Camera
-    from harness.layout import render_file
-    from harness.rig import Renderer, View
+    from harness.render.capture import render_key
+    from harness.render.folder import load_positions, load_truth, positions_file
+    from harness.render.rig import Renderer, View
+    from harness.store.layout import render_file
     from harness.subjects import subject_for
 
     truth = load_truth(tiny_render.path)

@@ -12,10 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.cache import StageCache, decode_matches, encode_matches
 from harness.errors import CacheCorrupt
-from harness.integrity import (load_npz, read_sealed_json, save_npz, verify_manifest, write_manifest,
-                               write_sealed_json)
+from harness.store.cache import StageCache, decode_matches, encode_matches
+from harness.store.integrity import (
+    load_npz,
+    read_sealed_json,
+    save_npz,
+    verify_manifest,
+    write_manifest,
+    write_sealed_json,
+)
 
 PACKAGE = Path(__file__).resolve().parents[1] / "harness"
 
@@ -140,7 +146,7 @@ def test_a_feature_entry_naming_an_unknown_descriptor_type_is_discarded(tmp_path
 
 
 def test_a_zip_bomb_is_refused_before_it_is_inflated(tmp_path, monkeypatch):
-    import harness.integrity as integrity
+    import harness.store.integrity as integrity
 
     p = tmp_path / "bomb.npz"
     save_npz(p, compress=True, zeros=np.zeros(10_000_000, np.uint8))  # 10 MB of zeros, ~10 kB on disk

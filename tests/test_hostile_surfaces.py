@@ -12,7 +12,6 @@ import socket
 import struct
 import sys
 import textwrap
-import threading
 import urllib.error
 import urllib.request
 import zlib
@@ -23,14 +22,15 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-
 from conftest import snapshot
+
+from harness.analysis.report import markdown_text
 from harness.cli import main
-from harness.config import ConfigError, load_sweep, parse_sweep
-from harness.dense import read_ply
-from harness.layout import spreadsheet_safe, write_csv
-from harness.report import markdown_text
+from harness.errors import ConfigError
+from harness.store.layout import spreadsheet_safe, write_csv
+from harness.store.ply import read_ply
 from harness.subjects.photos import exif_focal, focal_prior_problem, to_8bit, to_png
+from harness.sweep.parser import load_sweep, parse_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS = ROOT / "scenes" / "targets" / "turntable-ring.yaml"
@@ -260,8 +260,8 @@ def _textured(seed=0, shape=(120, 160)) -> np.ndarray:
 @pytest.mark.parametrize("suffix", [".png", ".tif"])
 def test_16_bit_grey_photographs_read_as_their_8_bit_selves_and_give_the_same_features(tmp_path, suffix):
     from harness.options import ReconstructionOptions
-    from harness.reconstruct import extract
-    from harness.stats import database_counts
+    from harness.pipeline.reconstruct import extract
+    from harness.pipeline.sfm_stats import database_counts
 
     grey8 = _textured()
     cv2.imwrite(str(tmp_path / f"a8{suffix}"), grey8)
@@ -312,8 +312,8 @@ def test_an_absurd_exif_focal_length_is_ignored_with_a_note(tmp_path, tags, why)
 def test_the_photos_capture_records_an_ignored_prior_in_strict_json_and_in_the_row(tmp_path):
     from PIL import Image
 
-    from harness.capture import camera_prior, camera_prior_note, make_capture
-    from harness.layout import Layout
+    from harness.render.capture import camera_prior, camera_prior_note, make_capture
+    from harness.store.layout import Layout
 
     photos = tmp_path / "photos"
     photos.mkdir()
@@ -366,7 +366,7 @@ def test_cache_clear_through_a_linked_folder_deletes_nothing_and_says_so(tmp_pat
     cache = tmp_path / "cache"
     assert main(["cache", "info", "--cache", str(cache)]) == 2  # not made yet
     capsys.readouterr()
-    from harness.layout import claim
+    from harness.store.layout import claim
 
     claim(cache, "cache")
     elsewhere = tmp_path / "big-disk"
@@ -404,7 +404,7 @@ def test_markdown_text_is_inert():
 
 
 def test_a_report_shows_hostile_failure_reasons_as_text(tmp_path):
-    from harness.report import analyze
+    from harness.analysis.report import analyze
 
     folder = tmp_path / "res"
     folder.mkdir()
@@ -434,7 +434,7 @@ def test_csvs_for_people_carry_no_spreadsheet_formulas(tmp_path):
 
 
 def test_the_live_page_refuses_a_foreign_host_header():
-    from harness.liveview import LiveView
+    from harness.assistant.liveview import LiveView
 
     view = LiveView(0, 0.4).start()
     try:

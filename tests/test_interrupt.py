@@ -10,8 +10,8 @@ import time
 
 import pandas as pd
 import pytest
-
 from conftest import comparable_table
+
 from harness.cli import main
 
 pytestmark = pytest.mark.slow
@@ -37,7 +37,7 @@ def workers(results) -> list[int]:
                 argv = f.read().split(b"\0")
         except OSError:
             continue
-        if b"harness.worker" in argv and str(results).encode() in argv:
+        if b"harness.engine.worker" in argv and str(results).encode() in argv:
             pids.append(int(entry))
     return pids
 

@@ -6,12 +6,12 @@ import cv2
 import numpy as np
 import pycolmap
 import pytest
-
-from harness.capture import load_positions, load_truth, make_capture, render_views
-from harness.geometry import Camera, project
-from harness.measure import Truth, measure_reconstruction
-
 from conftest import part_ids
+
+from harness.geometry import Camera, project
+from harness.pipeline.measure import Truth, measure_reconstruction
+from harness.render.capture import make_capture, render_views
+from harness.render.folder import load_positions, load_truth
 
 PART_IDS = part_ids("cuboid")
 

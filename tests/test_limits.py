@@ -12,8 +12,9 @@ import time
 import pytest
 
 from harness.cli import main
-from harness.config import ConfigError, Limits, load_sweep
-from harness.errors import MAX_PROBLEMS
+from harness.errors import MAX_PROBLEMS, ConfigError
+from harness.sweep.grid import Limits
+from harness.sweep.parser import load_sweep
 
 
 @pytest.fixture

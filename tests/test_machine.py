@@ -1,4 +1,4 @@
-"""The machine provenance and the pinned code paths (harness.machine, harness.variant)."""
+"""The machine provenance and the pinned code paths (harness.machine, harness.render.variant)."""
 
 import json
 import os
@@ -78,9 +78,9 @@ def test_harness_pins_openblas_before_pycolmap_loads():
 
 @pytest.mark.slow
 def test_mitsuba_compiles_for_the_pinned_target():
-    """In a child (the probe may set DRJIT_LIBLLVM_PATH): after harness.variant.mitsuba(), Dr.Jit's
+    """In a child (the probe may set DRJIT_LIBLLVM_PATH): after harness.render.variant.mitsuba(), Dr.Jit's
     LLVM back end compiles for the pinned target; HARNESS_PIN=0 leaves it at the host's."""
-    code = ("from harness.variant import mitsuba, choose_variant; from harness import machine; mitsuba(); "
+    code = ("from harness.render.variant import mitsuba, choose_variant; from harness import machine; mitsuba(); "
             "print(choose_variant(), machine.llvm_target())")
     env = {k: v for k, v in os.environ.items() if k not in (machine.PIN_ENV, "HARNESS_MITSUBA_VARIANT")}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
@@ -99,7 +99,7 @@ def test_mitsuba_compiles_for_the_pinned_target():
 
 
 def test_sample_chunks_are_powers_of_two_that_fit_a_block(monkeypatch):
-    from harness import rig
+    from harness.render import rig
 
     monkeypatch.setattr(machine, "llvm_block_size", lambda: 16384)
     assert rig.sample_chunks(16, "llvm_ad_rgb") == [16]
@@ -116,9 +116,9 @@ def test_sample_chunks_are_powers_of_two_that_fit_a_block(monkeypatch):
 
 
 def test_sift_device_follows_cuda_and_keys_name_only_a_gpu(monkeypatch):
-    from harness import reconstruct
     from harness.options import ReconstructionOptions
-    from harness.reconstruct import StageError, _extraction_identity, _matching_identity, device_name
+    from harness.pipeline import reconstruct
+    from harness.pipeline.reconstruct import StageError, _extraction_identity, _matching_identity, device_name
 
     auto, cpu, cuda = (ReconstructionOptions(device=d) for d in ("auto", "cpu", "cuda"))
     monkeypatch.setattr(reconstruct, "cuda_available", lambda: False)
@@ -135,14 +135,14 @@ def test_sift_device_follows_cuda_and_keys_name_only_a_gpu(monkeypatch):
 def test_cuda_probe_never_raises_on_a_cpu_build():
     import pycolmap
 
-    from harness.reconstruct import cuda_available
+    from harness.pipeline.reconstruct import cuda_available
 
     assert cuda_available() == (bool(getattr(pycolmap, "has_cuda", False)) and pycolmap.get_num_cuda_devices() > 0)
 
 
 def test_sift_on_cuda_without_it_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
-    from harness import reconstruct
     from harness.cli import main
+    from harness.pipeline import reconstruct
 
     monkeypatch.setattr(reconstruct, "cuda_available", lambda: False)
     sweep = tmp_path / "gpu.yaml"
@@ -173,7 +173,7 @@ def test_a_bad_pin_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
 
 def test_the_cuda_variant_is_probed_first_where_a_driver_is_loaded(monkeypatch):
     from harness import machine as m
-    from harness import variant
+    from harness.render import variant
 
     tried = []
     monkeypatch.delenv("HARNESS_MITSUBA_VARIANT", raising=False)
@@ -196,7 +196,7 @@ def test_the_cuda_variant_is_probed_first_where_a_driver_is_loaded(monkeypatch):
 
 def test_a_target_that_fails_its_probe_falls_back_to_the_host_then_scalar(monkeypatch):
     from harness import machine as m
-    from harness import variant
+    from harness.render import variant
 
     monkeypatch.delenv("HARNESS_MITSUBA_VARIANT", raising=False)
     # setenv, not delenv: the fallback writes os.environ itself, and monkeypatch must restore
@@ -227,7 +227,7 @@ def test_a_multi_sample_render_has_the_same_bits_with_any_thread_count():
     import drjit as dr
 
     from harness.options import CaptureOptions
-    from harness.rig import Renderer, sample_chunks
+    from harness.render.rig import Renderer, sample_chunks
     from harness.subjects import subject_for
     from harness.subjects.cuboid import CuboidOptions
 

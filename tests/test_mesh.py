@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from harness.config import parse_sweep
 from harness.errors import ConfigError
 from harness.subjects.mesh import Mesh, MeshOptions, mesh_problems, solid_pattern
+from harness.sweep.parser import parse_sweep
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 BLOCK = str(ROOT / "scenes" / "meshes" / "stepped-block.ply")
@@ -134,11 +134,11 @@ def test_a_mesh_is_keyed_by_its_files_content_not_its_name(tmp_path):
     import os
     import shutil
 
-    from harness.capture import render_key
-    from harness.options import CaptureOptions
-    from harness.targets import parse_targets
-
     import yaml
+
+    from harness.options import CaptureOptions
+    from harness.render.capture import render_key
+    from harness.targets.spec import parse_targets
 
     ring = parse_targets(yaml.safe_load((ROOT / "scenes/targets/turntable-ring.yaml").read_text()))
     path = tmp_path / "part.ply"
@@ -182,9 +182,9 @@ def test_a_textured_obj_and_a_coloured_ply_give_their_own_surfaces(tmp_path):
 
 @pytest.mark.slow
 def test_a_textured_mesh_renders_the_right_way_up_and_labels_its_pixels(tmp_path):
-    from harness.capture import sensor
     from harness.options import CaptureOptions
-    from harness.rig import Renderer
+    from harness.render.rig import Renderer
+    from harness.render.sensor import sensor
 
     obj = _textured_box(tmp_path)
     subject = Mesh(MeshOptions(mesh=str(obj), surface="texture"))

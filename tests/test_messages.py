@@ -7,8 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-
 from conftest import snapshot
+
 from harness.cli import main
 
 CLAHE = Path(__file__).resolve().parents[1] / "sweeps" / "clahe.yaml"
@@ -24,7 +24,7 @@ def fails(capsys, args, code=2):
 
 @pytest.fixture
 def results_dir(tmp_path):
-    from harness.layout import claim
+    from harness.store.layout import claim
 
     d = claim(tmp_path / "res", "results")
     (d / "sweep.yaml").write_text("name: r\nscene: {type: cuboid}\npreprocess:\n  - {op: clahe, clip_limit: [0, 1]}\n")

@@ -5,11 +5,20 @@ import math
 import numpy as np
 import pytest
 
-from harness.geometry import (Camera, distort, look_at, project, robust_similarity, rotation_angle_deg,
-                              rotation_z, umeyama, undistort)
+from harness.geometry import (
+    Camera,
+    distort,
+    look_at,
+    project,
+    robust_similarity,
+    rotation_angle_deg,
+    rotation_z,
+    umeyama,
+    undistort,
+)
 from harness.metrics import fit_plane, intersect_planes, mean_abs, percent_error, scaled_percent_errors
+from harness.pipeline.sfm_stats import match_percentages, summarise_pairs, track_length_histogram
 from harness.subjects.cuboid import cuboid_lengths
-from harness.stats import match_percentages, summarise_pairs, track_length_histogram
 
 
 def test_percent_error_eq6():

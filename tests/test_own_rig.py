@@ -73,10 +73,11 @@ def test_every_cell_measures_its_bars_and_the_corners_against_truth(rig):
 
 
 def test_the_exact_model_reads_the_bars_from_the_rendered_images(rig):
-    from harness.measure import Truth
     import pycolmap
 
-    from harness.targets import measure_targets, parse_targets
+    from harness.pipeline.measure import Truth
+    from harness.targets.spec import parse_targets
+    from harness.targets.triangulate import measure_targets
 
     root, t = rig
     capture = root / "cache" / "captures" / t.capture_key.iloc[0]
@@ -87,7 +88,7 @@ def test_the_exact_model_reads_the_bars_from_the_rendered_images(rig):
     assert row["targets_corner_error_mm"] < 0.3 and row["bars_mean_abs_pct_error"] < 0.3, row
     assert len(detail["corners"]) == 16 and all(len(c["views"]) >= 2 for c in detail["corners"])
     # The markers were detected once, with the capture, and are read back, not detected again.
-    from harness.targets import DETECTIONS_FILE, capture_detections, detections
+    from harness.targets.detect import DETECTIONS_FILE, capture_detections, detections
 
     assert (capture / DETECTIONS_FILE).is_file()
     names = sorted(truth.views)[:3]
@@ -154,8 +155,8 @@ def test_a_marker_image_is_read_back_from_the_rendered_views(rig):
     drawn the right way round, at the right place)."""
     import cv2
 
-    from harness.measure import Truth
-    from harness.targets import detect_markers
+    from harness.pipeline.measure import Truth
+    from harness.targets.detect import detect_markers
 
     root, t = rig
     capture = root / "cache" / "captures" / t.capture_key.iloc[0]

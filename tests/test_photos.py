@@ -7,14 +7,13 @@ import cv2
 import numpy as np
 import pytest
 import yaml
+from conftest import snapshot
 
 from harness.cli import main
-from harness.config import parse_sweep
 from harness.errors import ConfigError
 from harness.subjects.cuboid import CuboidOptions
 from harness.subjects.photos import exif_focal_px, photo_files, scan, select
-
-from conftest import snapshot
+from harness.sweep.parser import parse_sweep
 
 TARGETS = {"dictionary": "DICT_APRILTAG_36h11",
            "markers": [{"id": 0, "size_mm": 10}, {"id": 1, "size_mm": 10}, {"id": 2, "size_mm": 10}],
@@ -148,7 +147,7 @@ def test_exif_focal_length_becomes_pixels(tmp_path):
 
 
 def test_the_camera_prior_string_per_model():
-    from harness.reconstruct import camera_params
+    from harness.pipeline.reconstruct import camera_params
 
     assert camera_params("SIMPLE_RADIAL", 400, 300, 512.5) == "512.5,200,150,0"
     assert camera_params("OPENCV", 400, 300, 512.5) == "512.5,512.5,200,150,0,0,0,0"

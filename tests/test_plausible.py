@@ -9,8 +9,8 @@ import shutil
 
 import pytest
 
-from harness.capture import make_capture
 from harness.cli import main
+from harness.render.capture import make_capture
 from harness.subjects.cuboid import CuboidOptions
 
 

@@ -2,7 +2,7 @@ import cv2
 import numpy as np
 import pytest
 
-from harness.preprocess import OPS, clahe, convolution, gaussian_blur, high_pass, resize
+from harness.pipeline.preprocess import OPS, clahe, convolution, gaussian_blur, high_pass, resize
 
 DTYPES = [np.uint8, np.uint16, np.float32, np.float64]
 

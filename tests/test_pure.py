@@ -8,11 +8,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from harness.capture import SENSOR_ONLY, capture_key, render_key, sensor, srgb_encode, view_angles
 from harness.options import CaptureOptions, PreprocessStep, stable_hash
+from harness.pipeline.preprocess import describe_steps
+from harness.pipeline.reconstruct import all_pairs, ring_pairs
+from harness.render.capture import SENSOR_ONLY, capture_key, render_key, view_angles
+from harness.render.sensor import sensor, srgb_encode
 from harness.subjects.cuboid import CuboidOptions
-from harness.preprocess import describe_steps
-from harness.reconstruct import all_pairs, ring_pairs
 
 
 def test_ring_pairs_wrap_around_the_turntable():

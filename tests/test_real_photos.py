@@ -14,9 +14,10 @@ import pytest
 import yaml
 
 from harness.cli import main
-from harness.config import ConfigError, parse_sweep
-from harness.subjects.photos import PhotosOptions, TruthSource, choose, read_angles
-from harness.truth import read_truth
+from harness.errors import ConfigError
+from harness.subjects.photos import PhotosOptions, choose, read_angles
+from harness.sweep.parser import parse_sweep
+from harness.truth.cameras import read_truth
 
 ROOT = Path(__file__).resolve().parents[1]
 DINO = ROOT / "scenes" / "photos" / "dinoSparseRing"
@@ -204,8 +205,8 @@ def test_a_rendered_capture_exported_as_photographs_sweeps_to_the_rendered_cells
     """Rehearsal: render --photos writes the images, the true cameras and the scan; swept as a
     lab's calibrated set (the same matcher and order) it gives the rendered cell's model, so the
     pose errors against the exported truth are the rendered cell's."""
-    from harness.capture import photo_sources
-    from harness.truth import measure_poses
+    from harness.render.capture import photo_sources
+    from harness.truth.accuracy import measure_poses
 
     sweep = tmp_path / "r.yaml"
     sweep.write_text("name: r\nscene: {type: cuboid, size_mm: [60, 40, 30]}\n"

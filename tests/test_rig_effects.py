@@ -10,16 +10,16 @@ import pycolmap
 import pytest
 import yaml
 
-from harness.capture import make_capture, render_key
-from harness.config import load_sweep, parse_sweep
 from harness.errors import ConfigError
 from harness.geometry import Camera, distort, project, undistort
-from harness.measure import Truth, measure_reconstruction
 from harness.options import CaptureOptions, config_hash
-from harness.rig import Renderer, plastic, softboxes
+from harness.pipeline.measure import Truth, measure_reconstruction
+from harness.render.capture import make_capture, render_key
+from harness.render.rig import Renderer, plastic, softboxes
 from harness.subjects import subject_for
 from harness.subjects.cuboid import CuboidOptions
 from harness.subjects.textures import printed, printed_normals
+from harness.sweep.parser import load_sweep, parse_sweep
 
 TINY = CaptureOptions(resolution=(96, 72), spp=4, noise=0.0, full_well=0.0)
 
@@ -46,7 +46,7 @@ def test_the_field_of_view_and_aperture_follow_from_the_optics():
     assert c.aperture_radius_mm == pytest.approx(0.75)  # 12 mm / f/8 = 1.5 mm pupil
     assert CaptureOptions(fov_deg=40.0).fov_x_deg == 40.0 and CaptureOptions(aperture_mm=2.0).aperture_radius_mm == 2.0
     # The focal length in pixels is the sensor's: f_px = f_mm x width_px / sensor_width_mm.
-    from harness.rig import intrinsics
+    from harness.render.rig import intrinsics
 
     cam = intrinsics(dataclasses.replace(c, resolution=(2048, 1536)))
     assert cam.f == pytest.approx(12.0 * 2048 / 7.07)

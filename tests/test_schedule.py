@@ -13,11 +13,11 @@ import time
 import pandas as pd
 import pytest
 
-from harness.cache import lock
 from harness.cli import main
-from harness.config import load_sweep
-from harness.layout import Layout
-from harness.schedule import Options, SweepBusy, run_sweep
+from harness.engine.schedule import Options, SweepBusy, run_sweep
+from harness.store.cache import lock
+from harness.store.layout import Layout
+from harness.sweep.parser import load_sweep
 
 pytestmark = pytest.mark.slow
 
@@ -200,7 +200,7 @@ def test_cache_info_and_clear(reference, tmp_path, capsys):
     assert main(["cache", "info", "--cache", str(layout.cache)]) == 0
     text = capsys.readouterr().out
     assert "features" in text and "matches" in text and "renders" in text
-    from harness.layout import claim
+    from harness.store.layout import claim
 
     scratch = claim(tmp_path / "c", "cache")
     (scratch / "features" / "ab").mkdir(parents=True)

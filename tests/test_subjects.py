@@ -13,12 +13,13 @@ import pycolmap
 import pytest
 
 from harness.cli import main
-from harness.config import find_preset
-from harness.config import ConfigError, load_sweep, parse_sweep
+from harness.errors import ConfigError
 from harness.subjects import SubjectError, get_subject, subject_for
 from harness.subjects.base import Subject, class_problems
 from harness.subjects.cuboid import Cuboid
 from harness.subjects.dragonfly import Dragonfly
+from harness.sweep.parser import load_sweep, parse_sweep
+from harness.sweep.presets import find_preset
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -130,8 +131,8 @@ def test_the_reference_must_be_one_of_the_subjects_lengths():
 
 
 def test_a_dragonfly_sweep_no_longer_carries_cuboid_options_into_its_render_key():
-    from harness.capture import render_key
     from harness.options import CaptureOptions
+    from harness.render.capture import render_key
 
     a = parse_sweep({"name": "s", "scene": {"type": "dragonfly"}}).cells[0].config.scene
     assert not hasattr(a, "size_mm") and not hasattr(a, "albedo")
@@ -235,9 +236,9 @@ def test_the_lab_subject_validates_its_own_options(lab_module):
 def test_the_lab_subjects_ground_truth_measures_zero_and_a_moved_step_exactly(lab_module, cache_layout):
     """Known answers through the generic label pass: the exact model reads 0 %; the step's
     points moved up by 0.3 mm read the hand-worked errors."""
-    from harness.capture import make_capture
-    from harness.measure import Truth, label_points, measure_reconstruction
     from harness.options import CaptureOptions
+    from harness.pipeline.measure import Truth, label_points, measure_reconstruction
+    from harness.render.capture import make_capture
 
     scene = get_subject(lab_module).Options(type=lab_module)
     capture = CaptureOptions(angle_step=30.0, resolution=(200, 150), spp=1, noise=0.0, full_well=0.0)

@@ -8,9 +8,17 @@ import pytest
 
 from harness.errors import ConfigError
 from harness.geometry import look_at, rotation_z
-from harness.targets import (Bar, Marker, Targets, View, bar_columns, bar_lengths, detect_markers,
-                             known_bar_lengths, marker_bitmap, marker_corners, parse_targets, triangulate,
-                             triangulate_corners, true_bar_lengths, true_corners)
+from harness.targets.detect import detect_markers
+from harness.targets.markers import marker_bitmap, marker_corners, true_bar_lengths, true_corners
+from harness.targets.spec import Bar, Marker, Targets, parse_targets
+from harness.targets.triangulate import (
+    View,
+    bar_columns,
+    bar_lengths,
+    known_bar_lengths,
+    triangulate,
+    triangulate_corners,
+)
 
 RING = {
     "dictionary": "DICT_APRILTAG_36h11",
@@ -31,7 +39,7 @@ def test_a_valid_file_parses_and_reads_back_the_same():
 
 
 def test_yaml_reads_a_bare_on_key_as_true_and_the_parser_takes_it_as_on():
-    from harness.config import load_yaml
+    from harness.userfiles import load_yaml
 
     doc = load_yaml("dictionary: DICT_4X4_50\nmarkers:\n - {id: 0, size_mm: 8, on: turntable, at_mm: [40, 0]}\n"
                     " - {id: 1, size_mm: 8, on: turntable, at_mm: [-40, 0]}\n"
@@ -70,7 +78,7 @@ def test_a_bad_file_names_the_key_path(change, fragment):
 
 
 def test_corners_of_a_turned_marker_on_the_disc_by_hand():
-    from harness.targets import LIFT_MM
+    from harness.targets.spec import LIFT_MM
 
     m = Marker(0, 10.0, "turntable", (30.0, 0.0), 90.0)
     c = marker_corners(m, {})
@@ -108,7 +116,7 @@ def test_edge_lines_find_the_corners_of_a_foreshortened_marker_better_than_corne
     camera's pixels average a scene: the edge-line corners are within 0.1 px of the truth."""
     import cv2
 
-    from harness.targets import refine_corners
+    from harness.targets.detect import refine_corners
 
     k, px = 8, 10
     bitmap = marker_bitmap("DICT_APRILTAG_36h11", 3, px)  # 100 x 100 with the quiet zone
@@ -252,7 +260,7 @@ def test_an_unreferenced_reference_bar_makes_every_error_nan():
 
 
 def test_the_sheet_is_at_true_scale(tmp_path):
-    from harness.targetsheet import print_sheet, sheet_scale_check
+    from harness.targets.sheet import print_sheet, sheet_scale_check
 
     targets = parse_targets(RING)
     pages = print_sheet(targets, tmp_path / "sheet.png", "ring", dpi=300)
@@ -287,8 +295,8 @@ def test_targets_commands_check_and_refuse(tmp_path, capsys):
 def test_a_marker_printed_on_a_face_renders_where_its_truth_says():
     from harness.geometry import project
     from harness.options import CaptureOptions
-    from harness.rig import Renderer, camera_pose, intrinsics
-    from harness.capture import sensor
+    from harness.render.rig import Renderer, camera_pose, intrinsics
+    from harness.render.sensor import sensor
     from harness.subjects.cuboid import Cuboid
 
     targets = parse_targets({"dictionary": "DICT_APRILTAG_36h11",
@@ -325,7 +333,7 @@ def test_triangulation_is_the_same_on_every_run_and_keeps_the_agreeing_views():
     _sys.path.insert(0, str(_Path(__file__).resolve().parents[1] / "benchmarks"))
     from triangulation import observations, ring
 
-    from harness.targets import triangulate
+    from harness.targets.triangulate import triangulate
 
     views = ring(12)
     X = np.array([5.0, 3.0, 10.0])

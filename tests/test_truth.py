@@ -9,9 +9,24 @@ import pytest
 
 from harness.errors import ConfigError
 from harness.geometry import look_at
-from harness.truth import (TruthCameras, align_centres, baseline_pairs, baseline_pct_errors, import_middlebury,
-                           measure_poses, pose_auc, pose_errors, read_middlebury, read_truth, relative_pose_errors,
-                           ring_centre, scaled_camera, write_truth_model)
+from harness.truth.accuracy import (
+    align_centres,
+    baseline_pairs,
+    baseline_pct_errors,
+    measure_poses,
+    pose_auc,
+    pose_errors,
+    relative_pose_errors,
+    ring_centre,
+)
+from harness.truth.cameras import (
+    TruthCameras,
+    import_middlebury,
+    read_middlebury,
+    read_truth,
+    scaled_camera,
+    write_truth_model,
+)
 
 
 def ring(n=8, radius=0.5, height=0.2):
@@ -231,7 +246,7 @@ def test_a_true_camera_scales_with_resized_photographs():
 
 def test_cloud_accuracy_and_completeness_hand_worked():
     from harness.geometry import Similarity
-    from harness.truth import cloud_accuracy, cloud_completeness, measure_cloud
+    from harness.truth.accuracy import cloud_accuracy, cloud_completeness, measure_cloud
 
     scan = np.array([[0.0, 0, 0], [10, 0, 0], [20, 0, 0], [30, 0, 0]])
     # Points 0.5, 1.5 and 3 mm off the scan: median accuracy 1.5.

@@ -9,12 +9,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from harness.analysis import load_results, read_grid
+from harness.analysis.load import load_results, read_grid
 from harness.cli import main
-from harness.config import Axis, Grid, parse_sweep
-from harness.integrity import write_manifest
+from harness.store.integrity import write_manifest
 from harness.subjects import SubjectError, builtin_only, get_subject, recorded_subject
 from harness.subjects.cuboid import Cuboid
+from harness.sweep.grid import Axis, Grid
+from harness.sweep.parser import parse_sweep
 from tests.conftest import snapshot
 
 PLANTED = '''

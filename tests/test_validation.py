@@ -2,10 +2,10 @@
 work, with exit 2, the key path and what is accepted; nothing is written."""
 
 import pytest
-
 from conftest import snapshot
+
 from harness.cli import main
-from harness.config import load_sweep
+from harness.sweep.parser import load_sweep
 
 BASE = "name: s\nscene: {type: cuboid}\n"
 

@@ -5,7 +5,7 @@ For each candidate setting, the first ``n_first`` images (default 3) in turntabl
 preprocessed, SIFT features are extracted and consecutive pairs matched and geometrically
 verified with the same pycolmap options a sweep uses, so the figures equal a sweep cell's
 ``first3_*`` columns for the same images. The recommendation is
-:func:`harness.analysis.compromise` over the candidates in sweep order.
+:func:`harness.analysis.rules.compromise` over the candidates in sweep order.
 
 The overlap check follows the paper's capture app (Appendix B), which counted ratio-test
 matches between the last photo taken and the live view, and prompted for the next photo when
@@ -18,8 +18,8 @@ prompted (ratio <= 50 %) and beyond which it would have been too late (< 30 %).
 from __future__ import annotations
 
 import dataclasses
-
 import json
+import logging
 import math
 import os
 import shutil
@@ -30,16 +30,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import logger
-from .analysis import compromise, highest_inliers, value_label
-from .config import ConfigError, Sweep
-from .options import PreprocessStep, ReconstructionOptions
-from .layout import atomic_write_text, view_name, write_csv
-from .reconstruct import extract, match_pairs, redirect_native_stderr
-from .preprocess import describe_steps
-from .stats import database_counts, summarise_pairs
+from harness.analysis.load import value_label
+from harness.analysis.rules import compromise, highest_inliers
+from harness.errors import ConfigError
+from harness.options import PreprocessStep, ReconstructionOptions
+from harness.pipeline.preprocess import describe_steps
+from harness.pipeline.reconstruct import extract, match_pairs, redirect_native_stderr
+from harness.pipeline.sfm_stats import database_counts, summarise_pairs
+from harness.store.layout import atomic_write_text, view_name, write_csv
+from harness.subjects.photos import IMAGE_SUFFIXES  # noqa: E402 - one list of photograph suffixes
+from harness.sweep.grid import Sweep
 
-from .subjects.photos import IMAGE_SUFFIXES  # noqa: E402 - one list of photograph suffixes
+logger = logging.getLogger(__name__)
 #: The app prompted for a new photo when matches fell between these fractions of its reference.
 PROMPT_BAND = (0.30, 0.50)
 
@@ -77,7 +79,7 @@ DEFAULT_SETTINGS = {"name": "clahe", "scene": {"type": "cuboid"},
 
 def default_sweep() -> Sweep:
     """The shipped CLAHE grid as a sweep, for candidates when no sweep file is given."""
-    from .config import parse_sweep
+    from harness.sweep.parser import parse_sweep
 
     return parse_sweep(DEFAULT_SETTINGS, source="the shipped CLAHE grid")
 
@@ -119,7 +121,7 @@ def check_images(files: list[Path], at_least: int = 2) -> None:
 
 
 def _prepare(images: list[Path], steps, folder: Path) -> list[str]:
-    from .preprocess import preprocess_file
+    from harness.pipeline.preprocess import preprocess_file
 
     shutil.rmtree(folder, ignore_errors=True)
     folder.mkdir(parents=True)
@@ -213,7 +215,7 @@ def advise(images: list[Path], cands: list[Candidate], options: ReconstructionOp
     if not cands:
         raise ConfigError(["no candidate settings"])
     check_images(images[:max(n_first, overlap_views + 1)])
-    from .layout import claim
+    from harness.store.layout import claim
 
     threads = threads or os.cpu_count() or 1
     options = dataclasses.replace(options, num_threads=threads)
@@ -273,7 +275,7 @@ def _write(advice: Advice, out: Path, angle_step) -> list[Path]:
 
 
 def plot_advice(advice: Advice, stem: Path) -> list[Path]:
-    from .plot import COLUMN_WIDTH_IN, PANEL_HEIGHT_IN, _style
+    from harness.analysis.plot import COLUMN_WIDTH_IN, PANEL_HEIGHT_IN, _style
 
     plt = _style()
     t = advice.table

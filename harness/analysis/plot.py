@@ -21,8 +21,20 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import BARS, EARLY, ERROR, AxisInfo, Results, bar_columns, error_columns, groups, summarise, value_key, value_label
-from .layout import figure_name
+from harness.analysis.findings import BARS
+from harness.analysis.load import (
+    EARLY,
+    ERROR,
+    AxisInfo,
+    Results,
+    bar_columns,
+    error_columns,
+    groups,
+    summarise,
+    value_key,
+    value_label,
+)
+from harness.store.layout import figure_name
 
 COLUMN_WIDTH_IN = 3.5  # one column of a two-column paper
 PANEL_HEIGHT_IN = 2.6
@@ -207,7 +219,7 @@ def plot_heatmap(results: Results, a: AxisInfo, b: AxisInfo, out_dir: Path) -> l
 
 def plot_results(results: Results, out_dir: Path) -> list[Path]:
     """Every figure of a results folder into ``out_dir``; returns the files written."""
-    from .layout import claim
+    from harness.store.layout import claim
 
     out_dir = claim(Path(out_dir), "figures")
     written = []

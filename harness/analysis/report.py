@@ -1,5 +1,5 @@
 """``harness analyze``: a results folder's report (``report.md``, figures embedded) and
-``summary.json``, from :mod:`harness.analysis`'s findings and :mod:`harness.plot`'s figures.
+``summary.json``, from :mod:`harness.analysis.load`'s findings and :mod:`harness.analysis.plot`'s figures.
 
 Kept apart from both so that imports run one way: analysis (pure rules) <- plot (figures)
 <- report (files).
@@ -12,21 +12,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .analysis import (
-    BARS,
-    ERROR,
-    SUBJECT_AXIS,
-    _jsonable,
-    correlations,
-    findings,
-    flat_line,
-    load_results,
-    pooled_agreement,
-    value_label,
-)
-from .config import KEY_PATH
-from .layout import atomic_write_text, claim, figure_name
-from .plot import plot_results
+from harness.analysis.findings import BARS, SUBJECT_AXIS, _jsonable, correlations, findings, pooled_agreement
+from harness.analysis.load import ERROR, load_results, value_label
+from harness.analysis.plot import plot_results
+from harness.analysis.rules import flat_line
+from harness.store.layout import atomic_write_text, claim, figure_name
+from harness.sweep.grid import KEY_PATH
 
 
 def _fmt(v, sd=math.nan, digits=2) -> str:

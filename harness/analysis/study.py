@@ -16,13 +16,16 @@ from pathlib import Path
 
 import pandas as pd
 
-from .advise import advise, candidates, list_images
-from .analysis import ERROR, _jsonable, findings, load_results, lowest_error, value_label
-from .capture import make_capture
-from .config import ConfigError, Sweep
-from .layout import Layout, atomic_write_text
-from .report import analyze
-from .schedule import Options, run_sweep
+from harness.analysis.advise import advise, candidates, list_images
+from harness.analysis.findings import _jsonable, findings
+from harness.analysis.load import ERROR, load_results
+from harness.analysis.report import analyze
+from harness.analysis.rules import lowest_error
+from harness.engine.schedule import Options, run_sweep
+from harness.errors import ConfigError
+from harness.render.capture import make_capture
+from harness.store.layout import Layout, atomic_write_text
+from harness.sweep.grid import Sweep
 
 
 @dataclass(frozen=True)
@@ -101,7 +104,8 @@ def main(sweep: Sweep, layout: Layout, opts: Options | None = None) -> StudyResu
 
 
 def _markdown(d: dict, finding, analysis_report: Path) -> str:
-    from .report import _label as lab, code_text
+    from harness.analysis.report import _label as lab
+    from harness.analysis.report import code_text
 
     lines = [f"# Agreement study: {code_text(d['sweep'], False)}, axis {code_text(d['axis'], False)}", "",
              f"Lowest mean |%E| over {d['n_seeds']} seeds: **{lab(d['lowest_mean_error_value'])}** "

@@ -125,7 +125,7 @@ class LiveView:
         try:
             self.server = ThreadingHTTPServer(("127.0.0.1", port), Handler)
         except OSError as exc:
-            from .errors import ConfigError
+            from harness.errors import ConfigError
 
             raise ConfigError([f"--serve {port}: cannot serve on 127.0.0.1:{port} ({exc.strerror}); "
                                f"pick another port, or 0 for any free one"]) from None

@@ -12,13 +12,14 @@ complete and the assistant stops.
 
 Every frame is also checked for poor conditions, each a pure function below with its
 threshold: motion blur, clipped highlights and shadows, a drop in exposure, uneven illumination
-and a shallow depth of field. Once two keyframes exist the advisor (:mod:`harness.advise`) picks
+and a shallow depth of field. Once two keyframes exist the advisor (:mod:`harness.analysis.advise`) picks
 the preprocessing on them.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from collections import deque
@@ -29,37 +30,33 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from . import logger
-from .advise import PROMPT_BAND
-from .errors import ConfigError
-from .layout import atomic_write_text, write_csv
+from harness.analysis.advise import PROMPT_BAND
+from harness.assistant.indicators import (
+    BLUR_FRACTION,
+    DARK_FRACTION,
+    DOF_LIMIT,
+    LIVE_WIDTH,
+    OVER_FRACTION,
+    UNDER_FRACTION,
+    UNEVEN_LIMIT,
+    Matcher,
+    blur_score,
+    clipped_fractions,
+    geometric_inliers,
+    illumination_unevenness,
+    sharp_fraction,
+    subject_tiles,
+)
+from harness.errors import ConfigError
+from harness.store.layout import atomic_write_text, write_csv
+
+logger = logging.getLogger(__name__)
 
 #: Default fraction of the post-keyframe match count at which the next photograph is taken:
 #: the middle of the paper's band (seed 001, Appendix B: 30-50 %).
 DEFAULT_THRESHOLD = round(sum(PROMPT_BAND) / 2, 2)
 THRESHOLD_SOURCE = "the middle of the paper's 30-50 % band (seed 001, Appendix B)"
-#: Matching runs on a copy at most this wide (the paper's app matched a live preview).
-LIVE_WIDTH = 640
-MAX_FEATURES = 2000
-#: Lowe's ratio test at COLMAP's SiftMatchingOptions.max_ratio default.
-RATIO_TEST = 0.8
-
-#: Blurred: variance of the Laplacian under this fraction of the running median of recent frames.
-BLUR_FRACTION = 0.6
 HISTORY = 15
-#: Over-exposed: more than OVER_FRACTION of pixels at or above OVER_LEVEL (of 255); under-exposed:
-#: more than UNDER_FRACTION at or below UNDER_LEVEL, or a mean luminance under DARK_FRACTION of the
-#: running median's (the exposure dropped).
-OVER_LEVEL, OVER_FRACTION = 250, 0.02
-UNDER_LEVEL, UNDER_FRACTION = 5, 0.02
-DARK_FRACTION = 0.7
-#: Uneven illumination: the subject region's tile means spread (10th to 90th percentile) by more
-#: than this fraction of their median.
-UNEVEN_LIMIT = 1.0
-#: Shallow depth of field: under this fraction of the subject's tiles sharp (a tile is sharp when
-#: its high-frequency share is at least SHARP_RELATIVE of the sharpest tiles').
-DOF_LIMIT = 0.5
-SHARP_RELATIVE = 0.35
 #: The revolution is complete when the first keyframe, after its matches fell under
 #: AWAY_FRACTION of its reference, matches again at the threshold, with at least
 #: RETURN_INLIERS fundamental-matrix inliers.
@@ -67,104 +64,6 @@ AWAY_FRACTION = 0.05
 RETURN_INLIERS = 30
 #: Keyframes before the revolution test starts.
 MIN_KEYFRAMES = 4
-
-
-# --------------------------------------------------------------------------------------------
-# Poor-condition indicators: pure functions of a grayscale uint8 image
-
-
-def blur_score(gray: np.ndarray) -> float:
-    """Variance of the Laplacian over the image's variance: high for sharp detail, low after
-    motion blur or defocus, and unchanged by exposure (both scale with the gain squared). 0 for
-    a flat image."""
-    g = gray.astype(np.float64)
-    var = g.var()
-    return float(cv2.Laplacian(g, cv2.CV_64F).var() / var) if var > 0 else 0.0
-
-
-def clipped_fractions(gray: np.ndarray) -> tuple[float, float]:
-    """Fractions of pixels clipped to white (>= OVER_LEVEL) and to black (<= UNDER_LEVEL)."""
-    n = gray.size
-    return float((gray >= OVER_LEVEL).sum() / n), float((gray <= UNDER_LEVEL).sum() / n)
-
-
-def _tiles(gray: np.ndarray, grid: int) -> list[np.ndarray]:
-    h, w = gray.shape
-    ys, xs = np.linspace(0, h, grid + 1).astype(int), np.linspace(0, w, grid + 1).astype(int)
-    return [gray[ys[i]:ys[i + 1], xs[j]:xs[j + 1]] for i in range(grid) for j in range(grid)]
-
-
-def subject_tiles(gray: np.ndarray, grid: int = 8) -> np.ndarray:
-    """Which tiles of a ``grid`` x ``grid`` split show the subject: those with texture (a standard
-    deviation of at least 4 grey levels and a fifth of the 90th percentile tile's, so a defocused
-    part still counts), not the plain backdrop."""
-    stds = np.array([t.astype(np.float64).std() for t in _tiles(gray, grid)])
-    return stds >= max(4.0, 0.2 * np.percentile(stds, 90))
-
-
-def illumination_unevenness(gray: np.ndarray, grid: int = 8, subject: np.ndarray | None = None) -> float:
-    """Spread of the subject tiles' mean luminance: (90th - 10th percentile) / median. 0 for an
-    evenly lit subject; NaN when no tile shows one. ``subject``: :func:`subject_tiles`, if known."""
-    sel = subject_tiles(gray, grid) if subject is None else subject
-    means = np.array([t.astype(np.float64).mean() for t in _tiles(gray, grid)])[sel]
-    if len(means) < 2 or np.median(means) <= 0:
-        return math.nan
-    p10, p50, p90 = np.percentile(means, [10, 50, 90])
-    return float((p90 - p10) / p50)
-
-
-def sharp_fraction(gray: np.ndarray, grid: int = 8, subject: np.ndarray | None = None) -> float:
-    """Fraction of the subject's tiles that are sharp: a tile's :func:`blur_score` (its
-    high-frequency share) at least SHARP_RELATIVE of the 90th percentile's. Near 1 when the whole
-    subject is in focus; NaN when no tile shows a subject. ``subject``: as for the unevenness."""
-    sel = subject_tiles(gray, grid) if subject is None else subject
-    if sel.sum() < 2:
-        return math.nan
-    share = np.array([blur_score(t) for t, s in zip(_tiles(gray, grid), sel) if s])
-    return float((share >= SHARP_RELATIVE * np.percentile(share, 90)).mean())
-
-
-# --------------------------------------------------------------------------------------------
-# Matching
-
-
-class Matcher:
-    """SIFT features and ratio-test matches with a mutual check, on a live-size copy."""
-
-    def __init__(self, max_features: int = MAX_FEATURES):
-        self.sift = cv2.SIFT_create(nfeatures=max_features)
-        self.bf = cv2.BFMatcher(cv2.NORM_L2)
-
-    def features(self, gray: np.ndarray):
-        kp, desc = self.sift.detectAndCompute(gray, None)
-        pts = np.array([k.pt for k in kp], np.float32).reshape(-1, 2)
-        return pts, desc
-
-    def match(self, a, b) -> np.ndarray:
-        """``(N, 2)`` indices of mutual ratio-test matches between feature sets ``a`` and ``b``:
-        each of ``a``'s descriptors to its two nearest in ``b`` (exact, L2), kept when the nearest
-        passes the ratio test and, matched back, is nearest to that same descriptor of ``a``."""
-        (_, da), (_, db) = a, b
-        if da is None or db is None or len(da) < 2 or len(db) < 2:
-            return np.zeros((0, 2), int)
-        ab = self.bf.knnMatch(da, db, k=2)
-        cand = np.array([(m[0].queryIdx, m[0].trainIdx) for m in ab
-                         if len(m) == 2 and m[0].distance < RATIO_TEST * m[1].distance], int).reshape(-1, 2)
-        if not len(cand):
-            return cand
-        # The mutual check needs the way back only for the candidates' targets, not all of b.
-        targets = np.unique(cand[:, 1])
-        back = self.bf.match(db[targets], da)
-        nearest = dict(zip(targets.tolist(), (m.trainIdx for m in back)))
-        return cand[[nearest[t] == q for q, t in cand]]
-
-def geometric_inliers(a, b, matches: np.ndarray) -> int:
-    """Fundamental-matrix RANSAC inliers (1 px) among ``matches``."""
-    if len(matches) < 8:
-        return 0
-    pa, pb = a[0][matches[:, 0]], b[0][matches[:, 1]]
-    _, mask = cv2.findFundamentalMat(pa, pb, cv2.FM_RANSAC, 1.0, 0.999)
-    return int(mask.sum()) if mask is not None else 0
 
 
 # --------------------------------------------------------------------------------------------
@@ -234,7 +133,7 @@ class Source:
         self.files: list[Path] = []
         self.cap = None
         if self.kind == "folder":
-            from .advise import list_images
+            from harness.analysis.advise import list_images
 
             self.files = list_images(Path(spec))
             check_frames(self.files)
@@ -461,7 +360,7 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
 
     import pandas as pd
 
-    from .layout import claim
+    from harness.store.layout import claim
 
     if not 0 < opts.threshold < 1:
         raise ConfigError([f"--threshold {opts.threshold:g}: expected a fraction in (0, 1)"])
@@ -470,8 +369,8 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
             raise ConfigError([f"{flag} {value:g}: expected a number > 0"])
     if opts.linger is not None and not (math.isfinite(opts.linger) and opts.linger >= 0):
         raise ConfigError([f"--linger {opts.linger:g}: expected seconds >= 0"])
-    from .advise import default_sweep
-    from .config import load_sweep
+    from harness.analysis.advise import default_sweep
+    from harness.sweep.parser import load_sweep
 
     # The advisor's candidates are read now, so a bad file is refused before anything is captured.
     candidate_sweep = load_sweep(opts.candidates) if opts.candidates else default_sweep()
@@ -489,7 +388,7 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
     try:
         claim(Path(out), "capture", create=False)  # every check before any folder is made
         if opts.serve is not None:  # a port in use is refused before --out exists
-            from .liveview import LiveView
+            from harness.assistant.liveview import LiveView
 
             view = LiveView(opts.serve, opts.threshold)
     except BaseException:
@@ -596,7 +495,7 @@ def _num(x):
 
 
 def _write_keyframe(folder: Path, k: int, seen: Seen) -> None:
-    from .integrity import write_image
+    from harness.store.integrity import write_image
 
     write_image(folder / f"key_{k:03d}_frame_{seen.row['frame']:06d}.png", seen.image)
     seen.image = None
@@ -604,7 +503,7 @@ def _write_keyframe(folder: Path, k: int, seen: Seen) -> None:
 
 def _advise(out: Path, keys_dir: Path, sweep) -> dict | None:
     """The advisor's pick on the first two keyframes (the shipped CLAHE grid unless --candidates)."""
-    from .advise import advise, candidates
+    from harness.analysis.advise import advise, candidates
 
     images = sorted(keys_dir.glob("key_*.png"))[:2]
     try:
@@ -619,7 +518,7 @@ def _advise(out: Path, keys_dir: Path, sweep) -> dict | None:
 
 
 def _apply(src: Path, dst: Path, steps) -> None:
-    from .preprocess import preprocess_file
+    from harness.pipeline.preprocess import preprocess_file
 
     dst.mkdir(exist_ok=True)
     for p in sorted(src.glob("key_*.png")):
@@ -628,7 +527,7 @@ def _apply(src: Path, dst: Path, steps) -> None:
 
 def contact_sheet(files: list[Path], path: Path, width: int = 200, columns: int = 6) -> None:
     """A grid of thumbnails of ``files`` labelled with their names."""
-    from .integrity import write_image
+    from harness.store.integrity import write_image
 
     thumbs = []
     for f in files:

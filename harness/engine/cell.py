@@ -16,6 +16,7 @@ exists for the same configuration hash is not run again, so an interrupted sweep
 from __future__ import annotations
 
 import json
+import logging
 import math
 import platform
 import time
@@ -24,20 +25,35 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from . import __version__, logger
-from .capture import CaptureResult, camera_prior, camera_prior_note, capture_key, make_capture, preprocess_key
-from .config import Cell
-from .options import config_hash
-from .errors import CacheCorrupt, EnvironmentFault, is_environment_error
-from .layout import PROVENANCE_FILE, Layout, atomic_write_text
-from .measure import Truth, measure_with_targets
-from .options import CaptureOptions, DenseOptions, MeasurementOptions, PreprocessStep, ReconstructionOptions
-from .preprocess import preprocess_folder
-from .reconstruct import StageError
-from .reconstruct import main as reconstruct
-from .results import base_row, clean_row
-from .stats import database_statistics, model_statistics
-from .subjects import get_subject
+from harness._version import __version__
+from harness.engine.results import base_row, clean_row
+from harness.errors import CacheCorrupt, EnvironmentFault, is_environment_error
+from harness.options import (
+    CaptureOptions,
+    DenseOptions,
+    MeasurementOptions,
+    PreprocessStep,
+    ReconstructionOptions,
+    config_hash,
+)
+from harness.pipeline.measure import Truth, measure_with_targets
+from harness.pipeline.preprocess import preprocess_folder
+from harness.pipeline.reconstruct import StageError
+from harness.pipeline.reconstruct import main as reconstruct
+from harness.pipeline.sfm_stats import database_statistics, model_statistics
+from harness.render.capture import (
+    CaptureResult,
+    camera_prior,
+    camera_prior_note,
+    capture_key,
+    make_capture,
+    preprocess_key,
+)
+from harness.store.layout import PROVENANCE_FILE, Layout, atomic_write_text
+from harness.subjects import get_subject
+from harness.sweep.grid import Cell
+
+logger = logging.getLogger(__name__)
 
 #: Keys a record must have to be taken as a cell's finished outcome.
 RECORD_KEYS = ("cell_id", "config_hash", "seed", "status", "failure_stage", "failure_reason")
@@ -51,8 +67,8 @@ def _versions() -> dict:
     import numpy
     import pycolmap
 
-    from .machine import provenance
-    from .variant import choose_variant
+    from harness.machine import provenance
+    from harness.render.variant import choose_variant
 
     return {"harness_version": __version__, "pycolmap_version": pycolmap.__version__,
             "mitsuba_version": mitsuba.__version__, "mitsuba_variant": choose_variant(),
@@ -70,13 +86,13 @@ class CellState:
 
     cell: Cell
     layout: Layout
-    cache: Any  # a harness.cache.StageCache, or None to recompute features and matches
+    cache: Any  # a harness.store.cache.StageCache, or None to recompute features and matches
     row: dict
     capture: CaptureResult | None = None
     preprocessed: Path | None = None
     model: Any = None  # the measured pycolmap.Reconstruction
     n_models: int = 0
-    dense: Any = None  # the dense cloud (harness.dense.DenseCloud) when the dense stage ran
+    dense: Any = None  # the dense cloud (harness.store.ply.DenseCloud) when the dense stage ran
 
     @property
     def folder(self) -> Path:
@@ -104,8 +120,8 @@ def preprocess_stage(state: CellState, steps: tuple[PreprocessStep, ...]) -> Non
     """The capture's images through the chain, made (or remade, when damaged) under a lock."""
     import cv2
 
-    from .cache import ensure_folder
-    from .integrity import write_manifest
+    from harness.store.cache import ensure_folder
+    from harness.store.integrity import write_manifest
 
     t0 = time.perf_counter()
     key = preprocess_key(state.cell.config)
@@ -154,11 +170,11 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
 
 
 def dense_stage(state: CellState, options: DenseOptions) -> None:
-    """Depth maps of every registered view fused into ``dense.ply`` (harness.dense), cached by
+    """Depth maps of every registered view fused into ``dense.ply`` (harness.pipeline.dense), cached by
     model, images and options; nothing when the sweep leaves the stage off."""
     if not options.enabled:
         return
-    from . import dense
+    from harness.pipeline import dense
 
     t0 = time.perf_counter()
     model_dir = Path(state.row["model_dir"])
@@ -182,8 +198,8 @@ def known_camera(state: CellState) -> tuple[str, str]:
     is shared by every view) or the true camera cannot be scaled to them."""
     import cv2
 
-    from .capture import photo_sources
-    from .truth import read_truth, scaled_camera
+    from harness.render.capture import photo_sources
+    from harness.truth.cameras import read_truth, scaled_camera
 
     scene = state.cell.config.scene
     truth = read_truth(Path(scene.truth.model), scene.truth.units)
@@ -256,7 +272,7 @@ STAGES = (
 def saved_record(cell: Cell, layout: Layout) -> dict | None:
     """The cell's record when it exists, is whole and is for the same configuration, else None
     (a damaged or foreign record is set aside with a warning and the cell runs again)."""
-    from .integrity import read_sealed_json
+    from harness.store.integrity import read_sealed_json
 
     record = layout.cell_dir(cell.cell_id) / "record.json"
     try:
@@ -281,7 +297,7 @@ def saved_record(cell: Cell, layout: Layout) -> dict | None:
 
 
 def write_record(cell: Cell, layout: Layout, row: dict) -> dict:
-    from .integrity import write_sealed_json
+    from harness.store.integrity import write_sealed_json
 
     # Key order is kept (not sorted) so a resumed sweep writes the table with the same columns.
     row = clean_row(row)
@@ -299,7 +315,7 @@ def run_cell(cell: Cell, layout: Layout, cache: bool = True) -> dict:
     never work on one cell; a cell another process finished meanwhile is returned as recorded.
     ``cache=False`` recomputes features and matches.
     """
-    from .cache import StageCache, lock
+    from harness.store.cache import StageCache, lock
 
     cell_dir = layout.cell_dir(cell.cell_id)
     cell_dir.mkdir(parents=True, exist_ok=True)
@@ -339,7 +355,7 @@ def _clean_cell_folder(cell_dir: Path) -> None:
 
 
 def _damaged(*folders: Path | None) -> list[str]:
-    from .integrity import verify_manifest
+    from harness.store.integrity import verify_manifest
 
     return [p for f in folders if f is not None for p in verify_manifest(f)]
 

@@ -11,11 +11,12 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .capture import capture_key, is_rendered, preprocess_key, render_key, view_angles
-from .config import Cell, ConfigError, Sweep
-from .options import config_hash, to_jsonable
-from .layout import Layout, atomic_write_text, write_csv
-from .preprocess import describe_steps
+from harness.errors import ConfigError
+from harness.options import config_hash, to_jsonable
+from harness.pipeline.preprocess import describe_steps
+from harness.render.capture import capture_key, is_rendered, preprocess_key, render_key, view_angles
+from harness.store.layout import Layout, atomic_write_text, write_csv
+from harness.sweep.grid import Cell, Sweep
 
 #: The table's leading columns, in order; the rest follow in the order cells produced them.
 FIRST_COLUMNS = ["cell_id", "seed", "status", "failure_stage", "failure_kind", "failure_reason", "angle_step",

@@ -10,7 +10,7 @@ Backends:
 
 * ``local`` with ``jobs=1`` and no timeout: in this process, one task after another;
 * ``local`` with ``jobs > 1`` or a ``cell_timeout``: every task in its own child process
-  (``python -m harness.worker``), at most ``jobs`` at a time. A child that overruns the timeout
+  (``python -m harness.engine.worker``), at most ``jobs`` at a time. A child that overruns the timeout
   is killed and its cell recorded as failed at stage ``timeout``; a child that dies (a native
   abort in COLMAP, the OOM killer) is recorded as failed at stage ``crash``, and the sweep
   goes on. (joblib's pools cannot do either: one lost worker aborts the whole ``Parallel``
@@ -39,11 +39,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from .capture import capture_key, is_rendered, render_key, view_angles
-from .config import ConfigError, Sweep
-from .errors import EnvironmentFault, full_disk
-from .integrity import is_complete
-from .layout import Layout, render_file
+from harness.errors import ConfigError, EnvironmentFault, full_disk
+from harness.render.capture import capture_key, is_rendered, render_key, view_angles
+from harness.store.integrity import is_complete
+from harness.store.layout import Layout, render_file
+from harness.sweep.grid import Sweep
 
 #: A cell's own timeout stage and reason, as they appear in the table.
 TIMEOUT_STAGE, CRASH_STAGE = "timeout", "crash"
@@ -63,12 +63,12 @@ class Task:
 
     @property
     def name(self) -> str:
-        from .options import stable_hash
+        from harness.options import stable_hash
 
         return f"{self.kind}-{self.index:04d}" + (f"-{stable_hash(list(self.angles), 8)}" if self.angles else "")
 
     def argv(self, layout: Layout) -> list[str]:
-        a = [sys.executable, "-m", "harness.worker", str(layout.results), str(layout.cache), self.kind,
+        a = [sys.executable, "-m", "harness.engine.worker", str(layout.results), str(layout.cache), self.kind,
              str(self.index)]
         return a + [repr(x) for x in self.angles]
 
@@ -100,8 +100,8 @@ class Outcome:
 
 def run_task(task: Task, sweep: Sweep, layout: Layout, cache: bool = True) -> dict:
     """Do one task in this process; return the cell's row (cell tasks) or a timing record."""
-    from .capture import make_capture, render_views
-    from .cell import run_cell
+    from harness.engine.cell import run_cell
+    from harness.render.capture import make_capture, render_views
 
     c = sweep.cells[task.index].config
     t0 = time.perf_counter()
@@ -169,7 +169,7 @@ class _Stopped(Exception):
 
 
 def _fault_message(log: Path) -> str:
-    from .worker import FAULT_PREFIX
+    from harness.errors import FAULT_PREFIX
 
     try:
         lines = log.read_text(errors="replace").splitlines()
@@ -185,9 +185,8 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
 
     Used by the process pool and on Dask workers (where it runs on the worker's machine).
     """
-    from .cell import failed_row, saved_record, write_record
-
-    from .variant import choose_variant
+    from harness.engine.cell import failed_row, saved_record, write_record
+    from harness.render.variant import choose_variant
 
     variant = choose_variant()  # probed once here (it may set DRJIT_LIBLLVM_PATH), not per child
     env = dict(os.environ)
@@ -218,7 +217,7 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
     seconds = time.perf_counter() - t0
     if CHILDREN.stopping.is_set() and proc.returncode != 0:
         raise _Stopped(task.name)  # killed by the interrupt: neither a crash nor a result
-    from .worker import FAULT_EXIT
+    from harness.errors import FAULT_EXIT
 
     if proc.returncode == FAULT_EXIT:
         raise EnvironmentFault(_fault_message(log))
@@ -246,7 +245,7 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
 
 def pending(sweep: Sweep, layout: Layout) -> tuple[list[int], dict[int, dict]]:
     """Cells still to run, and the saved rows of those already done."""
-    from .cell import saved_record
+    from harness.engine.cell import saved_record
 
     todo, done = [], {}
     for i, cell in enumerate(sweep.cells):
@@ -349,7 +348,7 @@ class _Runner:
 
 
 def _clear(sweep: Sweep, layout: Layout, failed_only: bool) -> None:
-    from .cell import saved_record
+    from harness.engine.cell import saved_record
 
     for cell in sweep.cells:
         record = layout.cell_dir(cell.cell_id) / "record.json"
@@ -370,10 +369,9 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
     """
     from tqdm import tqdm
 
-    from .cache import lock
-    from .results import prepare, write_table
-
-    from .layout import claim
+    from harness.engine.results import prepare, write_table
+    from harness.store.cache import lock
+    from harness.store.layout import claim
 
     opts = opts or Options(**kw)
     for folder, kind in ((layout.results, "results"), (layout.cache, "cache")):

@@ -1,6 +1,6 @@
-"""Child-process entry point of a scheduled task (see :mod:`harness.schedule`)::
+"""Child-process entry point of a scheduled task (see :mod:`harness.engine.schedule`)::
 
-    python -m harness.worker RESULTS CACHE KIND INDEX [ANGLE ...]
+    python -m harness.engine.worker RESULTS CACHE KIND INDEX [ANGLE ...]
 
 It reads the sweep saved in RESULTS, does the one task, and writes its result (a cell's
 ``record.json``, or ``logs/<task>.json`` with the seconds of a render or capture task).
@@ -13,18 +13,14 @@ import os
 import sys
 from pathlib import Path
 
-
-#: Exit status and stderr prefix of a task that hit an environment fault (EX_TEMPFAIL).
-FAULT_EXIT = 75
-FAULT_PREFIX = "harness-environment-fault: "
+from harness.errors import FAULT_EXIT, FAULT_PREFIX
 
 
 def main(argv: list[str]) -> int:
-    from .config import load_sweep
-    from .layout import Layout, atomic_write_text
-    from .schedule import Task, run_task
-
-    from .errors import is_environment_error
+    from harness.engine.schedule import Task, run_task
+    from harness.errors import is_environment_error
+    from harness.store.layout import Layout, atomic_write_text
+    from harness.sweep.parser import load_sweep
 
     results, cache, kind, index, *angles = argv
     layout = Layout(Path(results), Path(cache))

@@ -19,11 +19,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .capture import load_positions, load_truth
-from .errors import ConfigError
-from .geometry import camera_centre, robust_similarity, rotation_angle_deg
-from .layout import PROVENANCE_FILE
-from .subjects import PointTruth, Subject, SubjectError, options_from_dict, subject_for
+from harness.errors import ConfigError
+from harness.geometry import camera_centre, robust_similarity, rotation_angle_deg
+from harness.render.folder import load_positions, load_truth
+from harness.store.colmap import load_model
+from harness.store.layout import PROVENANCE_FILE
+from harness.subjects import SubjectError, options_from_dict, subject_for
+from harness.subjects.base import PointTruth, Subject
 
 # --------------------------------------------------------------------------------------------
 # Ground truth lookup
@@ -64,7 +66,7 @@ class Truth:
 
     def positions(self, name: str) -> np.ndarray:
         if name not in self._positions:
-            from .geometry import Camera
+            from harness.geometry import Camera
 
             self._positions[name] = load_positions(self.folder, name, Camera(**self.data["camera"]))
         return self._positions[name]
@@ -77,7 +79,7 @@ class Truth:
 
     def project(self, name: str, X: np.ndarray) -> np.ndarray:
         """Pixels (of the captured image) where the true camera of view ``name`` sees ``X``."""
-        from .geometry import Camera, project
+        from harness.geometry import Camera, project
 
         v = self.views[name]
         return project(Camera(**self.data["camera"]), np.array(v["R"]), np.array(v["t"]), X)[0]
@@ -317,8 +319,8 @@ def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, ref
     as its ``mean_abs_pct_error``. With ``cloud`` (a dense cloud in the model's frame) and ground
     truth, the dense measurement's columns follow (:func:`measure_dense`).
     """
-    from .subjects import get_subject
-    from .targets import measure_targets
+    from harness.subjects import get_subject
+    from harness.targets.triangulate import measure_targets
 
     row: dict = {}
     points = label_points(rec, truth) if truth is not None else None
@@ -334,14 +336,15 @@ def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, ref
             row["reference_length"] = scene.targets.reference
             row["measure_notes"] = "; ".join(n for n in (row.get("measure_notes"), bars["bars_notes"]) if n)
     if getattr(scene, "truth", None) is not None:  # photographs against their calibrated cameras
-        from .capture import photo_sources
-        from .truth import measure_cloud, pose_fit, read_truth
+        from harness.render.capture import photo_sources
+        from harness.truth.accuracy import measure_cloud, pose_fit
+        from harness.truth.cameras import read_truth
 
         cameras = read_truth(Path(scene.truth.model), scene.truth.units)
         poses, sim = pose_fit(rec, cameras, photo_sources(capture_dir), alignment)
         row.update(poses)
         if scene.truth.cloud and sim is not None:  # the reference scan, in the truth's frame and units
-            from .dense import read_ply
+            from harness.store.ply import read_ply
 
             try:
                 scan = read_ply(Path(scene.truth.cloud)).xyz
@@ -360,7 +363,7 @@ def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, ref
     if truth is not None:
         scale = detail.get("scale_mm_per_unit") if detail else None
         row.update(truth.subject.vdi(points, math.nan if scale is None else scale))
-        if cloud is not None:  # the dense cloud (harness.dense), in the model's frame
+        if cloud is not None:  # the dense cloud (harness.pipeline.dense), in the model's frame
             row.update(measure_dense(cloud, truth, reference, scale, row.get("bars_mean_abs_pct_error")))
     return row, detail
 
@@ -370,51 +373,6 @@ def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, ref
 #: a percent (docs/results); a 60 x 40 x 30 model against a 30 mm cube's render is 7-12 %.
 MISMATCH_POINT_PCT_DIAG = 5.0
 MISMATCH_CENTRE_PCT_DISTANCE = 5.0
-MODEL_FILES = ("cameras", "images", "points3D")
-
-
-def _probe_model(model_dir: Path) -> None:
-    """Read the model once in a child process: a damaged COLMAP file can abort the reader
-    natively, which must become a message, not the end of this process."""
-    import subprocess
-    import sys
-
-    code = "import sys, pycolmap; pycolmap.Reconstruction(sys.argv[1])"
-    try:
-        proc = subprocess.run([sys.executable, "-c", code, str(model_dir)], capture_output=True, text=True,
-                              timeout=600)
-    except subprocess.TimeoutExpired:
-        raise ConfigError([f"{model_dir}: reading the model did not finish in 10 minutes"]) from None
-    if proc.returncode != 0:
-        lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
-        why = lines[-1] if lines else f"the reader died (exit {proc.returncode})"
-        raise ConfigError([f"{model_dir}: not a readable COLMAP model: {why[:200]}"])
-
-
-def load_model(model_dir: Path):
-    """A COLMAP model folder as a pycolmap Reconstruction; ConfigError when it is missing,
-    empty or damaged."""
-    import pycolmap
-
-    model_dir = Path(model_dir)
-    if not model_dir.is_dir():
-        raise ConfigError([f"{model_dir}: no such model folder"])
-    missing = [n for n in MODEL_FILES
-               if not (model_dir / f"{n}.bin").is_file() and not (model_dir / f"{n}.txt").is_file()]
-    if missing:
-        raise ConfigError([f"{model_dir}: not a COLMAP model (no {', '.join(m + '.bin' for m in missing)}); "
-                           f"a model folder is what the mapper writes, e.g. a cell's sparse/0"])
-    _probe_model(model_dir)
-    try:
-        rec = pycolmap.Reconstruction(str(model_dir))
-    except Exception as exc:  # pycolmap raises IndexError, MemoryError, ValueError on bad files
-        raise ConfigError([f"{model_dir}: not a readable COLMAP model: {type(exc).__name__}: {exc}"]) from None
-    if rec.num_reg_images() == 0 or rec.num_points3D() == 0:
-        raise ConfigError([f"{model_dir}: the model is empty ({rec.num_reg_images()} registered images, "
-                           f"{rec.num_points3D()} points)"])
-    return rec
-
-
 def provenance(model_dir: Path) -> dict | None:
     """What a sweep recorded about where a model came from (its cell's provenance.json)."""
     import json
@@ -453,7 +411,7 @@ def load_cloud(path: Path, rec):
     """A dense cloud in the frame of model ``rec``: this harness's ``dense.ply`` as written, or
     another tool's PLY (COLMAP's fused.ply, ...), each point then sourced from the registered
     view nearest it that sees it. ConfigError when the file is not a readable point cloud."""
-    from . import dense
+    from harness.pipeline import dense
 
     try:
         cloud = dense.read_ply(Path(path))

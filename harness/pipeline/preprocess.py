@@ -16,7 +16,7 @@ from typing import Any, Callable
 import cv2
 import numpy as np
 
-from .options import Spec, odd_positive, signed_odd
+from harness.options import Spec, odd_positive, signed_odd
 
 
 @dataclass(frozen=True)
@@ -239,7 +239,7 @@ def preprocess_file(src: Path, dst: Path, steps) -> Path:
     if bgr is None:
         raise ValueError(f"cannot read image {src}")
     rgb = apply_chain(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), steps)
-    from .integrity import write_image
+    from harness.store.integrity import write_image
 
     tmp = dst.with_suffix(".tmp.png")
     write_image(tmp, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))

@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .options import ReconstructionOptions
+from harness.options import ReconstructionOptions
 
 
 class StageError(RuntimeError):
@@ -178,7 +178,7 @@ def cached_features(database: Path, image_dir: Path, names: list[str], options: 
     """
     import pycolmap
 
-    from .cache import feature_key, file_digest
+    from harness.store.cache import feature_key, file_digest
 
     keys = {n: feature_key(file_digest(image_dir / n), _extraction_identity(options), pycolmap.__version__)
             for n in names}
@@ -230,7 +230,7 @@ def cached_matches(database: Path, pairs: list[tuple[str, str]], feature_keys: d
     ``cache`` lacks. Returns how many pairs had to be matched."""
     import pycolmap
 
-    from .cache import match_key
+    from harness.store.cache import match_key
 
     ident = _matching_identity(options, seed, camera_params)
     keys = {(a, b): match_key(feature_keys[a], feature_keys[b], ident, pycolmap.__version__) for a, b in pairs}
@@ -290,7 +290,7 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
 
     ``focal_ratio`` (focal length / image width, e.g. from EXIF) becomes the camera's prior.
 
-    With a :class:`harness.cache.StageCache`, features and matches already computed for the
+    With a :class:`harness.store.cache.StageCache`, features and matches already computed for the
     same image content and options (by any cell) are reused instead of recomputed.
     """
     import pycolmap

@@ -5,7 +5,7 @@ A *render folder* (what ``harness measure --scene`` takes) holds::
     images/view_000.png ...     8-bit sRGB images as the camera recorded them
     labels/view_000.png ...     per-pixel part label (ground_truth.json's "parts" names them)
     positions/view_000.npz ...  per-pixel object-frame position in mm, as quantised depth along
-                                the pixel-centre rays (harness.groundtruth); read with
+                                the pixel-centre rays (harness.render.groundtruth); read with
                                 load_positions. The render's own file, linked, not copied
     ground_truth.json           scene and capture options, seed, intrinsics, every pose, lengths
     gt_model/                   the ground-truth reconstruction as a COLMAP model
@@ -26,6 +26,7 @@ import dataclasses
 import functools
 import hashlib
 import json
+import logging
 import math
 import os
 from dataclasses import dataclass
@@ -35,22 +36,26 @@ from typing import Any
 import cv2
 import numpy as np
 
-from . import logger
-from .errors import CacheCorrupt, ConfigError
-from . import groundtruth
-from .geometry import Camera, camera_centre, project, undistort
-from .integrity import (atomic_write_bytes, load_npz, save_npz, verify_manifest, write_image,
-                        write_manifest)
-from .layout import Layout, atomic_write_text, render_file, view_name
-from .options import CaptureOptions, hash_form, stable_hash, to_jsonable
-from .rig import Renderer, camera_pose, intrinsics
-from .targets import detect_capture, true_corners
-from .subjects import Subject, SubjectOptions, TruthPoints, get_subject, subject_for
+from harness.errors import CacheCorrupt, ConfigError
+from harness.geometry import Camera
+from harness.options import CaptureOptions, hash_form, stable_hash, to_jsonable
+from harness.render import groundtruth
+from harness.render.folder import load_positions, load_render, load_truth, positions_file
+from harness.render.rig import Renderer, camera_pose, intrinsics
+from harness.render.sensor import RADIANCE_SCALE, _distortion_maps, sensor
+from harness.render.truthmodel import write_gt_model
+from harness.store.integrity import atomic_write_bytes, save_npz, write_image, write_manifest
+from harness.store.layout import Layout, atomic_write_text, render_file, view_name
+from harness.subjects import get_subject, subject_for
+from harness.subjects.base import SubjectOptions
+from harness.targets.detect import detect_capture
+from harness.targets.markers import true_corners
+
+logger = logging.getLogger(__name__)
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
 SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1", "k2", "p1", "p2", "cos4_falloff", "vignetting",
                "chromatic_aberration", "bayer", "jpeg_quality", "exposure_drift", "white_balance_drift")
-RADIANCE_SCALE = 16384.0  # 16-bit PNG code per unit radiance: headroom for 4x over white
 
 
 def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
@@ -74,8 +79,8 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
             scene_key["targets"] = scene.targets.placement()
         for key in files:  # a file's content, not its name
             scene_key[f"{key}_sha256"] = file_sha256(getattr(scene, key))
-    from .machine import render_code
-    from .variant import choose_variant
+    from harness.machine import render_code
+    from harness.render.variant import choose_variant
 
     key = {"scene": scene_key, "subject_version": get_subject(scene.type).VERSION, "optics": optics,
            "mitsuba": mitsuba.__version__, "renderer": 5, "code": render_code(choose_variant())}
@@ -83,7 +88,7 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
 
 
 def file_sha256(path) -> str:
-    """A file's content hash (:func:`harness.cache.file_digest`), read again only when its
+    """A file's content hash (:func:`harness.store.cache.file_digest`), read again only when its
     size or modification time changes."""
     st = Path(path).stat()
     return _file_digest(str(path), st.st_size, st.st_mtime_ns)
@@ -91,7 +96,7 @@ def file_sha256(path) -> str:
 
 @functools.lru_cache(maxsize=4096)
 def _file_digest(path: str, size: int, mtime_ns: int) -> str:
-    from .cache import file_digest
+    from harness.store.cache import file_digest
 
     return file_digest(Path(path))
 
@@ -102,7 +107,7 @@ def is_rendered(scene: SubjectOptions) -> bool:
 
 def capture_key(scene: SubjectOptions, capture: CaptureOptions, seed: int) -> str:
     if not is_rendered(scene):  # photographs: which ones, by content; no sensor model, no seed
-        from .subjects.photos import photo_files
+        from harness.subjects.photos import photo_files
 
         photos = [(f.name, file_sha256(f)) for f in photo_files(Path(scene.images))]
         key = {"photos": photos, "folder_step": scene.angle_step,
@@ -143,7 +148,7 @@ def render_views(layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
     """
     import time
 
-    from .cache import artifact_lock
+    from harness.store.cache import artifact_lock
 
     key = render_key(scene, capture)
     folder = layout.render_dir(key)
@@ -186,45 +191,6 @@ def render_views(layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
     return folder, rendered, time.perf_counter() - t0
 
 
-def load_render(folder: Path, angle: float) -> tuple[np.ndarray, dict]:
-    """``(radiance float32, ground truth)`` of one rendered angle, the ground truth being the
-    render's verified archive (``labels`` and the encoded positions, see
-    :func:`load_positions`); CacheCorrupt unless whole."""
-    npz, png = render_file(folder, angle, ".npz"), render_file(folder, angle, ".png")
-    try:
-        z = load_npz(npz)
-        data = png.read_bytes()
-    except FileNotFoundError as exc:
-        raise CacheCorrupt(exc.filename, "missing") from None
-    if hashlib.sha256(data).hexdigest() != str(z.get("png_sha256")):
-        raise CacheCorrupt(png, "checksum mismatch with its npz")
-    code = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-    if code is None or "depth_planes" not in z or "labels" not in z:
-        raise CacheCorrupt(png, "cannot be decoded")
-    return code[..., ::-1].astype(np.float32) / RADIANCE_SCALE, z
-
-
-def positions_file(folder: Path, name: str) -> Path:
-    """A render folder's ground-truth positions file of view ``name``."""
-    return Path(folder) / "positions" / name.replace(".png", ".npz")
-
-
-def load_positions(folder: Path, name: str, cam: Camera) -> np.ndarray:
-    """``(H, W, 3) float32`` object-frame position (mm; 0 = nothing hit) at every pixel of view
-    ``name`` of render folder ``folder`` whose camera is ``cam``: the render's pinhole positions
-    decoded and, where ``cam`` has distortion, carried to the distorted pixels as the capture's
-    images and labels were. Folders of earlier versions, which stored the positions themselves,
-    are read as they are."""
-    with np.load(positions_file(folder, name), allow_pickle=False) as z:
-        if "position" in z.files:
-            return z["position"]
-        position = groundtruth.decode(z)
-    if cam.distorted:
-        position = cv2.remap(position, *_distortion_maps(cam), cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
-                             borderValue=0)
-    return position
-
-
 def _link_or_copy(source: Path, target: Path) -> None:
     """``target`` as a hard link of ``source`` (the same bytes, stored once), or a copy where the
     file system has no links."""
@@ -250,124 +216,9 @@ def _render_or_heal(layout: Layout, scene: SubjectOptions, capture: CaptureOptio
     return load_render(folder, angle)  # still damaged: the disk is at fault, and that is raised
 
 
-@functools.lru_cache(maxsize=4)
-def _distortion_maps(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
-    """For each pixel of the distorted image, where to sample the pinhole render (made once per
-    camera: every view of a capture, and every read of its positions, shares them)."""
-    u, v = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
-    xy_d = np.stack([(u - cam.cx) / cam.f, (v - cam.cy) / cam.f], axis=-1).reshape(-1, 2)
-    xy = undistort(xy_d, *cam.coefficients).reshape(cam.height, cam.width, 2)
-    map_x = (cam.f * xy[..., 0] + cam.cx - 0.5).astype(np.float32)
-    map_y = (cam.f * xy[..., 1] + cam.cy - 0.5).astype(np.float32)
-    map_x.setflags(write=False)
-    map_y.setflags(write=False)
-    return map_x, map_y
-
-
-def srgb_encode(x: np.ndarray) -> np.ndarray:
-    """Linear [0, 1] to sRGB [0, 1], in ``x``'s float type."""
-    one = x.dtype.type(1) if x.dtype.kind == "f" else 1.0
-    return np.where(x <= 0.0031308, one * 12.92 * x, one * 1.055 * np.power(np.maximum(x, 0), one / 2.4) - one * 0.055)
-
-
-@functools.lru_cache(maxsize=4)
-def vignetting_gain(cam: Camera, cos4: bool, strength: float) -> np.ndarray:
-    """Per-pixel irradiance gain ``(H, W)``: cos^4 of the angle off the optical axis (natural
-    vignetting) when ``cos4``, times the lens term ``1 - strength (r / r_corner)^2``. Made once
-    per camera (every view of a capture shares it) and read-only."""
-    u, v = np.meshgrid(np.arange(cam.width) + 0.5, np.arange(cam.height) + 0.5)
-    r2 = (u - cam.cx) ** 2 + (v - cam.cy) ** 2
-    gain = np.ones_like(r2)
-    if cos4:
-        gain = gain * (cam.f ** 2 / (cam.f ** 2 + r2)) ** 2  # cos^2 = f^2 / (f^2 + r^2)
-    if strength:
-        corner = max((x - cam.cx) ** 2 + (y - cam.cy) ** 2 for x in (0, cam.width) for y in (0, cam.height))
-        gain = gain * (1.0 - strength * r2 / corner)
-    gain.setflags(write=False)
-    return gain
-
-
-@functools.lru_cache(maxsize=4)
-def _magnify_maps(cam: Camera, m: float) -> tuple[np.ndarray, np.ndarray]:
-    u, v = np.meshgrid(np.arange(cam.width, dtype=np.float64), np.arange(cam.height, dtype=np.float64))
-    cx, cy = cam.cx - 0.5, cam.cy - 0.5  # OpenCV's pixel centres are integers
-    return (cx + (u - cx) / m).astype(np.float32), (cy + (v - cy) / m).astype(np.float32)
-
-
-def magnify(channel: np.ndarray, cam: Camera, m: float) -> np.ndarray:
-    """One channel as a lens with magnification ``m`` about the principal point would form it
-    (the maps made once per camera and magnification)."""
-    return cv2.remap(channel.astype(np.float32), *_magnify_maps(cam, m), cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_REPLICATE)
-
-
-def bayer_demosaic(linear_rgb: np.ndarray) -> np.ndarray:
-    """The image an RGGB sensor records of ``linear_rgb`` in [0, 1] (one colour per photosite,
-    16 bits), as OpenCV's demosaicing reconstructs it."""
-    h, w = linear_rgb.shape[:2]
-    raw = np.empty((h, w), np.float32)
-    raw[0::2, 0::2] = linear_rgb[0::2, 0::2, 0]  # R
-    raw[0::2, 1::2] = linear_rgb[0::2, 1::2, 1]  # G
-    raw[1::2, 0::2] = linear_rgb[1::2, 0::2, 1]  # G
-    raw[1::2, 1::2] = linear_rgb[1::2, 1::2, 2]  # B
-    raw16 = np.rint(np.clip(raw, 0, 1) * 65535).astype(np.uint16)
-    # OpenCV names a pattern by its second row's first two pixels: RGGB is its BayerBG.
-    rgb = cv2.demosaicing(raw16, cv2.COLOR_BayerBG2RGB)
-    return rgb.astype(np.float32) / np.float32(65535)
-
-
-def jpeg(image: np.ndarray, quality: int) -> np.ndarray:
-    """An 8-bit RGB image after JPEG compression at ``quality`` and decoding."""
-    ok, data = cv2.imencode(".jpg", image[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
-    if not ok:
-        raise RuntimeError("OpenCV could not encode a JPEG")
-    return cv2.imdecode(data, cv2.IMREAD_COLOR)[..., ::-1]
-
-
-def sensor(radiance: np.ndarray, capture: CaptureOptions, rng: np.random.Generator, cam: Camera | None = None,
-           drift_rng: np.random.Generator | None = None) -> np.ndarray:
-    """The sensor model, pure given its generators: exposure (with its per-view drift from
-    ``drift_rng``) and white balance, vignetting, lateral chromatic aberration, shot and read
-    noise, clipping, the Bayer filter and demosaicing, sRGB, 8 bits, JPEG. ``cam``: the
-    intrinsics, needed by vignetting and chromatic aberration. Each effect off at its default
-    leaves the image as the model without it made it, to the bit.
-
-    Arithmetic is float32 (the 8-bit output needs a fraction of its precision). Shot noise
-    (Poisson, approximated as Gaussian with variance = electrons) and read noise (Gaussian,
-    ``noise`` x full scale) are independent Gaussians, so they are drawn as one, of the summed
-    variance: the same distribution for half the draws.
-    """
-    x = np.maximum(radiance.astype(np.float32) * np.float32(capture.exposure), np.float32(0))
-    if capture.exposure_drift or capture.white_balance_drift:
-        d, b = capture.exposure_drift, capture.white_balance_drift
-        gains = drift_rng.uniform(1 - d, 1 + d) * np.array([drift_rng.uniform(1 - b, 1 + b), 1.0,
-                                                            drift_rng.uniform(1 - b, 1 + b)])
-        x = x * gains.astype(np.float32)
-    if capture.cos4_falloff or capture.vignetting:
-        x = x * vignetting_gain(cam, capture.cos4_falloff, capture.vignetting).astype(np.float32)[..., None]
-    if capture.chromatic_aberration:
-        c = capture.chromatic_aberration
-        x = np.stack([magnify(x[..., 0], cam, 1 + c), x[..., 1], magnify(x[..., 2], cam, 1 - c)], axis=-1)
-    variance = None
-    if capture.full_well > 0:  # electrons / full_well^2, in units of full scale squared
-        variance = x / np.float32(capture.full_well)
-    if capture.noise > 0:
-        read = np.float32(capture.noise) ** 2
-        variance = read if variance is None else variance + read
-    if variance is not None:
-        x = x + rng.standard_normal(x.shape, dtype=np.float32) * np.sqrt(variance)
-    x = np.clip(x, 0.0, 1.0)
-    if capture.bayer:
-        x = bayer_demosaic(x)
-    image = np.rint(srgb_encode(x) * np.float32(255)).astype(np.uint8)
-    if capture.jpeg_quality:
-        image = jpeg(image, capture.jpeg_quality)
-    return image
-
-
 def make_capture(layout: Layout, scene: SubjectOptions, capture: CaptureOptions, seed: int) -> CaptureResult:
     """Ensure the render folder for (scene, capture, seed) exists; return where it is."""
-    from .cache import ensure_folder
+    from harness.store.cache import ensure_folder
 
     key = capture_key(scene, capture, seed)
     folder = layout.capture_dir(key)
@@ -413,7 +264,7 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
     write_gt_model(folder / "gt_model", subject, cam, views, folder)
     import mitsuba
 
-    from .variant import choose_variant
+    from harness.render.variant import choose_variant
 
     truth = {
         "scene": to_jsonable(scene),
@@ -449,7 +300,7 @@ def _photo_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture:
     decoded and written as PNG under the capture's view names, with where each came from."""
     import time
 
-    from .subjects.photos import choose, exif_focal, to_png
+    from harness.subjects.photos import choose, exif_focal, to_png
 
     t0 = time.perf_counter()
     (folder / "images").mkdir(parents=True, exist_ok=True)
@@ -492,7 +343,7 @@ def scan_points(capture: Path, truth: dict, voxel_mm: float = 0.25) -> np.ndarra
     the turntable, the backdrop or nothing), in every view, one point per ``voxel_mm`` cube
     (the first in view and pixel order): the visible surface as a structured-light scanner of
     that resolution would give it, in the object frame (mm)."""
-    from .subjects.base import RIG_PARTS
+    from harness.subjects.base import RIG_PARTS
 
     cam = Camera(**truth["camera"])
     ids = [int(i) for i, name in truth["parts"].items() if name not in RIG_PARTS]
@@ -542,7 +393,7 @@ def export_photos(capture: Path, out: Path) -> Path:
     except BaseException:
         shutil.rmtree(scratch, ignore_errors=True)
         raise
-    from .truth import write_scan, write_truth_model
+    from harness.truth.cameras import write_scan, write_truth_model
 
     cam = Camera(**truth["camera"])
     model, params = cam.colmap()
@@ -553,7 +404,8 @@ def export_photos(capture: Path, out: Path) -> Path:
     write_scan(scan_file, scan_points(Path(capture), truth))
     scene = truth["scene"]
     if scene.get("targets"):
-        from .targets import parse_targets, true_bar_lengths
+        from harness.targets.markers import true_bar_lengths
+        from harness.targets.spec import parse_targets
 
         targets = parse_targets(scene["targets"], "targets")
         corners = {int(k): np.array(v) for k, v in truth["targets_corners_mm"].items()}
@@ -571,7 +423,7 @@ def export_photos(capture: Path, out: Path) -> Path:
 def camera_prior(folder: Path) -> float | None:
     """A capture's focal length prior as a fraction of its width (photographs with EXIF), or
     None: none recorded, or one that is not a sane prior (:func:`~harness.subjects.photos.focal_prior_problem`)."""
-    from .subjects.photos import focal_prior_problem
+    from harness.subjects.photos import focal_prior_problem
 
     try:
         data = json.loads((Path(folder) / PHOTOS_FILE).read_text())
@@ -601,113 +453,3 @@ def camera_prior_note(folder: Path) -> str:
     except (OSError, ValueError, AttributeError):
         return ""
     return note if isinstance(note, str) else ""
-
-
-# --------------------------------------------------------------------------------------------
-# Ground-truth reconstruction
-
-
-def _turntable_points(r0: float, r1: float, rings: int = 4, per_ring: int = 144):
-    """Rings of points on the turntable top between radii ``r0`` and ``r1``."""
-    pts = []
-    for k in range(rings):
-        r = r0 + (r1 - r0) * (k + 0.5) / rings
-        phi = 2 * math.pi * (np.arange(per_ring) + 0.5 * k) / per_ring
-        pts.append(np.stack([r * np.cos(phi), r * np.sin(phi), np.zeros(per_ring)], axis=1))
-    return np.concatenate(pts)
-
-
-def _write_exact_model(path: Path, X: np.ndarray, cam: Camera, views: list[dict], observed) -> None:
-    """The exact reconstruction of points ``X``: true camera and poses, and each point observed
-    at its projection in the views where ``observed(view, uv, depth)`` (indices into X) says so.
-    Points seen in fewer than two views are left out."""
-    import pycolmap
-
-    rec = pycolmap.Reconstruction()
-    model, params = cam.colmap()
-    camera = pycolmap.Camera(model=model, width=cam.width, height=cam.height, params=params, camera_id=1)
-    rec.add_camera_with_trivial_rig(camera)
-    tracks: dict[int, list[tuple[int, int]]] = {}
-    for image_id, view in enumerate(views, start=1):
-        R, t = np.array(view["R"]), np.array(view["t"])
-        uv, depth = project(cam, R, t, X)
-        idx = observed(view, uv, depth)
-        image = pycolmap.Image(name=view["name"], points2D=pycolmap.Point2DList(
-            [pycolmap.Point2D(uv[k]) for k in idx]), camera_id=1, image_id=image_id)
-        rec.add_image_with_trivial_frame(image, pycolmap.Rigid3d(pycolmap.Rotation3d(R), t))
-        for p2d, k in enumerate(idx):
-            tracks.setdefault(int(k), []).append((image_id, p2d))
-    for k, elements in tracks.items():
-        if len(elements) >= 2:
-            rec.add_point3D(X[k], pycolmap.Track([pycolmap.TrackElement(i, j) for i, j in elements]))
-    path.mkdir(parents=True, exist_ok=True)
-    rec.write(str(path))
-
-
-def _in_frame(cam: Camera, uv: np.ndarray, depth: np.ndarray) -> np.ndarray:
-    return (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height) & (depth > 0)
-
-
-def _pixels(cam: Camera, uv: np.ndarray) -> np.ndarray:
-    return np.clip(uv.astype(int), 0, [cam.width - 1, cam.height - 1])
-
-
-def truth_points(subject: Subject) -> TruthPoints:
-    """The subject's ground-truth points and rings of points on the free turntable around it."""
-    own = subject.truth_points()
-    T = _turntable_points(subject.footprint_radius_mm(), subject.disc_radius_mm() * 0.95)
-    normals = None
-    if own.normals is not None:
-        normals = np.concatenate([own.normals, np.tile([0.0, 0.0, 1.0], (len(T), 1))])
-    return TruthPoints(np.concatenate([own.points, T]), own.parts + ("turntable",) * len(T), normals,
-                       own.tolerance_mm)
-
-
-def write_gt_model(path: Path, subject: Subject, cam: Camera, views: list[dict], folder: Path) -> None:
-    """Write the exact reconstruction: true cameras, poses and the subject's and turntable's
-    points with the observations the camera would make of them (in frame, on a pixel labelled
-    with their part, and facing the camera or, without normals, where the pixel's rendered
-    position is within the tolerance plus the pixel's footprint), so occluded points are left out."""
-    truth = truth_points(subject)
-    X = truth.points
-    ids = subject.part_ids()
-    parts = np.array([ids[p] for p in truth.parts])
-
-    def observed(view, uv, depth):
-        idx = np.nonzero(_in_frame(cam, uv, depth))[0]
-        if truth.normals is not None:
-            C = camera_centre(np.array(view["R"]), np.array(view["t"]))
-            facing = np.einsum("ij,ij->i", truth.normals[idx], C - X[idx]) > 0
-            idx = idx[facing]
-        px = _pixels(cam, uv[idx])
-        labels = cv2.imread(str(folder / "labels" / view["name"]), cv2.IMREAD_UNCHANGED)
-        keep = labels[px[:, 1], px[:, 0]] == parts[idx]
-        if truth.normals is None:
-            seen = load_positions(folder, view["name"], cam)[px[:, 1], px[:, 0]]
-            footprint = 2.0 * depth[idx] / cam.f  # mm per pixel at that depth, twice for margin
-            keep &= np.linalg.norm(seen - X[idx], axis=1) <= truth.tolerance_mm + footprint
-        return idx[keep]
-
-    _write_exact_model(path, X, cam, views, observed)
-
-
-def load_truth(folder: Path, verify: bool = True) -> dict:
-    """A render folder's ``ground_truth.json``; ConfigError when it is not one or is damaged
-    (``verify=False`` skips the checksums, for a folder the caller has just verified)."""
-    folder = Path(folder)
-    path = folder / "ground_truth.json"
-    if not path.is_file():
-        raise ConfigError([f"{folder}: not a render folder (no ground_truth.json)"])
-    # A render folder is whole only with its manifest: one without it is damaged (or was never
-    # finished), never a reason to skip the check.
-    problems = verify_manifest(folder) if verify else []
-    if problems:
-        raise ConfigError([f"{folder}: damaged render folder: {'; '.join(problems[:3])}"])
-    try:
-        truth = json.loads(path.read_bytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError([f"{path}: not valid JSON ({exc})"]) from None
-    missing = [k for k in ("camera", "views", "lengths_mm", "scene") if not isinstance(truth, dict) or k not in truth]
-    if missing:
-        raise ConfigError([f"{path}: not a harness ground truth (missing {', '.join(missing)})"])
-    return truth

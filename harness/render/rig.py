@@ -10,7 +10,7 @@ The rig knows nothing of subjects beyond :class:`harness.subjects.Subject`'s int
 subject's shapes stand on the disc, its size sets the disc's radius and where the camera looks,
 and its :meth:`~harness.subjects.Subject.render` turns a :class:`View` into radiance, positions
 and part labels. Sensor effects (exposure, distortion, noise) are applied afterwards by
-:mod:`harness.capture`, so they can vary per seed without re-rendering.
+:mod:`harness.render.capture`, so they can vary per seed without re-rendering.
 """
 
 from __future__ import annotations
@@ -23,11 +23,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .geometry import Camera, look_at, rotation_z
-from .options import CaptureOptions
-from .subjects import Subject
-from .subjects.textures import albedo_map, pattern
-from .targets import cells, marker_bitmap, marker_frame, quiet_side_mm
+from harness.geometry import Camera, look_at, rotation_z
+from harness.options import CaptureOptions
+from harness.subjects.base import Subject
+from harness.subjects.textures import albedo_map, pattern
+from harness.targets.markers import cells, marker_bitmap, marker_frame, quiet_side_mm
 
 TABLE_DEPTH_MM = 10.0
 #: Half-size of the table top and backdrop walls beyond twice the camera distance; they are
@@ -144,7 +144,7 @@ class Renderer:
     """Builds the rig with one subject once per (subject, capture) and renders any angle."""
 
     def __init__(self, subject: Subject, capture: CaptureOptions):
-        from .variant import mitsuba
+        from harness.render.variant import mitsuba
 
         self.mi = mitsuba()
         self.subject = subject
@@ -401,7 +401,7 @@ def sample_chunks(spp: int, variant: str) -> list[int]:
     """How a render of ``spp`` samples per pixel is split into calls that are each reproducible
     to the bit (see :meth:`Renderer.radiance`): powers of two, largest first, on a CPU back end
     whose thread blocks hold a whole number of any of them; one sample per call elsewhere."""
-    from .machine import llvm_block_size
+    from harness.machine import llvm_block_size
 
     if variant.startswith("cuda"):
         return [1] * spp

@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import functools
 import glob
+import logging
 import os
 import re
 import subprocess
 import sys
 
-from . import logger
+logger = logging.getLogger(__name__)
+
 
 MIN_LLVM = 16
 
@@ -76,7 +78,7 @@ def choose_variant() -> str:
 
     Must run before Mitsuba is first imported in this process.
     """
-    from .machine import PIN_ENV, gpu_present, pinned
+    from harness.machine import PIN_ENV, gpu_present, pinned
 
     forced = os.environ.get("HARNESS_MITSUBA_VARIANT")
     if forced:
@@ -123,6 +125,6 @@ def mitsuba():
 @functools.lru_cache(maxsize=1)
 def _pin_llvm() -> bool:
     """The pinned LLVM target, set once per process before the first kernel is compiled."""
-    from .machine import apply_llvm_target
+    from harness.machine import apply_llvm_target
 
     return apply_llvm_target()

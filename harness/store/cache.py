@@ -1,6 +1,6 @@
 """Content-addressed stage cache: SIFT features per image, matches per image pair, and locks.
 
-Renders, captures and preprocessed image sets are cached by :mod:`harness.capture` and
+Renders, captures and preprocessed image sets are cached by :mod:`harness.render.capture` and
 :mod:`harness.sweep` under keys hashed from their options. This module adds the two
 reconstruction stages:
 
@@ -10,9 +10,9 @@ reconstruction stages:
   image pair, keyed by both images' feature keys, the matching and verification options, the
   camera model, the RANSAC seed and the pycolmap version.
 
-The dense stage (:mod:`harness.dense`) keeps its clouds here too (``dense/<key>.npz``, through
+The dense stage (:mod:`harness.pipeline.dense`) keeps its clouds here too (``dense/<key>.npz``, through
 :meth:`StageCache.get` and :meth:`StageCache.put`). All are plain arrays read with ``allow_pickle=False`` and carry a checksum
-(:mod:`harness.integrity`): nothing in the cache can execute, and an entry that fails its check
+(:mod:`harness.store.integrity`): nothing in the cache can execute, and an entry that fails its check
 is deleted and recomputed, never used.
 
 Keys hash content and options only, never source code, so an unrelated code edit keeps the
@@ -27,17 +27,19 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import hashlib
+import logging
 import os
 import shutil
 from pathlib import Path
 
 import numpy as np
 
-from . import logger
-from .options import stable_hash
-from .errors import CacheCorrupt, ConfigError
-from .integrity import load_npz, save_npz
-from .layout import CACHE_KINDS, cache_entry
+from harness.errors import CacheCorrupt, ConfigError
+from harness.options import stable_hash
+from harness.store.integrity import load_npz, save_npz
+from harness.store.layout import CACHE_KINDS, cache_entry
+
+logger = logging.getLogger(__name__)
 
 # 2: sealed npz entries (checksummed, no pickle).
 FEATURES_VERSION = 2
@@ -230,12 +232,12 @@ def artifact_lock(cache: Path, kind: str, key: str):
 def ensure_folder(cache: Path, kind: str, key: str, folder: Path, build):
     """Make sure the cached folder ``kind/key`` is whole; return None when it already was.
 
-    A folder is whole when it matches its manifest (:func:`harness.integrity.verify_manifest`).
+    A folder is whole when it matches its manifest (:func:`harness.store.integrity.verify_manifest`).
     Otherwise, under the artifact's lock, a damaged or half-written folder is deleted and
     ``build()`` (which must end by writing the manifest) remakes it; its value is returned. A
     folder another process finished while this one waited for the lock is returned as whole.
     """
-    from .integrity import is_complete, verify_manifest
+    from harness.store.integrity import is_complete, verify_manifest
 
     folder = Path(folder)
     if is_complete(folder) and not verify_manifest(folder):
@@ -252,7 +254,7 @@ def ensure_folder(cache: Path, kind: str, key: str, folder: Path, build):
 
 def info(cache: Path) -> list[dict]:
     """Entries and bytes per cache folder. Raises ConfigError unless harness made ``cache``."""
-    from .layout import require
+    from harness.store.layout import require
 
     cache = require(Path(cache), "cache")
     rows = []

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CacheCorrupt
+from harness.errors import CacheCorrupt
 
 CHECKSUM_KEY = "__sha256__"
 #: No entry harness writes inflates to more (an 8192 x 8192 view's positions are 0.8 GB).

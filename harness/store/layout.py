@@ -8,7 +8,7 @@
                                                      positions/, ground_truth.json, gt_model/,
                                                      manifest.json (checksums; written last)
     <cache>/preprocessed/<key>/images/, manifest.json  a capture after the preprocessing chain
-    <cache>/features|matches/<k[:2]>/<key>.npz       sealed SIFT features / matches (harness.cache)
+    <cache>/features|matches/<k[:2]>/<key>.npz       sealed SIFT features / matches (harness.store.cache)
     <results>/.harness.json                          marker: harness made this folder (results)
     <results>/sweep.yaml                             the sweep file as given, presets expanded
     <results>/resolved.json                          every cell's resolved configuration
@@ -107,7 +107,7 @@ def figure_name(kind: str, *columns: str) -> str:
 
 def atomic_write_text(path: Path, text: str) -> None:
     """Write ``text`` so that readers see the old file or the new one, never a torn one."""
-    from .integrity import atomic_write_bytes
+    from harness.store.integrity import atomic_write_bytes
 
     atomic_write_bytes(path, text.encode("utf-8"))
 
@@ -174,8 +174,8 @@ def claim(folder: Path, kind: str, create: bool = True) -> Path:
     """
     import json
 
-    from .errors import ConfigError
-    from . import __version__
+    from harness._version import __version__
+    from harness.errors import ConfigError
 
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
@@ -214,7 +214,7 @@ def claim(folder: Path, kind: str, create: bool = True) -> Path:
 def require(folder: Path, kind: str) -> Path:
     """``folder`` when harness marked it as a ``kind`` folder; else ConfigError (for commands
     that delete or read harness's own files)."""
-    from .errors import ConfigError
+    from harness.errors import ConfigError
 
     folder = Path(folder)
     if not folder.is_dir():

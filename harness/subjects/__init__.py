@@ -19,8 +19,15 @@ import importlib
 import re
 from functools import lru_cache
 
-from .base import (FIRST_PART_ID, RIG_PARTS, PointTruth, Subject, SubjectOptions, TruthPoints,
-                   class_problems)
+from harness.subjects.base import (
+    FIRST_PART_ID,
+    RIG_PARTS,
+    PointTruth,
+    Subject,
+    SubjectOptions,
+    TruthPoints,
+    class_problems,
+)
 
 __all__ = ["BUILTIN", "FIRST_PART_ID", "PointTruth", "RIG_PARTS", "Subject", "SubjectError",
            "SubjectOptions", "TruthPoints", "builtin_only", "get_subject", "options_from_dict", "recorded_subject", "subject_for",
@@ -168,8 +175,8 @@ def options_from_dict(data: dict, subject: type[Subject] | None = None, where: s
 
     values = {k: frozen(v) for k, v in data.items()}
     if data.get("targets") is not None:
-        from ..errors import ConfigError
-        from ..targets import parse_targets
+        from harness.errors import ConfigError
+        from harness.targets.spec import parse_targets
 
         try:
             values["targets"] = parse_targets(data["targets"], "targets")

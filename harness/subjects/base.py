@@ -3,8 +3,8 @@
 A subject is a class deriving from :class:`Subject`, constructed from its options (a frozen
 dataclass deriving from :class:`SubjectOptions`, declared with :func:`harness.options.opt` like
 every other option, so a sweep file's ``scene:`` section is validated against it field by
-field). The rig (:mod:`harness.rig`), the capture (:mod:`harness.capture`) and the measurement
-(:mod:`harness.measure`) call only what is declared here and never ask which subject it is.
+field). The rig (:mod:`harness.render.rig`), the capture (:mod:`harness.render.capture`) and the measurement
+(:mod:`harness.pipeline.measure`) call only what is declared here and never ask which subject it is.
 
 Everything is in the object frame: millimetres, z up along the turntable axis, the turntable's
 top at z = 0, the subject standing on it and centred on the axis.
@@ -33,7 +33,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..options import MAX_SEED, TEXTURES, Spec, opt
+from harness.options import MAX_SEED, TEXTURES, Spec, opt
 
 #: Labels of what the rig itself shows, by value; a subject's parts follow from FIRST_PART_ID
 #: in the order it declares them. The label maps of a render folder store these values and its
@@ -57,7 +57,7 @@ class SubjectOptions:
     #: Pattern on the turntable disc, which rotates with the subject.
     turntable_texture: str = opt("speckle", Spec(str, choices=TEXTURES))
     #: Coded targets and scale bars printed on the disc or the subject's faces: a targets file
-    #: (see harness.targets), given in a sweep as its path or inline; null for none.
+    #: (see harness.targets.spec), given in a sweep as its path or inline; null for none.
     targets: Any = field(default=None, repr=False, metadata={"targets": True, "omit_default": True})
     #: The subject's surface: ``diffuse`` (Lambertian, as its patterns are printed on matte
     #: paper) or ``plastic``: the same albedo under a glossy dielectric coat (Mitsuba's
@@ -196,7 +196,7 @@ class Subject:
         radius = self.turntable_radius_mm()
         targets = self.options.targets
         if targets is not None:
-            from ..targets import disc_extent_mm
+            from harness.targets.markers import disc_extent_mm
 
             radius = max(radius, disc_extent_mm(targets) + 2.0)
         return radius
@@ -210,7 +210,7 @@ class Subject:
     def shapes(self, ctx: Any) -> dict[str, dict]:
         """Mitsuba shape dicts in the object frame, each id prefixed by its part's name.
 
-        ``ctx`` (see :class:`harness.rig.ShapeContext`) gives ``mi`` (the Mitsuba module),
+        ``ctx`` (see :class:`harness.render.rig.ShapeContext`) gives ``mi`` (the Mitsuba module),
         ``bitmap(array)`` (a texture), ``folder`` (a temporary folder for meshes), ``rng`` (the
         scene's texture generator, seeded by ``texture_seed``, shared with the turntable's
         pattern which is drawn after this returns) and ``px_per_mm`` (texture resolution).
@@ -232,7 +232,7 @@ class Subject:
         """One view: linear RGB radiance ``(H, W, 3) float32``, object-frame position
         ``(H, W, 3)`` (0 where nothing is hit) and part labels ``(H, W) uint8``.
 
-        ``view`` (see :class:`harness.rig.View`) renders the rig with this subject at one
+        ``view`` (see :class:`harness.render.rig.View`) renders the rig with this subject at one
         turntable angle. The default: one radiance pass, and positions and labels from the shape
         hit at each pixel centre.
         """

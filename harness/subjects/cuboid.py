@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..metrics import fit_plane, flatness, intersect_planes, mean_abs, scaled_percent_errors
-from ..options import TEXTURES, Spec, opt
-from .base import Face, PointTruth, Subject, SubjectOptions, TruthPoints
-from .textures import albedo_map, pattern, printed_normals
+from harness.metrics import fit_plane, flatness, intersect_planes, mean_abs, scaled_percent_errors
+from harness.options import TEXTURES, Spec, opt
+from harness.subjects.base import Face, PointTruth, Subject, SubjectOptions, TruthPoints
+from harness.subjects.textures import albedo_map, pattern, printed_normals
 
 LENGTH_NAMES = ("x1", "x2", "y1", "y2", "z1", "z2")
 FACE_NAMES = ("+x", "-x", "+y", "-y", "top")
@@ -157,7 +157,7 @@ class Cuboid(Subject):
         sx, sy, sz = self.options.size_mm
         tol = 1e-3 * max(sx, sy, sz)
         if self.options.targets is not None:  # printed targets sit LIFT_MM above their surface
-            from ..targets import LIFT_MM
+            from harness.targets.spec import LIFT_MM
 
             tol = max(tol, 2 * LIFT_MM)
         x, y, z = position[..., 0], position[..., 1], position[..., 2]

@@ -30,10 +30,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..metrics import fit_plane, percent_error
-from ..options import TEXTURES, Spec, opt
-from .base import PointTruth, Subject, SubjectOptions, TruthPoints
-from .textures import pattern
+from harness.metrics import fit_plane, percent_error
+from harness.options import TEXTURES, Spec, opt
+from harness.subjects.base import PointTruth, Subject, SubjectOptions, TruthPoints
+from harness.subjects.textures import pattern
 
 BASE_HEIGHT_MM = 5.0
 BASE_DEPTH_MM = 28.0

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..options import TEXTURES, Spec, opt
-from ..userfiles import regular_file
-from .base import PointTruth, Subject, SubjectOptions, TruthPoints
-from .textures import albedo_map
+from harness.errors import ConfigError
+from harness.options import TEXTURES, Spec, opt
+from harness.subjects.base import PointTruth, Subject, SubjectOptions, TruthPoints
+from harness.subjects.textures import albedo_map
+from harness.userfiles import regular_file
 
 SURFACES = ("procedural", "vertex", "texture")
 #: A mesh is refused below or above these sizes (its bounding-box diagonal, mm): the file is
@@ -309,7 +309,7 @@ class Mesh(Subject):
         """VDI/VDE 2634-2 on the calibrated spheres: ``sphere_<k>_form_mm`` (P_F),
         ``sphere_<k>_size_mm`` (P_S), their points, and ``sphere_spacing_<a>_<b>_mm`` (SD) of
         every pair, in mm by the targets' scale; NaN where a sphere has too few points."""
-        from ..metrics import sphere_probing, sphere_spacing_error
+        from harness.metrics import sphere_probing, sphere_spacing_error
 
         spheres = self.options.spheres
         if not spheres:

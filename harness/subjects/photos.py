@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from ..options import Spec, opt
-from .base import Subject, SubjectOptions
+from harness.options import Spec, opt
+from harness.subjects.base import Subject, SubjectOptions
 
 #: Files taken as photographs (case-insensitive), here and by the advisor; anything else in
 #: the folder is ignored.
@@ -250,8 +250,8 @@ def read_angles(path: Path, files: list[Path]) -> dict[str, float]:
     allowed; angles in degrees, any real number, taken modulo 360); ValueError naming the line
     when a row is malformed, names no photograph of the folder, repeats one, or a photograph has
     no angle."""
-    from ..errors import ConfigError
-    from ..userfiles import read_bounded
+    from harness.errors import ConfigError
+    from harness.userfiles import read_bounded
 
     try:
         text = read_bounded(path, 16 * 2**20, "an angles file (CSV: name,angle_deg)").decode("utf-8")
@@ -287,8 +287,8 @@ def read_angles(path: Path, files: list[Path]) -> dict[str, float]:
 def truth_problems(truth: TruthSource, files: list[Path]) -> list[tuple[str, str]]:
     """Why ``truth`` cannot be the ground truth of the photographs ``files`` (empty when it can):
     an unreadable model, or photographs it has no camera for."""
-    from ..errors import ConfigError
-    from ..truth import read_truth
+    from harness.errors import ConfigError
+    from harness.truth.cameras import read_truth
 
     try:
         cams = read_truth(Path(truth.model), truth.units)
@@ -302,7 +302,7 @@ def truth_problems(truth: TruthSource, files: list[Path]) -> list[tuple[str, str
                                          f"photographs, e.g. {missing[0]} (its images are matched by file name; "
                                          f"it has {', '.join(sorted(known)[:3])} ...)"))
     if truth.cloud:  # parsed now, so a damaged scan is refused before any work, not in every cell
-        from ..dense import read_ply
+        from harness.store.ply import read_ply
 
         try:
             read_ply(Path(truth.cloud))

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .targets import Targets, cells, marker_bitmap, quiet_side_mm
+from harness.targets.markers import cells, marker_bitmap, quiet_side_mm
+from harness.targets.spec import Targets
 
 PAPERS = {"a4": (210.0, 297.0), "letter": (215.9, 279.4)}
 MARGIN_MM = 12.0
@@ -159,7 +160,7 @@ def sheet_scale_check(png: Path, targets: Targets, dpi: int) -> dict[int, float]
     """Each detected marker's side in mm on a PNG sheet (for tests: it must be its size_mm)."""
     import cv2
 
-    from .targets import detect_markers
+    from harness.targets.detect import detect_markers
 
     img = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)
     found = detect_markers(img, targets.dictionary)

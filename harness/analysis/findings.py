@@ -1,0 +1,207 @@
+"""What a sweep found, axis by axis: the rules' picks, seed-by-seed verdicts, agreement rates,
+the settings' effect and the early statistics' correlation with the error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from harness.analysis.load import EARLY, ERROR, AxisInfo, Results, error_columns, groups, summarise, value_key
+from harness.analysis.rules import compromise, highest_inliers, lowest_error
+from harness.analysis.significance import SettingEffect, friedman_permutation, spearman, wilson_interval
+
+
+@dataclass
+class AxisFinding:
+    """What the analysis found along one axis within one group of the other axes."""
+
+    axis: str
+    column: str
+    group: dict
+    summary: pd.DataFrame
+    lowest_error_value: object = None
+    lowest_error: float = math.nan
+    inlier_peaks: list = field(default_factory=list)
+    highest_inlier_value: object = None
+    compromise_value: object = None
+    error_at_compromise: float = math.nan
+    agrees: bool | None = None
+    #: The rule applied to each seed alone: that seed's own early statistics against that
+    #: seed's own lowest error (see :func:`findings`).
+    per_seed: list = field(default_factory=list)
+    #: Friedman's test of the error across the settings measured on every seed
+    #: (:func:`setting_effect`); None where it cannot be run.
+    effect: SettingEffect | None = None
+    #: Settings the test left out because some seed's cell failed there.
+    effect_left_out: list = field(default_factory=list)
+
+    @property
+    def seed_agreement(self) -> tuple[int, int]:
+        """``(seeds where the rule picked that seed's lowest-error setting, seeds compared)``."""
+        compared = [s for s in self.per_seed if s.agrees is not None]
+        return sum(s.agrees for s in compared), len(compared)
+
+    @property
+    def error_difference(self) -> float:
+        """How much more mean |%E| the compromise pick has than the best setting (percentage points)."""
+        return self.error_at_compromise - self.lowest_error
+
+    def to_json(self) -> dict:
+        return _jsonable({
+            "axis": self.axis, "column": self.column, "group": self.group,
+            "lowest_error_value": self.lowest_error_value, "lowest_error": self.lowest_error,
+            "inlier_peak_values": self.inlier_peaks, "highest_inlier_value": self.highest_inlier_value,
+            "compromise_value": self.compromise_value, "error_at_compromise": self.error_at_compromise,
+            "error_difference": self.error_difference, "agrees": self.agrees,
+            "per_seed": [vars(v) for v in self.per_seed],
+            "seed_agreement": dict(zip(("agree", "compared"), self.seed_agreement)),
+            "setting_effect": vars(self.effect) if self.effect else None,
+            "setting_effect_left_out": self.effect_left_out,
+            "settings": self.summary.drop(columns=["label"]).to_dict(orient="records"),
+        })
+
+
+@dataclass(frozen=True)
+class SeedVerdict:
+    """The rule and the lowest error along one axis for one seed's cells alone."""
+
+    seed: int
+    lowest_error_value: object
+    compromise_value: object
+    #: None where either is undefined (no ok cell, or no finite percent inliers).
+    agrees: bool | None
+    #: Settings the rule chose among for this seed (those with a finite first-three percent
+    #: inliers, failed reconstructions included): a pick at random among them agrees 1 in this
+    #: many. Counting only the measured settings would make a sweep where one setting survives
+    #: look like a coin that always lands right, while the rule did the work of avoiding failures.
+    n_settings: int
+
+
+@dataclass(frozen=True)
+class Agreement:
+    """How often the rule picked the lowest-error setting, over seed-by-seed trials."""
+
+    agree: int
+    compared: int
+    #: Wilson 95 % interval of the rate.
+    low: float
+    high: float
+    #: The rate a pick at random among each trial's settings (those the rule chose among) would reach on average.
+    chance: float
+
+    @property
+    def rate(self) -> float:
+        return self.agree / self.compared if self.compared else math.nan
+
+
+def pooled_agreement(verdicts) -> Agreement:
+    """The agreement rate of the rule over seed verdicts (several axes and sweeps pooled), with
+    its Wilson interval and the chance rate; verdicts that cannot be compared are left out."""
+    compared = [v for v in verdicts if v.agrees is not None]
+    k, n = sum(v.agrees for v in compared), len(compared)
+    lo, hi = wilson_interval(k, n)
+    chance = float(np.mean([1.0 / v.n_settings for v in compared])) if compared else math.nan
+    return Agreement(k, n, lo, hi, chance)
+
+
+def find(summary: pd.DataFrame, axis: AxisInfo, group: dict) -> AxisFinding:
+    """Apply the rules to one summarised axis."""
+    f = AxisFinding(axis.path, axis.column, group, summary)
+    values = list(summary["value"])
+    i = lowest_error(summary[ERROR], summary["n_failed"]) if ERROR in summary else None
+    if i is not None:
+        f.lowest_error_value, f.lowest_error = values[i], float(summary[ERROR].iloc[i])
+    inl = summary.get("first3_pct_inliers", pd.Series([math.nan] * len(values)))
+    c = compromise(inl, summary.get("first3_pct_matched", inl * math.nan),
+                   summary.get("first3_features", inl * math.nan))
+    f.inlier_peaks = [values[k] for k in c.peaks]
+    h = highest_inliers(inl)
+    f.highest_inlier_value = values[h] if h is not None else None
+    if c.index is not None:
+        f.compromise_value = values[c.index]
+        f.error_at_compromise = float(summary[ERROR].iloc[c.index]) if ERROR in summary else math.nan
+    if c.index is not None and i is not None:
+        f.agrees = f.compromise_value == f.lowest_error_value
+    return f
+
+
+#: The axis of a list of scenes: a grouping (one optimum per subject), never a setting to pick.
+SUBJECT_AXIS = "scene"
+
+
+#: The scale bars' mean |%E|: a measure every subject carrying targets shares.
+BARS = "bars_mean_abs_pct_error"
+
+
+def findings(results: Results) -> list[AxisFinding]:
+    metrics = [ERROR, *error_columns(results.table), *EARLY, "registered"]
+    if BARS in results.table.columns:
+        metrics.append(BARS)
+    out = []
+    for axis in results.axes:
+        if axis.path == SUBJECT_AXIS:
+            continue
+        for group, sub in groups(results, axis):
+            f = find(summarise(sub, axis, metrics), axis, group)
+            # Seed by seed: the rule on one seed's statistics against that seed's lowest error,
+            # so the agreement has as many trials as seeds (the paper's claim is per sweep).
+            for seed in sorted(pd.unique(sub["seed"])):
+                one = summarise(sub[sub["seed"] == seed], axis, [ERROR, *EARLY])
+                g = find(one, axis, group)
+                choices = one.get("first3_pct_inliers", pd.Series(dtype=float)).astype(float)
+                f.per_seed.append(SeedVerdict(_jsonable(seed), g.lowest_error_value, g.compromise_value,
+                                              g.agrees, int(np.isfinite(choices).sum())))
+            f.effect, f.effect_left_out = setting_effect(sub, axis)
+            out.append(f)
+    return out
+
+
+def setting_effect(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tuple[SettingEffect | None, list]:
+    """Friedman's test (:func:`friedman_permutation`) of ``metric`` along ``axis`` over the
+    settings measured on every seed of ``sub``, and the settings left out for a failed cell."""
+    if metric not in sub.columns or axis.column not in sub.columns:
+        return None, []
+    # Only the three columns it needs: a copy of a wide, fragmented table warns and costs.
+    ok = sub.loc[sub["status"] == "ok", ["seed", axis.column, metric]]
+    ok = ok.assign(_v=ok[axis.column].map(value_key), _e=pd.to_numeric(ok[metric], errors="coerce"))
+    seeds = sorted(pd.unique(sub["seed"]))
+    grid = ok.groupby(["seed", "_v"])["_e"].mean()
+    present = set(sub[axis.column].map(value_key))
+    cols, left_out = [], []
+    for v in axis.values:
+        if v not in present:
+            continue  # not in this group (or not run)
+        col = [grid.get((s, v), math.nan) for s in seeds]
+        (cols if all(math.isfinite(e) for e in col) else left_out).append((v, col))
+    effect = friedman_permutation(np.array([c for _, c in cols]).T) if cols else None
+    return effect, [v for v, _ in left_out]
+
+
+def correlations(table: pd.DataFrame) -> list[dict]:
+    """Spearman rho of each early statistic against mean |%E| across successful cells."""
+    ok = table[table["status"] == "ok"]
+    out = []
+    for stat in EARLY:
+        if stat not in ok.columns or ERROR not in ok.columns:
+            continue
+        rho, p, n = spearman(pd.to_numeric(ok[stat], errors="coerce"), pd.to_numeric(ok[ERROR], errors="coerce"))
+        out.append({"statistic": stat, "rho": rho, "p_value": p, "n_cells": n})
+    return out
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return None if not math.isfinite(float(obj)) else float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
