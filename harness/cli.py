@@ -12,13 +12,12 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import os
 import sys
 from pathlib import Path
 
 from harness.errors import ConfigError, EnvironmentFault
-from harness.store.layout import DEFAULT_RESULTS, Layout, default_cache
+from harness.store.layout import DEFAULT_RESULTS, Layout, default_cache, images_dir, json_safe
 from harness.sweep.grid import Limits
 from harness.sweep.parser import load_sweep
 
@@ -189,15 +188,6 @@ def _run_options(p) -> None:
 def _options(args):
     from harness.engine.schedule import Options
 
-    problems = []
-    if args.jobs < 1:
-        problems.append(f"--jobs {args.jobs}: expected an integer >= 1")
-    if args.cell_timeout is not None and not (math.isfinite(args.cell_timeout) and args.cell_timeout > 0):
-        problems.append(f"--cell-timeout {args.cell_timeout}: expected seconds > 0")
-    if args.backend == "dask" and not args.scheduler:
-        problems.append("--backend dask needs --scheduler tcp://HOST:PORT")
-    if problems:
-        raise ConfigError(problems)
     return Options(jobs=args.jobs, backend=args.backend, scheduler=args.scheduler,
                    cell_timeout=args.cell_timeout, overwrite=args.overwrite,
                    retry_failed=args.retry_failed, progress=not args.no_progress)
@@ -388,8 +378,7 @@ def cmd_measure(args) -> int:
 
 def _print_row(row: dict, as_json: bool) -> None:
     if as_json:
-        print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                          for k, v in row.items()}, sort_keys=True))
+        print(json.dumps(json_safe(row), sort_keys=True))
     else:
         for k, v in row.items():
             print(f"{k:32s} {v}")
@@ -447,7 +436,7 @@ def cmd_advise(args) -> int:
         out = claim(args.out or DEFAULT_RESULTS / sweep.name / "advice", "advice", create=False)
         layout = Layout(DEFAULT_RESULTS / sweep.name, claim(args.cache or default_cache(), "cache"))
         cap = make_capture(layout, first.scene, first.capture, seed)
-        images = list_images(cap.path / "images")
+        images = list_images(images_dir(cap.path))
         angle_step = args.angle_step or first.capture.angle_step
     advice = advise(images, candidates(sweep), first.reconstruction, out, n_first=args.first,
                     overlap_views=args.overlap_views, angle_step=angle_step, seed=seed, threads=args.threads)

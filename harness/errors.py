@@ -15,6 +15,7 @@ from __future__ import annotations
 import errno
 import re
 import shutil
+from enum import StrEnum
 from pathlib import Path
 
 #: At most this many problems are listed; the rest are counted (a grid of aliases can make
@@ -94,3 +95,22 @@ def full_disk(*folders: Path) -> Path | None:
 #: the worker writes them, the scheduler reads them.
 FAULT_EXIT = 75
 FAULT_PREFIX = "harness-environment-fault: "
+
+
+class Status(StrEnum):
+    """A cell's outcome, the table's ``status`` column (a ``str``: it compares, prints and
+    serialises as its value)."""
+
+    OK = "ok"
+    FAILED = "failed"
+
+
+class FailureKind(StrEnum):
+    """Why a cell failed, the table's ``failure_kind`` column: the method failed on the images
+    (a finding), or the process running it did (a fault to rerun)."""
+
+    NONE = ""
+    #: The pipeline ran and the method failed: too few views registered, no scale, no overlap.
+    SCIENTIFIC = "scientific"
+    #: The cell's process died, overran its timeout or ran out of memory.
+    PROCESS = "process"

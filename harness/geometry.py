@@ -51,12 +51,6 @@ class Camera:
             return "SIMPLE_RADIAL", [self.f, self.cx, self.cy, self.k1]
         return "OPENCV", [self.f, self.f, self.cx, self.cy, *self.coefficients]
 
-    def scaled(self, sx: float, sy: float | None = None) -> "Camera":
-        """The same lens on an image resized by ``sx`` (and ``sy``) in each direction."""
-        sy = sx if sy is None else sy
-        return Camera(round(self.width * sx), round(self.height * sy), self.f * sx,
-                      self.cx * sx, self.cy * sy, *self.coefficients)
-
 
 def rotation_z(deg: float) -> np.ndarray:
     a = math.radians(deg)

@@ -206,17 +206,6 @@ def apply_llvm_target() -> bool:
     return True
 
 
-def llvm_target() -> str:
-    """``cpu/width`` Dr.Jit's LLVM back end compiles for (``""`` when unknown)."""
-    fns = _drjit_core()
-    if fns is None:
-        return ""
-    try:
-        return f"{fns['cpu']().decode()}/{fns['width']()}"
-    except (OSError, AttributeError, UnicodeDecodeError):
-        return ""
-
-
 def llvm_block_size() -> int:
     """Samples per work block of Dr.Jit's LLVM back end (0 when unknown)."""
     fns = _drjit_core()
@@ -250,3 +239,13 @@ def provenance(variant: str) -> dict:
     return {"cpu_model": c["model"], "cpu_level": c["level"], "pinned": pinned(),
             "drjit_llvm_target": render_code(variant).partition(":")[2],
             "blas_coretype": blas_coretype()}
+
+
+def cuda_available() -> bool:
+    """True when this pycolmap was built with CUDA and a device answers; never raises."""
+    try:
+        import pycolmap
+
+        return bool(getattr(pycolmap, "has_cuda", False)) and pycolmap.get_num_cuda_devices() > 0
+    except Exception:  # a CUDA build without a driver raises on the device query
+        return False

@@ -7,7 +7,8 @@ import pytest
 from harness.options import ReconstructionOptions
 from harness.pipeline.reconstruct import main as reconstruct
 from harness.pipeline.sfm_stats import database_statistics, model_statistics
-from harness.store.cache import StageCache, feature_key, file_digest, lock, match_key
+from harness.store.cache import StageCache, file_digest, lock
+from harness.store.keys import feature_key, match_key
 
 
 def test_features_and_matches_round_trip(tmp_path):

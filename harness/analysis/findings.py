@@ -13,6 +13,8 @@ import pandas as pd
 from harness.analysis.load import EARLY, ERROR, AxisInfo, Results, error_columns, groups, summarise, value_key
 from harness.analysis.rules import compromise, highest_inliers, lowest_error
 from harness.analysis.significance import SettingEffect, friedman_permutation, spearman, wilson_interval
+from harness.errors import Status
+from harness.store.layout import json_safe
 
 
 @dataclass
@@ -51,7 +53,7 @@ class AxisFinding:
         return self.error_at_compromise - self.lowest_error
 
     def to_json(self) -> dict:
-        return _jsonable({
+        return json_safe({
             "axis": self.axis, "column": self.column, "group": self.group,
             "lowest_error_value": self.lowest_error_value, "lowest_error": self.lowest_error,
             "inlier_peak_values": self.inlier_peaks, "highest_inlier_value": self.highest_inlier_value,
@@ -153,7 +155,7 @@ def findings(results: Results) -> list[AxisFinding]:
                 one = summarise(sub[sub["seed"] == seed], axis, [ERROR, *EARLY])
                 g = find(one, axis, group)
                 choices = one.get("first3_pct_inliers", pd.Series(dtype=float)).astype(float)
-                f.per_seed.append(SeedVerdict(_jsonable(seed), g.lowest_error_value, g.compromise_value,
+                f.per_seed.append(SeedVerdict(json_safe(seed), g.lowest_error_value, g.compromise_value,
                                               g.agrees, int(np.isfinite(choices).sum())))
             f.effect, f.effect_left_out = setting_effect(sub, axis)
             out.append(f)
@@ -166,7 +168,7 @@ def setting_effect(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tu
     if metric not in sub.columns or axis.column not in sub.columns:
         return None, []
     # Only the three columns it needs: a copy of a wide, fragmented table warns and costs.
-    ok = sub.loc[sub["status"] == "ok", ["seed", axis.column, metric]]
+    ok = sub.loc[sub["status"] == Status.OK, ["seed", axis.column, metric]]
     ok = ok.assign(_v=ok[axis.column].map(value_key), _e=pd.to_numeric(ok[metric], errors="coerce"))
     seeds = sorted(pd.unique(sub["seed"]))
     grid = ok.groupby(["seed", "_v"])["_e"].mean()
@@ -183,7 +185,7 @@ def setting_effect(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tu
 
 def correlations(table: pd.DataFrame) -> list[dict]:
     """Spearman rho of each early statistic against mean |%E| across successful cells."""
-    ok = table[table["status"] == "ok"]
+    ok = table[table["status"] == Status.OK]
     out = []
     for stat in EARLY:
         if stat not in ok.columns or ERROR not in ok.columns:
@@ -191,17 +193,3 @@ def correlations(table: pd.DataFrame) -> list[dict]:
         rho, p, n = spearman(pd.to_numeric(ok[stat], errors="coerce"), pd.to_numeric(ok[ERROR], errors="coerce"))
         out.append({"statistic": stat, "rho": rho, "p_value": p, "n_cells": n})
     return out
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return None if not math.isfinite(float(obj)) else float(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from harness.errors import ConfigError
+from harness.errors import ConfigError, Status
 from harness.store.layout import GRID_FILE, SWEEP_FILE, TABLE_FILE
 from harness.sweep.grid import Grid
 
@@ -110,7 +110,7 @@ def read_table(table_file: Path) -> pd.DataFrame:
     if len(repeated):
         raise ConfigError([f"{table_file}: {len(repeated)} cell(s) appear more than once (e.g. {repeated[0]}); a "
                            f"table harness wrote has one row per cell; rerun the sweep to rewrite it"])
-    bad = sorted(set(table["status"].astype(str)) - {"ok", "failed"})
+    bad = sorted(set(table["status"].astype(str)) - set(Status))
     if bad:
         raise ConfigError([f"{table_file}: unknown status {', '.join(bad)}; expected ok or failed"])
     return table
@@ -234,8 +234,8 @@ def summarise(table: pd.DataFrame, axis: AxisInfo, metrics) -> pd.DataFrame:
     rows = []
     for v in axis.values:
         sub = table[table[axis.column].map(value_key) == v] if axis.column in table.columns else table.iloc[:0]
-        ok = sub[sub["status"] == "ok"]
-        stages = sub.loc[sub["status"] != "ok", "failure_stage"].dropna()
+        ok = sub[sub["status"] == Status.OK]
+        stages = sub.loc[sub["status"] != Status.OK, "failure_stage"].dropna()
         row = {"value": v, "label": value_label(v), "n_cells": len(sub), "n_ok": len(ok),
                "n_failed": len(sub) - len(ok),
                "failure": stages.mode().iloc[0] if len(stages) else ""}

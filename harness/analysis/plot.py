@@ -34,6 +34,7 @@ from harness.analysis.load import (
     value_key,
     value_label,
 )
+from harness.errors import Status
 from harness.store.layout import figure_name
 
 COLUMN_WIDTH_IN = 3.5  # one column of a two-column paper
@@ -192,7 +193,7 @@ def plot_heatmap(results: Results, a: AxisInfo, b: AxisInfo, out_dir: Path) -> l
     for i, vb in enumerate(b.values):
         for j, va in enumerate(a.values):
             sub = t[(t[a.column].map(value_key) == va) & (t[b.column].map(value_key) == vb)]
-            ok = sub[sub["status"] == "ok"]
+            ok = sub[sub["status"] == Status.OK]
             if len(ok):
                 grid[i, j] = float(ok[ERROR].mean())
             failed[i, j] = len(sub) > 0 and len(ok) == 0

@@ -12,11 +12,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from harness.analysis.findings import BARS, SUBJECT_AXIS, _jsonable, correlations, findings, pooled_agreement
+from harness.analysis.findings import BARS, SUBJECT_AXIS, correlations, findings, pooled_agreement
 from harness.analysis.load import ERROR, load_results, value_label
 from harness.analysis.plot import plot_results
 from harness.analysis.rules import flat_line
-from harness.store.layout import atomic_write_text, claim, figure_name
+from harness.errors import Status
+from harness.store.layout import atomic_write_text, claim, figure_name, json_safe
 from harness.sweep.grid import KEY_PATH
 
 
@@ -167,7 +168,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
     found = findings(results)
     corr = correlations(results.table)
     t = results.table
-    n_ok = int((t["status"] == "ok").sum())
+    n_ok = int((t["status"] == Status.OK).sum())
     lines = [f"# Analysis of sweep {code_text(results.sweep.name, in_table=False)}", "",
              f"{len(t)} cells, {n_ok} ok, {len(t) - n_ok} failed; seeds {list(results.sweep.seeds)}. "
              f"Mean |%E| is the mean absolute percent length error of a cell (reference length "
@@ -176,7 +177,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
              + (" (the dense stage's cloud)" if points == "dense" else " (the SfM model)")
              + ". Early statistics are those of the first three images.", ""]
     if len(t) - n_ok:
-        fails = t[t["status"] != "ok"].groupby(["failure_stage", "failure_reason"]).size()
+        fails = t[t["status"] != Status.OK].groupby(["failure_stage", "failure_reason"]).size()
         lines += ["Failures:", ""] + [f"- {n} × {markdown_text(stage)}: {markdown_text(reason)}" for (stage, reason), n in fails.items()] + [""]
     for f in found:
         title = f"## {code_text(f.axis, in_table=False)}" + (f" ({_group_text(f.group)})" if f.group else "")
@@ -218,7 +219,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
     report = out / "report.md"
     atomic_write_text(report, "\n".join(lines))
     summary = out / "summary.json"
-    atomic_write_text(summary, json.dumps(_jsonable({
+    atomic_write_text(summary, json.dumps(json_safe({
         "sweep": results.sweep.name, "cells": len(t), "ok": n_ok, "failed": len(t) - n_ok,
         "seeds": list(results.sweep.seeds), "axes": [f.to_json() for f in found],
         "spearman": corr}), indent=1, sort_keys=True))

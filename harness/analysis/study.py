@@ -17,14 +17,14 @@ from pathlib import Path
 import pandas as pd
 
 from harness.analysis.advise import advise, candidates, list_images
-from harness.analysis.findings import _jsonable, findings
+from harness.analysis.findings import findings
 from harness.analysis.load import ERROR, load_results
 from harness.analysis.report import analyze
 from harness.analysis.rules import lowest_error
 from harness.engine.schedule import Options, run_sweep
-from harness.errors import ConfigError
+from harness.errors import ConfigError, Status
 from harness.render.capture import make_capture
-from harness.store.layout import Layout, atomic_write_text
+from harness.store.layout import Layout, atomic_write_text, images_dir, json_safe
 from harness.sweep.grid import Sweep
 
 
@@ -65,16 +65,16 @@ def main(sweep: Sweep, layout: Layout, opts: Options | None = None) -> StudyResu
     for seed in sweep.seeds:
         cell = next(c for c in sweep.cells if c.config.seed == seed)
         cap = make_capture(layout, cell.config.scene, cell.config.capture, seed)
-        advice = advise(list_images(cap.path / "images"), cands, cell.config.reconstruction,
+        advice = advise(list_images(images_dir(cap.path)), cands, cell.config.reconstruction,
                         layout.results / "advice" / f"seed_{seed}", overlap_views=6,
                         angle_step=cell.config.capture.angle_step, seed=seed)
         pick = advice.pick.value if advice.pick else None
         own = table[(table["seed"] == seed)].copy()
         own = own.set_index(own[axis.column]).reindex(list(axis.values))
-        i = lowest_error(own[ERROR].where(own["status"] == "ok"))
+        i = lowest_error(own[ERROR].where(own["status"] == Status.OK))
         own_best = axis.values[i] if i is not None else None
         err_pick = float(by_value.loc[pick, ERROR]) if pick is not None else math.nan
-        own_err_pick = float(own.loc[pick, ERROR]) if pick is not None and own.loc[pick, "status"] == "ok" else math.nan
+        own_err_pick = float(own.loc[pick, ERROR]) if pick is not None and own.loc[pick, "status"] == Status.OK else math.nan
         seeds.append({
             "seed": seed, "advisor_pick": pick, "advisor_seconds": advice.seconds,
             "highest_inliers": advice.highest.value if advice.highest else None,
@@ -87,7 +87,7 @@ def main(sweep: Sweep, layout: Layout, opts: Options | None = None) -> StudyResu
             "error_at_pick_this_seed": own_err_pick,
             "overlap_prompt_k": advice.overlap.prompt_k if advice.overlap else None,
         })
-    data = _jsonable({
+    data = json_safe({
         "sweep": sweep.name, "axis": axis.path, "values": list(axis.values),
         "lowest_mean_error_value": best_value, "lowest_mean_error": best_error,
         "sweep_compromise_value": finding.compromise_value, "sweep_compromise_agrees": finding.agrees,

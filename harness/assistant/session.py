@@ -48,7 +48,7 @@ from harness.assistant.indicators import (
     subject_tiles,
 )
 from harness.errors import ConfigError
-from harness.store.layout import atomic_write_text, write_csv
+from harness.store.layout import atomic_write_text, json_safe, write_csv
 
 logger = logging.getLogger(__name__)
 
@@ -443,7 +443,7 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
         "threshold_source": "--threshold" if opts.threshold_given else THRESHOLD_SOURCE,
         "frames_seen": len(assistant.rows), "keyframes": len(kept),
         "kept": [{"keyframe": r["keyframe"], "frame": r["frame"], "time_s": r["time_s"],
-                  "ratio": _num(r["ratio"]), "warnings": r["warnings"]} for r in kept],
+                  "ratio": json_safe(r["ratio"]), "warnings": r["warnings"]} for r in kept],
         "median_gap_frames": float(np.median(gaps)) if len(gaps) else None,
         "degrees_per_frame": degrees_per_frame,
         "implied_angle_step_deg": step,
@@ -488,10 +488,6 @@ def _linger(view, seconds: float | None) -> None:
         pass
     finally:
         view.close()
-
-
-def _num(x):
-    return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else x
 
 
 def _write_keyframe(folder: Path, k: int, seen: Seen) -> None:

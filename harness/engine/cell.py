@@ -27,7 +27,7 @@ from typing import Any, Callable
 
 from harness._version import __version__
 from harness.engine.results import base_row, clean_row
-from harness.errors import CacheCorrupt, EnvironmentFault, is_environment_error
+from harness.errors import CacheCorrupt, EnvironmentFault, FailureKind, Status, is_environment_error
 from harness.options import (
     CaptureOptions,
     DenseOptions,
@@ -49,7 +49,7 @@ from harness.render.capture import (
     make_capture,
     preprocess_key,
 )
-from harness.store.layout import PROVENANCE_FILE, Layout, atomic_write_text
+from harness.store.layout import PROVENANCE_FILE, Layout, atomic_write_text, images_dir
 from harness.subjects import get_subject
 from harness.sweep.grid import Cell
 
@@ -128,13 +128,13 @@ def preprocess_stage(state: CellState, steps: tuple[PreprocessStep, ...]) -> Non
     pre = state.layout.preprocessed_dir(key)
 
     def build():
-        preprocess_folder(state.capture.path / "images", pre / "images", steps)
+        preprocess_folder(images_dir(state.capture.path), images_dir(pre), steps)
         write_manifest(pre, {"preprocess_key": key})
 
     ensure_folder(state.layout.cache, "preprocessed", key, pre, build)
     state.preprocessed = pre
     state.row["seconds_preprocess"] = time.perf_counter() - t0
-    first = cv2.imread(str(next((pre / "images").glob("*.png"))), cv2.IMREAD_UNCHANGED)
+    first = cv2.imread(str(next(images_dir(pre).glob("*.png"))), cv2.IMREAD_UNCHANGED)
     state.row["image_width"], state.row["image_height"] = first.shape[1], first.shape[0]
 
 
@@ -144,7 +144,7 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
 
     row, folder = state.row, state.folder
     try:
-        result = reconstruct(state.preprocessed / "images", folder, options, state.cell.config.seed,
+        result = reconstruct(images_dir(state.preprocessed), folder, options, state.cell.config.seed,
                              cache=state.cache, focal_ratio=camera_prior(state.capture.path),
                              camera=known_camera(state) if options.intrinsics == "known" else None)
     finally:
@@ -179,7 +179,7 @@ def dense_stage(state: CellState, options: DenseOptions) -> None:
     t0 = time.perf_counter()
     model_dir = Path(state.row["model_dir"])
     try:  # the preprocessed folder is named by its key (preprocess_stage)
-        cloud = dense.main(state.model, model_dir, state.preprocessed / "images", state.folder, options,
+        cloud = dense.main(state.model, model_dir, images_dir(state.preprocessed), state.folder, options,
                            state.preprocessed.name, state.cache)
     except dense.DenseError as exc:
         raise StageError("dense", str(exc)) from None
@@ -208,7 +208,7 @@ def known_camera(state: CellState) -> tuple[str, str]:
     if len(cams) != 1:
         raise StageError("reconstruction", f"intrinsics: known takes one camera for every photograph; the truth "
                                            f"model has {len(cams)} for these")
-    first = sorted((state.preprocessed / "images").glob("*.png"))[0]
+    first = sorted(images_dir(state.preprocessed).glob("*.png"))[0]
     h, w = cv2.imread(str(first), cv2.IMREAD_UNCHANGED).shape[:2]
     try:
         return scaled_camera(cams.pop(), w, h)
@@ -240,7 +240,7 @@ def measurement_stage(state: CellState, options: MeasurementOptions) -> None:
             f"split reconstruction: {state.n_models} models, the largest measured"
     errors = [row.get("mean_abs_pct_error"), row.get("dense_mean_abs_pct_error")]
     if not any(math.isfinite(e) for e in errors if e is not None):
-        row.update(status="failed", failure_stage="measurement", failure_kind="scientific",
+        row.update(status=Status.FAILED, failure_stage="measurement", failure_kind=FailureKind.SCIENTIFIC,
                    failure_reason=f"lengths unmeasurable, {row.get('registered', 0)} of "
                                   f"{row.get('n_views', state.cell.config.capture.n_views)} views registered: "
                                   f"{row.get('measure_notes', '')}"[:400])
@@ -282,7 +282,7 @@ def saved_record(cell: Cell, layout: Layout) -> dict | None:
     except (CacheCorrupt, OSError) as exc:
         logger.warning("cell %s: its record is damaged and the cell will run again (%s)", cell.cell_id, exc)
         return None
-    if any(k not in saved for k in RECORD_KEYS) or saved.get("status") not in ("ok", "failed"):
+    if any(k not in saved for k in RECORD_KEYS) or saved.get("status") not in tuple(Status):
         logger.warning("cell %s: its record lacks %s; the cell will run again", cell.cell_id,
                        ", ".join(k for k in RECORD_KEYS if k not in saved) or "a valid status")
         return None
@@ -390,14 +390,14 @@ def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
         except CacheCorrupt as damaged:
             raise damaged from exc
         if isinstance(exc, StageError):
-            row.update(status="failed", failure_stage=exc.stage, failure_reason=exc.reason,
-                       failure_kind="scientific")
+            row.update(status=Status.FAILED, failure_stage=exc.stage, failure_reason=exc.reason,
+                       failure_kind=FailureKind.SCIENTIFIC)
         else:
-            row.update(status="failed", failure_stage=stage.name, failure_reason=f"{type(exc).__name__}: {exc}",
-                       failure_kind="scientific")
+            row.update(status=Status.FAILED, failure_stage=stage.name, failure_reason=f"{type(exc).__name__}: {exc}",
+                       failure_kind=FailureKind.SCIENTIFIC)
             (state.folder / "traceback.txt").write_text(traceback.format_exc())
             logger.warning("cell %s failed in %s: %s", cell.cell_id, stage.name, exc)
-    if row["status"] == "failed" and "registered" not in row:
+    if row["status"] == Status.FAILED and "registered" not in row:
         row.update(model_statistics(None))
     row["seconds_cell"] = time.perf_counter() - t_cell
     row.update(_versions())
@@ -407,7 +407,7 @@ def _run_stages(cell: Cell, layout: Layout, cache) -> dict:
 def failed_row(cell: Cell, stage: str, reason: str, seconds: float | None = None) -> dict:
     """The row of a cell that never returned one of its own (timed out, or its process died)."""
     row = base_row(cell)
-    row.update(status="failed", failure_stage=stage, failure_reason=reason, failure_kind="process")
+    row.update(status=Status.FAILED, failure_stage=stage, failure_reason=reason, failure_kind=FailureKind.PROCESS)
     row.update(model_statistics(None))
     row["seconds_cell"] = seconds
     row.update(_versions())

@@ -5,17 +5,15 @@ that keeps one results folder to one configuration of one sweep."""
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 
-import numpy as np
 import pandas as pd
 
-from harness.errors import ConfigError
+from harness.errors import ConfigError, FailureKind, Status
 from harness.options import config_hash, to_jsonable
 from harness.pipeline.preprocess import describe_steps
 from harness.render.capture import capture_key, is_rendered, preprocess_key, render_key, view_angles
-from harness.store.layout import Layout, atomic_write_text, write_csv
+from harness.store.layout import Layout, atomic_write_text, json_safe, write_csv
 from harness.sweep.grid import Cell, Sweep
 
 #: The table's leading columns, in order; the rest follow in the order cells produced them.
@@ -37,20 +35,13 @@ def base_row(cell: Cell) -> dict:
     row.update({"rig": c.rig, "angle_step": c.capture.angle_step, "n_views": c.capture.n_views,
                 "preprocess": describe_steps(c.preprocess), "matcher": c.reconstruction.matcher,
                 "num_threads": c.reconstruction.num_threads,
-                "status": "ok", "failure_stage": "", "failure_reason": "", "failure_kind": ""})
+                "status": Status.OK, "failure_stage": "", "failure_reason": "", "failure_kind": FailureKind.NONE})
     return row
 
 
 def clean_row(row: dict) -> dict:
     """JSON-safe copy: NaN becomes null, numpy scalars plain numbers."""
-    out = {}
-    for k, v in row.items():
-        if isinstance(v, (np.floating, float)):
-            v = None if not math.isfinite(float(v)) else float(v)
-        elif isinstance(v, np.integer):
-            v = int(v)
-        out[k] = v
-    return out
+    return json_safe(row)
 
 
 def write_table(rows: list[dict], layout: Layout) -> None:

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import signal
 import subprocess
@@ -39,7 +40,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from harness.errors import ConfigError, EnvironmentFault, full_disk
+from harness.errors import ConfigError, EnvironmentFault, Status, full_disk
 from harness.render.capture import capture_key, is_rendered, render_key, view_angles
 from harness.store.integrity import is_complete
 from harness.store.layout import Layout, render_file
@@ -85,6 +86,20 @@ class Options:
     retry_failed: bool = False
     progress: bool = True
     cache: bool = True  # False: recompute features and matches (the naive pipeline, for benchmarks)
+
+    def __post_init__(self):
+        """Every problem with the options at once (ConfigError), from the command line or Python."""
+        problems = []
+        if isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1:
+            problems.append(f"--jobs {self.jobs}: expected an integer >= 1")
+        if self.cell_timeout is not None and not (math.isfinite(self.cell_timeout) and self.cell_timeout > 0):
+            problems.append(f"--cell-timeout {self.cell_timeout}: expected seconds > 0")
+        if self.backend not in ("local", "dask"):
+            problems.append(f"--backend {self.backend!r}: expected 'local' or 'dask'")
+        if self.backend == "dask" and not self.scheduler:
+            problems.append("--backend dask needs --scheduler tcp://HOST:PORT")
+        if problems:
+            raise ConfigError(problems)
 
 
 @dataclass
@@ -298,8 +313,6 @@ class _Runner:
             except ImportError:
                 raise ConfigError(["--backend dask needs the 'distributed' package: "
                                    "pip install 'harness[dask]'"]) from None
-            if not opts.scheduler:
-                raise ConfigError(["--backend dask needs --scheduler tcp://HOST:PORT"])
             self.client = Client(opts.scheduler)
 
     def close(self):
@@ -355,7 +368,7 @@ def _clear(sweep: Sweep, layout: Layout, failed_only: bool) -> None:
         if not record.exists():
             continue
         row = saved_record(cell, layout)
-        if not failed_only or (row is not None and row.get("status") != "ok"):
+        if not failed_only or (row is not None and row.get("status") != Status.OK):
             record.unlink()
     if not failed_only:
         layout.table.unlink(missing_ok=True)
@@ -425,10 +438,10 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
 def summary(outcome: Outcome) -> str:
     """One line per status and failure stage, as the sweep prints at its end."""
     t = outcome.table
-    ok = int((t["status"] == "ok").sum()) if len(t) else 0
+    ok = int((t["status"] == Status.OK).sum()) if len(t) else 0
     parts = [f"{ok}/{len(t)} cells ok"]
     if len(t) and ok < len(t):
-        by = t[t["status"] != "ok"].groupby("failure_stage").size()
+        by = t[t["status"] != Status.OK].groupby("failure_stage").size()
         parts.append("failed: " + ", ".join(f"{n} at {stage}" for stage, n in by.items()))
     parts.append(f"{outcome.ran} run now, {outcome.reused} reused, {outcome.seconds:.1f} s")
     return "; ".join(parts)

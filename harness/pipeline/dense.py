@@ -41,7 +41,6 @@ from harness.options import DenseOptions
 from harness.store.ply import DenseCloud, read_ply, write_ply
 
 #: Part of the dense cache key: bump it with any change to what the stage computes.
-DENSE_VERSION = 1
 PLY_NAME = "dense.ply"
 
 
@@ -508,7 +507,7 @@ def sgbm_cloud(rec, image_dir: Path, options: DenseOptions) -> DenseCloud:
 
 def patchmatch_available() -> bool:
     """True when this pycolmap was built with CUDA and a device answers (PatchMatch needs one)."""
-    from harness.pipeline.reconstruct import cuda_available
+    from harness.machine import cuda_available
 
     return cuda_available()
 
@@ -580,15 +579,16 @@ def cloud_from_arrays(z: dict[str, np.ndarray]) -> DenseCloud:
 
 
 def dense_key(model_dir: Path, image_key: str, options: DenseOptions, backend: str) -> str:
-    """Cache key of a model's cloud: the model's cameras and poses, its images and the options."""
+    """Cache key of a model's cloud (:func:`harness.store.keys.dense_key`): the model's cameras
+    and poses, its images and the options."""
     import cv2
 
-    from harness.options import stable_hash, to_jsonable
+    from harness.options import to_jsonable
+    from harness.store import keys
     from harness.store.cache import file_digest
 
     model = {n: file_digest(Path(model_dir) / f"{n}.bin") for n in ("cameras", "images", "points3D")}
-    return stable_hash({"model": model, "images": image_key, "options": to_jsonable(options), "backend": backend,
-                        "opencv": cv2.__version__, "v": DENSE_VERSION}, length=20)
+    return keys.dense_key(model, image_key, to_jsonable(options), backend, cv2.__version__)
 
 
 def main(rec, model_dir: Path, image_dir: Path, cell_dir: Path, options: DenseOptions, image_key: str,

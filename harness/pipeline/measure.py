@@ -23,7 +23,7 @@ from harness.errors import ConfigError
 from harness.geometry import camera_centre, robust_similarity, rotation_angle_deg
 from harness.render.folder import load_positions, load_truth
 from harness.store.colmap import load_model
-from harness.store.layout import PROVENANCE_FILE
+from harness.store.layout import PROVENANCE_FILE, images_dir
 from harness.subjects import SubjectError, options_from_dict, subject_for
 from harness.subjects.base import PointTruth, Subject
 
@@ -328,7 +328,7 @@ def measure_with_targets(rec, scene, capture_dir: Path, truth: Truth | None, ref
         row.update(measure_reconstruction(rec, truth, reference, points))
     detail = None
     if scene.targets is not None:
-        bars, detail = measure_targets(rec, Path(capture_dir) / "images", scene.targets, gate_px,
+        bars, detail = measure_targets(rec, images_dir(capture_dir), scene.targets, gate_px,
                                        truth.target_corners if truth else None, truth.project if truth else None)
         row.update(bars)
         if not get_subject(scene.type).references:

@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from harness.machine import cuda_available
 from harness.options import ReconstructionOptions
 
 
@@ -73,16 +74,6 @@ def ring_pairs(names: list[str], overlap: int) -> list[tuple[str, str]]:
 def _apply(obj, values) -> None:
     for key, value in values:
         setattr(obj, key, value)
-
-
-def cuda_available() -> bool:
-    """True when this pycolmap was built with CUDA and a device answers; never raises."""
-    try:
-        import pycolmap
-
-        return bool(getattr(pycolmap, "has_cuda", False)) and pycolmap.get_num_cuda_devices() > 0
-    except Exception:  # a CUDA build without a driver raises on the device query
-        return False
 
 
 def device_name(options: ReconstructionOptions) -> str:
@@ -178,7 +169,8 @@ def cached_features(database: Path, image_dir: Path, names: list[str], options: 
     """
     import pycolmap
 
-    from harness.store.cache import feature_key, file_digest
+    from harness.store.cache import file_digest
+    from harness.store.keys import feature_key
 
     keys = {n: feature_key(file_digest(image_dir / n), _extraction_identity(options), pycolmap.__version__)
             for n in names}
@@ -230,7 +222,7 @@ def cached_matches(database: Path, pairs: list[tuple[str, str]], feature_keys: d
     ``cache`` lacks. Returns how many pairs had to be matched."""
     import pycolmap
 
-    from harness.store.cache import match_key
+    from harness.store.keys import match_key
 
     ident = _matching_identity(options, seed, camera_params)
     keys = {(a, b): match_key(feature_keys[a], feature_keys[b], ident, pycolmap.__version__) for a, b in pairs}

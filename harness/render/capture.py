@@ -38,14 +38,24 @@ import numpy as np
 
 from harness.errors import CacheCorrupt, ConfigError
 from harness.geometry import Camera
-from harness.options import CaptureOptions, hash_form, stable_hash, to_jsonable
+from harness.options import CaptureOptions, hash_form, to_jsonable
 from harness.render import groundtruth
 from harness.render.folder import load_positions, load_render, load_truth, positions_file
 from harness.render.rig import Renderer, camera_pose, intrinsics
 from harness.render.sensor import RADIANCE_SCALE, _distortion_maps, sensor
 from harness.render.truthmodel import write_gt_model
+from harness.store import keys
 from harness.store.integrity import atomic_write_bytes, save_npz, write_image, write_manifest
-from harness.store.layout import Layout, atomic_write_text, render_file, view_name
+from harness.store.layout import (
+    IMAGES,
+    LABELS,
+    POSITIONS,
+    Layout,
+    atomic_write_text,
+    images_dir,
+    render_file,
+    view_name,
+)
 from harness.subjects import get_subject, subject_for
 from harness.subjects.base import SubjectOptions
 from harness.targets.detect import detect_capture
@@ -82,9 +92,8 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
     from harness.machine import render_code
     from harness.render.variant import choose_variant
 
-    key = {"scene": scene_key, "subject_version": get_subject(scene.type).VERSION, "optics": optics,
-           "mitsuba": mitsuba.__version__, "renderer": 5, "code": render_code(choose_variant())}
-    return stable_hash(key)
+    return keys.render_key(scene_key, get_subject(scene.type).VERSION, optics, mitsuba.__version__,
+                           render_code(choose_variant()))
 
 
 def file_sha256(path) -> str:
@@ -96,9 +105,9 @@ def file_sha256(path) -> str:
 
 @functools.lru_cache(maxsize=4096)
 def _file_digest(path: str, size: int, mtime_ns: int) -> str:
-    from harness.store.cache import file_digest
+    from harness.store.integrity import sha256_file
 
-    return file_digest(Path(path))
+    return sha256_file(Path(path))[:16]
 
 
 def is_rendered(scene: SubjectOptions) -> bool:
@@ -110,20 +119,16 @@ def capture_key(scene: SubjectOptions, capture: CaptureOptions, seed: int) -> st
         from harness.subjects.photos import photo_files
 
         photos = [(f.name, file_sha256(f)) for f in photo_files(Path(scene.images))]
-        key = {"photos": photos, "folder_step": scene.angle_step,
-               "dictionary": scene.targets.dictionary if scene.targets else None,
-               "angle_step": capture.angle_step, "photo_capture": 1}
-        if getattr(scene, "angles", ""):  # an irregular ring: which photographs, by their angles
-            key.update(angles=file_sha256(Path(scene.angles)), subsample=scene.subsample)
-        return stable_hash(key)
-    return stable_hash({"render": render_key(scene, capture), "capture": hash_form(capture), "seed": seed,
-                        "sensor_model": 3})
+        ring = getattr(scene, "angles", "")  # an irregular ring: which photographs, by their angles
+        return keys.photo_capture_key(photos, scene.angle_step, scene.targets.dictionary if scene.targets else None,
+                                      capture.angle_step, file_sha256(Path(ring)) if ring else None,
+                                      scene.subsample if ring else None)
+    return keys.rendered_capture_key(render_key(scene, capture), hash_form(capture), seed)
 
 
 def preprocess_key(config) -> str:
     """Key of a capture after a cell's preprocessing chain (``config``: a CellConfig)."""
-    return stable_hash({"capture": capture_key(config.scene, config.capture, config.seed),
-                        "steps": config.preprocess})
+    return keys.preprocess_key(capture_key(config.scene, config.capture, config.seed), config.preprocess)
 
 
 def view_angles(capture: CaptureOptions) -> list[float]:
@@ -238,7 +243,7 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
     n = capture.n_views
     subject = subject_for(scene)
     renders, rendered, seconds = render_views(layout, scene, capture)
-    for sub in ("images", "labels", "positions"):
+    for sub in (IMAGES, LABELS, POSITIONS):
         (folder / sub).mkdir(parents=True, exist_ok=True)
     cam = intrinsics(capture)
     maps = _distortion_maps(cam) if cam.distorted else None
@@ -256,7 +261,7 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
         image = sensor(radiance, capture, np.random.default_rng([seed, round(angle * 1000)]), cam,
                        np.random.default_rng([seed, round(angle * 1000), 1]))
         name = view_name(i)
-        write_image(folder / "images" / name, image[..., ::-1])
+        write_image(images_dir(folder) / name, image[..., ::-1])
         write_image(folder / "labels" / name, labels)
         _link_or_copy(render_file(renders, angle, ".npz"), positions_file(folder, name))
         R, t = camera_pose(subject, capture, angle)
@@ -303,7 +308,7 @@ def _photo_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture:
     from harness.subjects.photos import choose, exif_focal, to_png
 
     t0 = time.perf_counter()
-    (folder / "images").mkdir(parents=True, exist_ok=True)
+    images_dir(folder).mkdir(parents=True, exist_ok=True)
     chosen, skipped = choose(scene, capture.angle_step)
     views, size = [], None
     for i, (angle, source) in enumerate(chosen):
@@ -316,7 +321,7 @@ def _photo_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture:
         elif image.shape[:2] != size:
             raise ValueError(f"{source}: {image.shape[1]} x {image.shape[0]} px, not {size[1]} x {size[0]} as the first")
         name = view_name(i)
-        write_image(folder / "images" / name, image)
+        write_image(images_dir(folder) / name, image)
         views.append({"name": name, "angle_deg": angle if math.isfinite(angle) else None, "source": str(source)})
     focal, focal_note = exif_focal(chosen[0][1], size[1], size[0]) if chosen else (None, "")
     atomic_write_text(folder / PHOTOS_FILE, json.dumps(
@@ -388,7 +393,7 @@ def export_photos(capture: Path, out: Path) -> Path:
     scratch = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
     try:
         for i, view in enumerate(truth["views"], start=1):
-            shutil.copyfile(Path(capture) / "images" / view["name"], scratch / f"IMG_{i:04d}.png")
+            shutil.copyfile(images_dir(capture) / view["name"], scratch / f"IMG_{i:04d}.png")
         os.rename(scratch, folder)
     except BaseException:
         shutil.rmtree(scratch, ignore_errors=True)

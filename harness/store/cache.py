@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import hashlib
 import logging
 import os
 import shutil
@@ -35,15 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from harness.errors import CacheCorrupt, ConfigError
-from harness.options import stable_hash
-from harness.store.integrity import load_npz, save_npz
+from harness.store.integrity import load_npz, save_npz, sha256_file
 from harness.store.layout import CACHE_KINDS, cache_entry
 
 logger = logging.getLogger(__name__)
 
 # 2: sealed npz entries (checksummed, no pickle).
-FEATURES_VERSION = 2
-MATCHES_VERSION = 2
 #: Cache folders, in pipeline order, as ``harness cache info`` lists them.
 KINDS = CACHE_KINDS
 
@@ -108,21 +104,7 @@ def decode_matches(z: dict[str, np.ndarray]):
 
 def file_digest(path: Path) -> str:
     """SHA-256 of a file's bytes (hex, first 16 characters)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()[:16]
-
-
-def feature_key(image_digest: str, extraction: dict, pycolmap_version: str) -> str:
-    return stable_hash({"image": image_digest, "extraction": extraction, "pycolmap": pycolmap_version,
-                        "v": FEATURES_VERSION}, length=20)
-
-
-def match_key(feature_a: str, feature_b: str, matching: dict, pycolmap_version: str) -> str:
-    return stable_hash({"a": feature_a, "b": feature_b, "matching": matching, "pycolmap": pycolmap_version,
-                        "v": MATCHES_VERSION}, length=20)
+    return sha256_file(path)[:16]
 
 
 class StageCache:

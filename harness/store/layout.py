@@ -49,6 +49,17 @@ def render_file(folder: Path, angle: float, suffix: str) -> Path:
     return Path(folder) / f"a{angle:010.5f}{suffix}"
 
 
+#: A capture folder's (and a preprocessed folder's) images, one PNG per view.
+IMAGES = "images"
+#: A render folder's per-view part labels and ground-truth positions, beside its images.
+LABELS, POSITIONS = "labels", "positions"
+
+
+def images_dir(folder: Path) -> Path:
+    """The images of a capture or preprocessed folder."""
+    return Path(folder) / IMAGES
+
+
 def view_name(i: int) -> str:
     """The file name of view ``i`` in a capture, a preprocessed set and the advisor's work."""
     return f"view_{i:03d}.png"
@@ -224,3 +235,23 @@ def require(folder: Path, kind: str) -> Path:
         what = f"holds {FOLDER_KINDS[found]}" if found else f"was not made by harness (no {MARKER})"
         raise ConfigError([f"{folder}: is not {FOLDER_KINDS[kind]}: it {what}; nothing was changed"])
     return folder
+
+
+def json_safe(obj):
+    """A JSON-able copy of ``obj`` (dicts, lists, tuples, numbers): NaN and infinities become
+    null, numpy scalars plain numbers, keys strings (strict JSON, which ``json.dumps`` is not)."""
+    import math
+
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return None if not math.isfinite(float(obj)) else float(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.store.keys import TARGET_DETECTOR_VERSION
+from harness.store.layout import images_dir
 from harness.targets.markers import cells
 
 # --------------------------------------------------------------------------------------------
@@ -117,8 +119,6 @@ def detections(image_dir: Path, names: list[str], dictionary: str) -> dict[str, 
 
 #: A capture's markers, detected once when it is made (every cell of the capture reads them).
 DETECTIONS_FILE = "targets_detected.json"
-#: Bump with any change to :func:`detect_markers`: older files are then detected again.
-DETECTOR = 2
 
 
 def detect_capture(folder: Path, dictionary: str) -> None:
@@ -128,10 +128,10 @@ def detect_capture(folder: Path, dictionary: str) -> None:
 
     from harness.store.layout import atomic_write_text
 
-    names = sorted(p.name for p in (Path(folder) / "images").glob("*.png"))
-    found = detections(Path(folder) / "images", names, dictionary)
+    names = sorted(p.name for p in images_dir(folder).glob("*.png"))
+    found = detections(images_dir(folder), names, dictionary)
     atomic_write_text(Path(folder) / DETECTIONS_FILE, json.dumps({
-        "detector": DETECTOR, "dictionary": dictionary,
+        "detector": TARGET_DETECTOR_VERSION, "dictionary": dictionary,
         "images": {n: {"size": list(size), "markers": {str(i): c.tolist() for i, c in marks.items()}}
                    for n, (marks, size) in found.items()}}))
 
@@ -143,7 +143,7 @@ def capture_detections(image_dir: Path, names: list[str], dictionary: str) -> di
 
     try:
         data = json.loads((Path(image_dir).parent / DETECTIONS_FILE).read_text())
-        if data["detector"] == DETECTOR and data["dictionary"] == dictionary:
+        if data["detector"] == TARGET_DETECTOR_VERSION and data["dictionary"] == dictionary:
             images = data["images"]
             return {n: ({int(i): np.array(c, float).reshape(4, 2) for i, c in images[n]["markers"].items()},
                         tuple(int(x) for x in images[n]["size"])) for n in names}

@@ -47,7 +47,6 @@ DICTIONARIES = ("DICT_4X4_50", "DICT_4X4_100", "DICT_4X4_250", "DICT_4X4_1000", 
                 "DICT_6X6_1000", "DICT_7X7_50", "DICT_7X7_100", "DICT_7X7_250", "DICT_7X7_1000",
                 "DICT_ARUCO_ORIGINAL", "DICT_APRILTAG_16h5", "DICT_APRILTAG_25h9", "DICT_APRILTAG_36h10",
                 "DICT_APRILTAG_36h11")
-PLACES = ("turntable", "pose")  # or a face of the subject, by name
 #: Markers float this far above the surface they are printed on (paper on a disc).
 LIFT_MM = 0.02
 #: A corner is triangulated only from view pairs whose rays meet at least at this angle.
@@ -87,10 +86,6 @@ class Targets:
 
     def marker(self, marker_id: int) -> Marker:
         return next(m for m in self.markers if m.id == marker_id)
-
-    @property
-    def placed(self) -> bool:
-        return all(m.on is not None for m in self.markers)
 
     def __json__(self) -> dict:
         """The file's own form (what :func:`parse_targets` reads back)."""

@@ -59,16 +59,6 @@ def _reprojection(views: list[View], uv: np.ndarray, X: np.ndarray) -> np.ndarra
     return err
 
 
-def _dlt(views: list[View], xy: np.ndarray) -> np.ndarray:
-    rows = []
-    for v, (x, y) in zip(views, xy):
-        P = np.hstack([v.R, v.t[:, None]])
-        rows += [x * P[2] - P[0], y * P[2] - P[1]]
-    _, _, vt = np.linalg.svd(np.array(rows))
-    h = vt[-1]
-    return h[:3] / h[3] if abs(h[3]) > 1e-15 else np.full(3, np.nan)
-
-
 def triangulate(views: list[View], uv: np.ndarray, gate_px: float = 2.0) -> Triangulated:
     """A point seen at pixels ``uv (N, 2)`` in ``views``: COLMAP's robust multi-view
     triangulation (``pycolmap.estimate_triangulation``: LO-RANSAC on the reprojection error,
