@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from harness.analysis.findings import SeedVerdict, pooled_agreement
+from harness.analysis.findings import SeedVerdict, pooled_agreement  # noqa: E402
 from harness.analysis.load import value_label  # noqa: E402
 from harness.analysis.report import code_text, markdown_cell  # noqa: E402
 

@@ -184,7 +184,7 @@ def test_the_cuda_variant_is_probed_first_where_a_driver_is_loaded(monkeypatch):
     for gpu, expected in ((True, ["cuda_ad_rgb", "llvm_ad_rgb"]), (False, ["llvm_ad_rgb"])):
         tried.clear()
         variant.choose_variant.cache_clear()
-        monkeypatch.setattr(m, "gpu_present", lambda: gpu)
+        monkeypatch.setattr(m, "gpu_present", lambda gpu=gpu: gpu)
         assert variant.choose_variant() == "llvm_ad_rgb" and tried == expected
     tried.clear()
     variant.choose_variant.cache_clear()

@@ -111,8 +111,8 @@ def _finish(fig, axes, axis, ticklabels_per_panel, path_stem: Path) -> list[Path
         ax.grid(True, linewidth=0.3, alpha=0.5)
     handles, labels = axes[0].get_legend_handles_labels()
     seen = {}
-    for h, l in zip(handles, labels):
-        seen.setdefault(l, h)
+    for handle, label in zip(handles, labels):
+        seen.setdefault(label, handle)
     fig.tight_layout()
     if seen:  # below the panels, so it never hides a curve
         fig.legend(seen.values(), seen.keys(), loc="upper center", bbox_to_anchor=(0.5, 0.0),

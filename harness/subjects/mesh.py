@@ -315,7 +315,7 @@ class Mesh(Subject):
         if not spheres:
             return {}
         row, centres = {}, []
-        for k, (pts, (x, y, z, d)) in enumerate(zip(self.sphere_points(points), spheres)):
+        for k, (pts, (_x, _y, _z, d)) in enumerate(zip(self.sphere_points(points), spheres)):
             row[f"sphere_{k}_points"] = len(pts)
             if len(pts) >= MIN_SPHERE_POINTS and math.isfinite(scale_mm):
                 probed = sphere_probing(pts * scale_mm, d)
