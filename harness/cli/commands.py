@@ -1,188 +1,19 @@
-"""harness: run an image-preprocessing study for photogrammetry as one experiment.
-
-Expand a sweep file's grid, render the ground-truth turntable scenes, apply the sensor model and
-the preprocessing, reconstruct with COLMAP, measure the percent length error, and write a tidy
-table, the paper's figures and a recommended preprocessing. Exit status: 0 done (scientific
-failures are rows of the table), 2 bad input (nothing written), 3 results folder busy, 1 a fault
-of the machine or of harness (disk full, permission; rerun to resume), 130 interrupted.
-"""
+"""The commands of ``harness``: one ``cmd_<name>(args) -> exit status`` each (see
+:mod:`harness.cli`)."""
 
 from __future__ import annotations
 
-import argparse
 import json
-import logging
 import os
 import sys
 from pathlib import Path
 
-from harness.errors import ConfigError, EnvironmentFault
+from harness.errors import ConfigError
 from harness.store.layout import DEFAULT_RESULTS, Layout, default_cache, images_dir, json_safe
 from harness.sweep.grid import Limits
 from harness.sweep.parser import load_sweep
 
 SWEEP_FILE_HELP = "sweep file (YAML): scene, capture, preprocess, reconstruction, seeds; see sweeps/"
-
-
-def parse_args(argv=None) -> argparse.Namespace:
-    return build_parser().parse_args(argv)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="harness", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    p.add_argument("--debug", action="store_true", help="show the traceback of an error instead of one line")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    s = sub.add_parser("sweep", help="run every cell of a sweep file into a results table")
-    s.add_argument("file", type=Path, help=SWEEP_FILE_HELP)
-    s.add_argument("--out", type=Path, help="results folder (default results/<name>)")
-    s.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
-    s.add_argument("--dry-run", action="store_true", help="print the cells and the work they imply; run nothing")
-    _run_options(s)
-
-    r = sub.add_parser("render", help="render a sweep's scenes (captures) alone")
-    r.add_argument("file", type=Path, help=SWEEP_FILE_HELP)
-    r.add_argument("--out", type=Path, help="stage cache to render into (default as for sweep)")
-    r.add_argument("--photos", type=Path, metavar="DIR",
-                   help="also write each capture's images to DIR/<capture> as a lab's camera would (IMG_0001.png "
-                        "..., images only), with a targets file of the exact bar lengths: photographs for a "
-                        "`type: photos` sweep")
-    _set_option(r)
-    _limit_options(r)
-
-    m = sub.add_parser("measure", help="measure a COLMAP model against a render folder's ground truth, or "
-                       "against a model of the true cameras")
-    m.add_argument("model", type=Path, help="COLMAP model folder (cameras, images, points3D)")
-    m.add_argument("--scene", type=Path, help="render folder with ground_truth.json")
-    m.add_argument("--truth", type=Path, metavar="DIR", help="a COLMAP model of the true cameras (as COLMAP's "
-                   "model comparer takes): pose errors, relative-pose AUC and the baselines' Eq. 6")
-    m.add_argument("--units", choices=("m", "cm", "mm"), default="m", help="the truth model's units (default m)")
-    m.add_argument("--alignment", choices=("least_squares", "robust"), default="least_squares",
-                   help="how the model's camera centres are aligned to the true ones (default least_squares)")
-    m.add_argument("--reference", default=None,
-                   help="length the model is scaled to (default: the subject's own, the cuboid's y1)")
-    m.add_argument("--dense", type=Path, default=None, metavar="PLY",
-                   help="also measure this dense cloud in the model's frame (a cell's dense.ply, or another "
-                        "tool's PLY such as COLMAP's fused.ply): the dense_* columns")
-    m.add_argument("--subject", metavar="MODULE:CLASS",
-                   help="your own subject's class, for a render folder made with it (the folder's record is "
-                        "compared with it; harness imports no module a data file names)")
-    m.add_argument("--json", action="store_true", help="print one JSON object keyed by table column")
-    m.add_argument("--force", action="store_true",
-                   help="measure even a model whose points and cameras are far from this render's (another scene's)")
-
-    pl = sub.add_parser("plot", help="the paper's figures (PNG and PDF) from a results folder")
-    pl.add_argument("results", type=Path, help="results folder written by `harness sweep`")
-    pl.add_argument("--out", type=Path, help="figures folder (default RESULTS/figures, or figures-dense)")
-    pl.add_argument("--points", choices=("sparse", "dense"), default="sparse",
-                    help="plot the measurement on the sparse SfM points or on the dense stage's cloud")
-
-    an = sub.add_parser("analyze", help="lowest-error setting, inlier peaks, compromise rule, "
-                        "Spearman correlations: report.md and summary.json")
-    an.add_argument("results", type=Path, help="results folder written by `harness sweep`")
-    an.add_argument("--out", type=Path, help="analysis folder (default RESULTS/analysis, or analysis-dense)")
-    an.add_argument("--points", choices=("sparse", "dense"), default="sparse",
-                    help="rank by the measurement on the sparse SfM points or on the dense stage's cloud")
-
-    ad = sub.add_parser("advise", help="recommend a preprocessing from the first few images, no mapping")
-    ad.add_argument("settings", type=Path, help="a folder of your photographs in turntable order (the "
-                    "candidates are the shipped CLAHE grid), or a sweep file whose preprocess grid lists the "
-                    "candidates (its scene is rendered unless --images is given)")
-    ad.add_argument("--images", type=Path, help="folder of your own photographs in turntable order")
-    ad.add_argument("--first", type=int, default=3, help="images the candidates are compared on (default 3)")
-    ad.add_argument("--overlap-views", type=int, default=6,
-                    help="views matched against view 0 for the overlap check (default 6; 0 skips it)")
-    ad.add_argument("--angle-step", type=float, help="degrees between your photos (sweep mode: the sweep's)")
-    ad.add_argument("--seed", type=int, help="capture seed (default the sweep's first) and RANSAC seed")
-    ad.add_argument("--threads", type=int, help="SIFT extraction threads (default every core); matching runs on "
-                    "one thread, so the advice is the same on every run")
-    ad.add_argument("--out", type=Path, help="output folder (default results/<name>/advice)")
-    ad.add_argument("--cache", type=Path, help="stage cache for renders (sweep mode)")
-    _set_option(ad)
-
-    st = sub.add_parser("study", help="agreement study: run a preprocessing sweep and the advisor on "
-                        "each seed, and say whether the advisor picks the lowest-error setting")
-    st.add_argument("file", type=Path, help=SWEEP_FILE_HELP + " (one swept preprocessing parameter)")
-    st.add_argument("--out", type=Path, help="results folder (default results/<name>)")
-    st.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
-    _run_options(st)
-
-    cp = sub.add_parser("capture", help="the capture assistant: keyframes from a camera, a video or a folder "
-                        "of frames, one revolution, with warnings about poor conditions")
-    cp.add_argument("source", help="camera index (0, 1, ...), a video file, or a folder of frames in order")
-    cp.add_argument("--out", type=Path, required=True, help="output folder (keyframes/, capture.csv, capture.json)")
-    cp.add_argument("--threshold", type=float,
-                    help="take the next photo when matches fall to this fraction of the count just after the "
-                         "last one (default 0.4, the middle of the paper's 30-50 %% band)")
-    cp.add_argument("--max-frames", type=int, help="stop after this many frames")
-    cp.add_argument("--fps", type=float, help="frames per second of a folder (or to override a video's)")
-    cp.add_argument("--degrees-per-frame", type=float,
-                    help="turntable rotation between frames (a folder's step, or speed / frame rate): "
-                         "reports the implied angle step")
-    cp.add_argument("--rpm", type=float, help="turntable speed in revolutions per minute (with the video's or "
-                    "--fps frame rate: the degrees per frame)")
-    cp.add_argument("--candidates", type=Path, help="sweep file whose preprocess grid the advisor tries on the "
-                    "first pair (default the shipped CLAHE grid)")
-    cp.add_argument("--apply", action="store_true", help="also write the keyframes with the advisor's pick")
-    cp.add_argument("--exposure", type=float, help="camera exposure (VideoCapture CAP_PROP_EXPOSURE)")
-    cp.add_argument("--gain", type=float, help="camera gain (CAP_PROP_GAIN)")
-    cp.add_argument("--white-balance", type=float, help="camera white balance in kelvin (CAP_PROP_WB_TEMPERATURE)")
-    cp.add_argument("--serve", type=int, metavar="PORT", help="a live web page on http://127.0.0.1:PORT/ (the latest "
-                    "frame with its matches, the ratio trace, kept frames, warnings)")
-    cp.add_argument("--linger", type=float, metavar="SECONDS",
-                    help="with --serve: keep the page up this long after the capture (default until Ctrl-C)")
-
-    tr = sub.add_parser("truth", help="make a truth model (COLMAP text) from another format of calibrated cameras")
-    tr.add_argument("format", choices=("middlebury",), help="middlebury: a *_par.txt (name, K, R, t per line)")
-    tr.add_argument("file", type=Path, help="the calibration file")
-    tr.add_argument("--out", type=Path, required=True, help="a new or empty folder for the COLMAP text model")
-    tr.add_argument("--size", type=int, nargs=2, metavar=("WIDTH", "HEIGHT"),
-                    help="image size (default: the first photograph's, beside the file)")
-
-    tg = sub.add_parser("targets", help="check a targets file, or print its markers as a sheet at true scale")
-    tg.add_argument("action", choices=("check", "print"), help="check: validate and list it; print: the sheet")
-    tg.add_argument("file", type=Path, help="targets file (YAML: dictionary, markers, bars, reference)")
-    tg.add_argument("--out", type=Path, help="with print: the sheet, .pdf (every page) or .png (the first)")
-    tg.add_argument("--paper", choices=("a4", "letter"), default="a4", help="paper size (default a4)")
-    tg.add_argument("--dpi", type=int, default=600, help="with a .png sheet: dots per inch (default 600)")
-
-    ca = sub.add_parser("cache", help="what the stage cache holds, or clear it")
-    ca.add_argument("action", choices=("info", "clear"), help="info: entries and sizes; clear: delete")
-    ca.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
-    ca.add_argument("--kind", action="append", help="with clear: only this folder (renders, captures, "
-                    "preprocessed, features, matches, locks); repeatable")
-    return p
-
-
-def _set_option(p) -> None:
-    p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
-                   help="override the sweep file, e.g. --set capture.resolution=[640,480] --set seeds=[0] "
-                   "(the results folder keeps the overridden sweep)")
-
-
-def _limit_options(p) -> None:
-    d = Limits()
-    p.add_argument("--max-cells", type=int, default=d.max_cells,
-                   help=f"refuse a grid of more cells (default {d.max_cells})")
-    p.add_argument("--max-views", type=int, default=d.max_views,
-                   help=f"refuse an angle step of more views per revolution (default {d.max_views})")
-
-
-def _run_options(p) -> None:
-    _set_option(p)
-    _limit_options(p)
-    p.add_argument("--jobs", "-j", type=int, default=1, help="cells in parallel processes (default 1)")
-    p.add_argument("--backend", choices=("local", "dask"), default="local",
-                   help="local: this machine (default); dask: an existing distributed cluster")
-    p.add_argument("--scheduler", help="Dask scheduler address for --backend dask, e.g. tcp://host:8786")
-    p.add_argument("--cell-timeout", type=float, metavar="SECONDS",
-                   help="kill a cell that runs longer and record it as failed at stage 'timeout'")
-    p.add_argument("--overwrite", action="store_true",
-                   help="discard every cell's record (and results of another configuration) and rerun")
-    p.add_argument("--retry-failed", action="store_true", help="rerun the cells recorded as failed")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _options(args):
@@ -500,46 +331,3 @@ def cmd_capture(args) -> int:
         print(f"{len(s['warnings'])} warnings, e.g. {'; '.join(s['warnings'][:3])} (capture.json)")
     print(f"written: {args.out}/capture.csv, capture.json, contact_sheet.png, keyframes/")
     return 0
-
-
-COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "targets": cmd_targets, "measure": cmd_measure, "truth": cmd_truth,
-            "plot": cmd_plot,
-            "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "capture": cmd_capture,
-            "cache": cmd_cache}
-
-
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
-    from harness.engine.schedule import SweepBusy
-
-    try:
-        return COMMANDS[args.command](args)
-    except ConfigError as exc:
-        for problem in exc.problems:
-            print(problem, file=sys.stderr)
-        return 2
-    except SweepBusy as exc:
-        print(exc, file=sys.stderr)
-        return 3
-    except BrokenPipeError:  # `harness sweep --dry-run | head`: the reader left, nothing is wrong
-        sys.stdout = open(os.devnull, "w")
-        return 0
-    except KeyboardInterrupt:
-        print("harness: interrupted; finished cells are saved, rerun the same command to resume", file=sys.stderr)
-        return 130
-    except Exception as exc:
-        if args.debug:
-            raise
-        if isinstance(exc, EnvironmentFault) or isinstance(exc, OSError):
-            print(f"harness: {exc}\nnothing was recorded for the work that failed; fix the cause (free space, "
-                  f"permissions) and rerun the same command to resume", file=sys.stderr)
-        else:
-            print(f"harness: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
-                  file=sys.stderr)
-        return 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())

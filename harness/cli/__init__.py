@@ -1,0 +1,67 @@
+"""The ``harness`` command: :func:`main` parses the arguments (:mod:`harness.cli.parser`), runs
+the command (:mod:`harness.cli.commands`) and turns what went wrong into an exit status (0
+done, 2 bad input, 3 results folder busy, 1 a fault of the machine or of harness, 130
+interrupted); the statuses are explained in ``harness --help``."""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+
+from harness.cli.commands import (
+    cmd_advise,
+    cmd_analyze,
+    cmd_cache,
+    cmd_capture,
+    cmd_measure,
+    cmd_plot,
+    cmd_render,
+    cmd_study,
+    cmd_sweep,
+    cmd_targets,
+    cmd_truth,
+)
+from harness.cli.parser import build_parser, parse_args
+from harness.errors import ConfigError, EnvironmentFault
+
+__all__ = ["COMMANDS", "build_parser", "main", "parse_args"]
+
+COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "targets": cmd_targets, "measure": cmd_measure, "truth": cmd_truth,
+            "plot": cmd_plot,
+            "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "capture": cmd_capture,
+            "cache": cmd_cache}
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    from harness.engine.schedule import SweepBusy
+
+    try:
+        return COMMANDS[args.command](args)
+    except ConfigError as exc:
+        for problem in exc.problems:
+            print(problem, file=sys.stderr)
+        return 2
+    except SweepBusy as exc:
+        print(exc, file=sys.stderr)
+        return 3
+    except BrokenPipeError:  # `harness sweep --dry-run | head`: the reader left, nothing is wrong
+        sys.stdout = open(os.devnull, "w")
+        return 0
+    except KeyboardInterrupt:
+        print("harness: interrupted; finished cells are saved, rerun the same command to resume", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if args.debug:
+            raise
+        if isinstance(exc, EnvironmentFault) or isinstance(exc, OSError):
+            print(f"harness: {exc}\nnothing was recorded for the work that failed; fix the cause (free space, "
+                  f"permissions) and rerun the same command to resume", file=sys.stderr)
+        else:
+            print(f"harness: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
+                  file=sys.stderr)
+        return 1
+
