@@ -25,7 +25,6 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
 
 import cv2
 import numpy as np
@@ -47,6 +46,7 @@ from harness.assistant.indicators import (
     sharp_fraction,
     subject_tiles,
 )
+from harness.assistant.source import Frame, Source
 from harness.errors import ConfigError
 from harness.store.layout import atomic_write_text, json_safe, write_csv
 
@@ -64,123 +64,6 @@ AWAY_FRACTION = 0.05
 RETURN_INLIERS = 30
 #: Keyframes before the revolution test starts.
 MIN_KEYFRAMES = 4
-
-
-# --------------------------------------------------------------------------------------------
-# Sources
-
-
-@dataclass
-class Frame:
-    index: int
-    time_s: float
-    image: np.ndarray | None  # BGR uint8, full resolution (None: the frame did not decode)
-    #: Why the frame cannot be used (a truncated file): it is flagged, never kept.
-    damaged: str = ""
-
-
-def check_frames(files: list[Path]) -> None:
-    """Refuse (ConfigError, every bad file named) a folder of frames holding a file that is not
-    an image or whose header declares a decompression bomb (more pixels than Pillow's limit),
-    from the headers alone, before any output folder is made."""
-    import warnings
-
-    from PIL import Image
-
-    problems = []
-    for path in files:
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("error", Image.DecompressionBombWarning)
-                with Image.open(path) as im:
-                    w, h = im.size
-        except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
-            problems.append(f"{path}: refused as a decompression bomb ({exc}); a frame is at most "
-                            f"{Image.MAX_IMAGE_PIXELS} pixels")
-        except Exception as exc:  # Pillow raises OSError, SyntaxError, ValueError by format
-            problems.append(f"{path}: not an image ({type(exc).__name__}: {str(exc)[:100]})")
-        else:
-            if w * h == 0:
-                problems.append(f"{path}: an image of no pixels")
-    if problems:
-        raise ConfigError(problems)
-
-
-def frame_damage(path: Path) -> str:
-    """Why a frame's file does not decode completely ('' when it does): Pillow decodes every
-    byte, where OpenCV reads a truncated JPEG with only a warning from libjpeg."""
-    from PIL import Image
-
-    try:
-        with Image.open(path) as im:
-            im.load()
-    except Exception as exc:
-        return f"damaged frame ({type(exc).__name__}: {str(exc)[:80]})"
-    return ""
-
-
-class Source:
-    """Frames in order from a camera index, a video file or a folder of images (one code path:
-    a camera is a source that does not end by itself)."""
-
-    def __init__(self, spec: str, fps: float | None = None, settings: dict | None = None):
-        self.spec = spec
-        self.settings = {"requested": dict(settings or {}), "accepted": {}}
-        self.kind = "folder" if Path(spec).is_dir() else "video" if Path(spec).is_file() else \
-            "camera" if spec.isdigit() else None
-        if self.kind is None:
-            raise ConfigError([f"{spec}: not a camera index, a video file or a folder of frames"])
-        self.files: list[Path] = []
-        self.cap = None
-        if self.kind == "folder":
-            from harness.analysis.advise import list_images
-
-            self.files = list_images(Path(spec))
-            check_frames(self.files)
-            self.fps = fps
-        else:
-            self.cap = cv2.VideoCapture(int(spec) if self.kind == "camera" else spec)
-            if not self.cap.isOpened():
-                raise ConfigError([f"{spec}: cannot be opened as a {self.kind}"])
-            self._apply(settings or {})
-            reported = self.cap.get(cv2.CAP_PROP_FPS)
-            self.fps = fps or (reported if reported and reported > 0 else None)
-
-    def _apply(self, settings: dict) -> None:
-        props = {"exposure": cv2.CAP_PROP_EXPOSURE, "gain": cv2.CAP_PROP_GAIN,
-                 "white_balance": cv2.CAP_PROP_WB_TEMPERATURE}
-        for name, value in settings.items():
-            if value is None:
-                continue
-            if name == "white_balance":
-                self.cap.set(cv2.CAP_PROP_AUTO_WB, 0)
-            ok = self.cap.set(props[name], float(value))
-            self.settings["accepted"][name] = self.cap.get(props[name]) if ok else None
-
-    def __iter__(self) -> Iterator[Frame]:
-        t0 = time.perf_counter()
-        if self.kind == "folder":
-            for i, path in enumerate(self.files):
-                t = i / self.fps if self.fps else float(i)
-                why = frame_damage(path)
-                image = None if why else cv2.imread(str(path), cv2.IMREAD_COLOR)
-                if image is None:
-                    yield Frame(i, t, None, why or "damaged frame (OpenCV cannot decode it)")
-                    continue
-                yield Frame(i, t, image)
-            return
-        i = 0
-        while True:
-            ok, image = self.cap.read()
-            if not ok:
-                return
-            t = i / self.fps if self.kind == "video" and self.fps else time.perf_counter() - t0
-            yield Frame(i, t, image)
-            i += 1
-
-    def close(self) -> None:
-        if self.cap is not None:
-            self.cap.release()
 
 
 # --------------------------------------------------------------------------------------------
@@ -360,32 +243,18 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
 
     import pandas as pd
 
-    from harness.store.layout import claim
-
-    if not 0 < opts.threshold < 1:
-        raise ConfigError([f"--threshold {opts.threshold:g}: expected a fraction in (0, 1)"])
-    for flag, value in (("--fps", opts.fps), ("--degrees-per-frame", opts.degrees_per_frame), ("--rpm", opts.rpm)):
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise ConfigError([f"{flag} {value:g}: expected a number > 0"])
-    if opts.linger is not None and not (math.isfinite(opts.linger) and opts.linger >= 0):
-        raise ConfigError([f"--linger {opts.linger:g}: expected seconds >= 0"])
     from harness.analysis.advise import default_sweep
+    from harness.store.layout import claim
     from harness.sweep.parser import load_sweep
 
+    _check_options(opts)
     # The advisor's candidates are read now, so a bad file is refused before anything is captured.
     candidate_sweep = load_sweep(opts.candidates) if opts.candidates else default_sweep()
-    if opts.rpm is not None and opts.degrees_per_frame is not None:
-        raise ConfigError(["--rpm and --degrees-per-frame: give one (the degrees per frame follow from the speed)"])
     source = Source(source_spec, opts.fps, {"exposure": opts.exposure, "gain": opts.gain,
                                             "white_balance": opts.white_balance})
-    degrees_per_frame = opts.degrees_per_frame
-    if opts.rpm is not None:
-        if not source.fps:
-            source.close()
-            raise ConfigError([f"--rpm {opts.rpm:g}: the source has no frame rate; give --fps as well"])
-        degrees_per_frame = opts.rpm * 360.0 / 60.0 / source.fps
     view = None
     try:
+        degrees_per_frame = _degrees_per_frame(opts, source)
         claim(Path(out), "capture", create=False)  # every check before any folder is made
         if opts.serve is not None:  # a port in use is refused before --out exists
             from harness.assistant.liveview import LiveView
@@ -401,9 +270,52 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
     if view is not None:
         view.start()
         print(f"harness capture: live page at {view.url}", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    advice = _capture(source, assistant, view, keys_dir, out, candidate_sweep, opts)
+    seconds = time.perf_counter() - t0
+    write_csv(out / "capture.csv", pd.DataFrame(assistant.rows))
+    if opts.apply and advice and advice.get("pick_steps") is not None:
+        _apply(keys_dir, out / "keyframes_preprocessed", advice["pick_steps"])
+    summary = _summary(source_spec, source, assistant, advice, degrees_per_frame, seconds, opts)
+    atomic_write_text(out / "capture.json", json.dumps(summary, indent=1, sort_keys=True, default=str))
+    atomic_write_text(out / "capture.log", _log(source_spec, source, assistant, summary, opts))
+    if assistant.keyframes:
+        contact_sheet(sorted(keys_dir.glob("key_*.png")), out / "contact_sheet.png")
+    if view is not None:
+        view.finish(summary["stopped"])
+        _linger(view, opts.linger)
+    return summary
+
+
+def _check_options(opts: AssistantOptions) -> None:
+    if not 0 < opts.threshold < 1:
+        raise ConfigError([f"--threshold {opts.threshold:g}: expected a fraction in (0, 1)"])
+    for flag, value in (("--fps", opts.fps), ("--degrees-per-frame", opts.degrees_per_frame), ("--rpm", opts.rpm)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ConfigError([f"{flag} {value:g}: expected a number > 0"])
+    if opts.linger is not None and not (math.isfinite(opts.linger) and opts.linger >= 0):
+        raise ConfigError([f"--linger {opts.linger:g}: expected seconds >= 0"])
+    if opts.rpm is not None and opts.degrees_per_frame is not None:
+        raise ConfigError(["--rpm and --degrees-per-frame: give one (the degrees per frame follow from the speed)"])
+
+
+def _degrees_per_frame(opts: AssistantOptions, source: Source) -> float | None:
+    """The turntable's rotation between frames: given, or from --rpm and the frame rate."""
+    if opts.rpm is None:
+        return opts.degrees_per_frame
+    if not source.fps:
+        raise ConfigError([f"--rpm {opts.rpm:g}: the source has no frame rate; give --fps as well"])
+    return opts.rpm * 360.0 / 60.0 / source.fps
+
+
+def _capture(source: Source, assistant: Assistant, view, keys_dir: Path, out: Path, candidate_sweep,
+             opts: AssistantOptions) -> dict | None:
+    """Feed every frame to the assistant until it is done; write each keyframe as it is kept and
+    ask the advisor once the first pair exists. Returns the advice (None before a pair)."""
+    import sys
+
     advice = None
     written = 0
-    t0 = time.perf_counter()
     status = opts.status and sys.stderr.isatty()
     try:
         for frame in source:
@@ -429,15 +341,16 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
         source.close()
         if status:
             print(file=sys.stderr)
-    seconds = time.perf_counter() - t0
-    table = pd.DataFrame(assistant.rows)
-    write_csv(out / "capture.csv", table)
+    return advice
+
+
+def _summary(source_spec: str, source: Source, assistant: Assistant, advice: dict | None,
+             degrees_per_frame: float | None, seconds: float, opts: AssistantOptions) -> dict:
+    """capture.json: the source, the threshold, what was kept and why the capture stopped."""
     kept = [k.row for k in assistant.keyframes]
     gaps = np.diff([r["frame"] for r in kept]) if len(kept) > 1 else np.array([])
     step = float(np.median(gaps)) * degrees_per_frame if degrees_per_frame and len(gaps) else None
-    if opts.apply and advice and advice.get("pick_steps") is not None:
-        _apply(keys_dir, out / "keyframes_preprocessed", advice["pick_steps"])
-    summary = {
+    return {
         "source": {"spec": source_spec, "kind": source.kind, "fps": source.fps, "camera": source.settings},
         "threshold": opts.threshold,
         "threshold_source": "--threshold" if opts.threshold_given else THRESHOLD_SOURCE,
@@ -453,7 +366,10 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
         "advice": {k: v for k, v in (advice or {}).items() if k != "pick_steps"} or None,
         "seconds": seconds, "frames_per_second": len(assistant.rows) / seconds if seconds > 0 else None,
     }
-    atomic_write_text(out / "capture.json", json.dumps(summary, indent=1, sort_keys=True, default=str))
+
+
+def _log(source_spec: str, source: Source, assistant: Assistant, summary: dict, opts: AssistantOptions) -> str:
+    """capture.log: every keyframe and warning with its frame, and why the capture stopped."""
     log = [f"source {source_spec} ({source.kind}), threshold {opts.threshold:g} ({summary['threshold_source']})"]
     for r in assistant.rows:
         if r["kept"]:
@@ -462,13 +378,7 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
         if r["warnings"]:
             log.append(f"frame {r['frame']}: warning: {r['warnings'].replace('_', ' ')}")
     log.append(f"stopped: {summary['stopped']}")
-    atomic_write_text(out / "capture.log", "\n".join(log) + "\n")
-    if kept:
-        contact_sheet(sorted(keys_dir.glob("key_*.png")), out / "contact_sheet.png")
-    if view is not None:
-        view.finish(summary["stopped"])
-        _linger(view, opts.linger)
-    return summary
+    return "\n".join(log) + "\n"
 
 
 def _linger(view, seconds: float | None) -> None:
