@@ -37,7 +37,7 @@ LONG_MODULES = {
     "harness.pipeline.dense": "the dense stage is one algorithm (rectify, match, fuse) whose steps share the view type",
 }
 LONG_FUNCTIONS = {
-    "harness.sweep.parser._Parser.scene": "the scene section's checks in the order a reader meets them in the file",
+    "harness.sweep.scenes.SceneSections.scene": "the scene section's checks in the order a reader meets them in the file",
 }
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 60

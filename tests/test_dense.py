@@ -157,7 +157,7 @@ def test_ply_round_trip_and_a_foreign_ply(tmp_path):
     other = dense.read_ply(tmp_path / "other.ply")
     np.testing.assert_allclose(other.xyz, [[1, 2, 3], [4, 5, 6]])
     assert (other.view == -1).all()  # no source recorded
-    for bad in ("not a ply", "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty float x\nend_header\n",
+    for bad in ("not a ply", "ply\nformat binary_middle_endian 1.0\nelement vertex 1\nproperty float x\nend_header\n",
                 "ply\nformat ascii 1.0\nelement vertex 99999999999\nproperty float x\nend_header\n"):
         (tmp_path / "bad.ply").write_text(bad)
         with pytest.raises(ValueError):
