@@ -33,11 +33,18 @@ LAYERS = (FOUNDATION, ("store",), ("truth",), ("targets",), ("subjects",), ("ren
 
 #: Longer than the limits, each for a reason (a module's limit: 500 lines; a function's: 60).
 LONG_MODULES = {
-    "harness.subjects.dragonfly": "one subject: its geometry, textures and truth are one model, read together",
-    "harness.pipeline.dense": "the dense stage is one algorithm (rectify, match, fuse) whose steps share the view type",
+    "harness.subjects.dragonfly": "one subject: its geometry, textures, markers and truth are one model of one "
+                                  "specimen, read together",
+    "harness.pipeline.dense": "the dense stage is one algorithm (choose partners, rectify, match, fuse) whose steps "
+                              "share its view and rectification types",
 }
 LONG_FUNCTIONS = {
     "harness.sweep.scenes.SceneSections.scene": "the scene section's checks in the order a reader meets them in the file",
+    "harness.render.rig.Renderer.scene_dict": "one Mitsuba scene dictionary (sensor, film, AOVs, lights), built top to "
+                                              "bottom from one camera transform; its parts mean nothing apart",
+    "harness.subjects.dragonfly.shapes": "draws the specimen's patterns from one generator in a fixed order: split, "
+                                         "the order must be threaded through every part, and any change alters "
+                                         "every dragonfly render (the golden table)",
 }
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 60

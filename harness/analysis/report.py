@@ -169,6 +169,27 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
     corr = correlations(results.table)
     t = results.table
     n_ok = int((t["status"] == Status.OK).sum())
+    lines = _overview(results, points, n_ok)
+    for f in found:
+        lines += _axis_section(f, out, figures, lines)
+    lines += per_subject(found)
+    for fig in figures:
+        if fig.suffix == ".png" and fig.stem.startswith("heatmap_"):
+            lines += [f"![mean |%E| heat map](figures/{fig.name})", ""]
+    lines += _correlation_section(corr)
+    report = out / "report.md"
+    atomic_write_text(report, "\n".join(lines))
+    summary = out / "summary.json"
+    atomic_write_text(summary, json.dumps(json_safe({
+        "sweep": results.sweep.name, "cells": len(t), "ok": n_ok, "failed": len(t) - n_ok,
+        "seeds": list(results.sweep.seeds), "axes": [f.to_json() for f in found],
+        "spearman": corr}), indent=1, sort_keys=True))
+    return Analysis(report, summary, figures)
+
+
+def _overview(results, points: str, n_ok: int) -> list[str]:
+    """The report's title, what its numbers are, and the failures by stage and reason."""
+    t = results.table
     lines = [f"# Analysis of sweep {code_text(results.sweep.name, in_table=False)}", "",
              f"{len(t)} cells, {n_ok} ok, {len(t) - n_ok} failed; seeds {list(results.sweep.seeds)}. "
              f"Mean |%E| is the mean absolute percent length error of a cell (reference length "
@@ -178,49 +199,49 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
              + ". Early statistics are those of the first three images.", ""]
     if len(t) - n_ok:
         fails = t[t["status"] != Status.OK].groupby(["failure_stage", "failure_reason"]).size()
-        lines += ["Failures:", ""] + [f"- {n} × {markdown_text(stage)}: {markdown_text(reason)}" for (stage, reason), n in fails.items()] + [""]
-    for f in found:
-        title = f"## {code_text(f.axis, in_table=False)}" + (f" ({_group_text(f.group)})" if f.group else "")
-        lines += [title, "", "| value | ok / cells | mean abs %E | % matched | % inliers | features |",
-                  "|---|---|---|---|---|---|"]
-        for _, r in f.summary.iterrows():
-            lines.append(f"| {markdown_text(r['label'])} | {r['n_ok']} / {r['n_cells']} | {_fmt(r.get(ERROR), r.get(ERROR + '_sd'), 3)} | "
-                         f"{_fmt(r.get('first3_pct_matched'), r.get('first3_pct_matched_sd'), 1)} | "
-                         f"{_fmt(r.get('first3_pct_inliers'), r.get('first3_pct_inliers_sd'), 1)} | "
-                         f"{_fmt(r.get('first3_features'), r.get('first3_features_sd'), 0)} |")
-        verdict = {True: "**agree**", False: "**disagree**", None: "cannot be compared"}[f.agrees]
-        if f.compromise_value is None and flat_line(f.summary.get("first3_pct_inliers", [])):
-            verdict += (" (first-three percent inliers is the same at every setting: this axis acts after the "
-                        "first three images are matched, so the rule has no peak to point at)")
-        lines += ["",
-                  f"- Lowest mean |%E|: {_label(f.lowest_error_value) if f.lowest_error_value is not None else '–'}"
-                  f" ({_fmt(f.lowest_error, digits=3)} %).",
-                  f"- Peaks of first-three % inliers: {', '.join(_label(v) for v in f.inlier_peaks) or '–'};"
-                  f" highest at {_label(f.highest_inlier_value) if f.highest_inlier_value is not None else '–'}.",
-                  f"- Compromise rule picks {_label(f.compromise_value) if f.compromise_value is not None else '–'}"
-                  f" (mean |%E| {_fmt(f.error_at_compromise, digits=3)} %): the rule and the lowest error {verdict}"
-                  + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
-                  *_seed_lines(f), *_effect_lines(f), ""]
-        for kind in ("errors", "matching", "features"):
-            fig = out / "figures" / f"{figure_name(kind, f.column)}.png"
-            if fig in figures and f"figures/{fig.name}" not in "\n".join(lines):
-                lines.append(f"![{kind} against {markdown_text(f.axis)}](figures/{fig.name})")
-        lines.append("")
-    lines += per_subject(found)
-    for fig in figures:
-        if fig.suffix == ".png" and fig.stem.startswith("heatmap_"):
-            lines += [f"![mean |%E| heat map](figures/{fig.name})", ""]
-    lines += ["## Spearman rank correlation with mean |%E| (successful cells)", "",
-              "| statistic | rho | p | cells |", "|---|---|---|---|"]
+        lines += ["Failures:", ""] + [f"- {n} × {markdown_text(stage)}: {markdown_text(reason)}"
+                                      for (stage, reason), n in fails.items()] + [""]
+    return lines
+
+
+def _axis_section(f, out: Path, figures: list[Path], before: list[str]) -> list[str]:
+    """One swept axis: its table, the rules' picks and verdict, the seeds' verdicts, the
+    settings' effect and its figures (each figure once in the report, ``before`` holding what
+    came earlier)."""
+    title = f"## {code_text(f.axis, in_table=False)}" + (f" ({_group_text(f.group)})" if f.group else "")
+    lines = [title, "", "| value | ok / cells | mean abs %E | % matched | % inliers | features |",
+             "|---|---|---|---|---|---|"]
+    for _, r in f.summary.iterrows():
+        lines.append(f"| {markdown_text(r['label'])} | {r['n_ok']} / {r['n_cells']} | {_fmt(r.get(ERROR), r.get(ERROR + '_sd'), 3)} | "
+                     f"{_fmt(r.get('first3_pct_matched'), r.get('first3_pct_matched_sd'), 1)} | "
+                     f"{_fmt(r.get('first3_pct_inliers'), r.get('first3_pct_inliers_sd'), 1)} | "
+                     f"{_fmt(r.get('first3_features'), r.get('first3_features_sd'), 0)} |")
+    verdict = {True: "**agree**", False: "**disagree**", None: "cannot be compared"}[f.agrees]
+    if f.compromise_value is None and flat_line(f.summary.get("first3_pct_inliers", [])):
+        verdict += (" (first-three percent inliers is the same at every setting: this axis acts after the "
+                    "first three images are matched, so the rule has no peak to point at)")
+    lines += ["",
+              f"- Lowest mean |%E|: {_label(f.lowest_error_value) if f.lowest_error_value is not None else '–'}"
+              f" ({_fmt(f.lowest_error, digits=3)} %).",
+              f"- Peaks of first-three % inliers: {', '.join(_label(v) for v in f.inlier_peaks) or '–'};"
+              f" highest at {_label(f.highest_inlier_value) if f.highest_inlier_value is not None else '–'}.",
+              f"- Compromise rule picks {_label(f.compromise_value) if f.compromise_value is not None else '–'}"
+              f" (mean |%E| {_fmt(f.error_at_compromise, digits=3)} %): the rule and the lowest error {verdict}"
+              + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
+              *_seed_lines(f), *_effect_lines(f), ""]
+    shown = "\n".join(before)
+    for kind in ("errors", "matching", "features"):
+        fig = out / "figures" / f"{figure_name(kind, f.column)}.png"
+        if fig in figures and f"figures/{fig.name}" not in shown + "\n".join(lines):
+            lines.append(f"![{kind} against {markdown_text(f.axis)}](figures/{fig.name})")
+    lines.append("")
+    return lines
+
+
+def _correlation_section(corr: list[dict]) -> list[str]:
+    lines = ["## Spearman rank correlation with mean |%E| (successful cells)", "",
+             "| statistic | rho | p | cells |", "|---|---|---|---|"]
     for c in corr:
         lines.append(f"| {c['statistic']} | {_fmt(c['rho'], digits=3)} | {_fmt(c['p_value'], digits=3)} | {c['n_cells']} |")
-    lines += ["", "A negative rho means the statistic rises as the error falls. With few cells the "
-              "p-values are weak evidence; they are not corrected for the several statistics tested.", ""]
-    report = out / "report.md"
-    atomic_write_text(report, "\n".join(lines))
-    summary = out / "summary.json"
-    atomic_write_text(summary, json.dumps(json_safe({
-        "sweep": results.sweep.name, "cells": len(t), "ok": n_ok, "failed": len(t) - n_ok,
-        "seeds": list(results.sweep.seeds), "axes": [f.to_json() for f in found],
-        "spearman": corr}), indent=1, sort_keys=True))
-    return Analysis(report, summary, figures)
+    return lines + ["", "A negative rho means the statistic rises as the error falls. With few cells the "
+                    "p-values are weak evidence; they are not corrected for the several statistics tested.", ""]

@@ -200,7 +200,7 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
 
     Used by the process pool and on Dask workers (where it runs on the worker's machine).
     """
-    from harness.engine.cell import failed_row, saved_record, write_record
+    from harness.engine.cell import saved_record, write_record
     from harness.render.variant import choose_variant
 
     variant = choose_variant()  # probed once here (it may set DRJIT_LIBLLVM_PATH), not per child
@@ -213,22 +213,7 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
     t0 = time.perf_counter()
     if CHILDREN.stopping.is_set():
         raise _Stopped(task.name)
-    with open(log, "ab") as out:
-        proc = subprocess.Popen(task.argv(layout), stdout=out, stderr=subprocess.STDOUT, env=env,
-                                preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
-                                start_new_session=True)
-        CHILDREN.add(proc)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        except BaseException:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-            raise
-        finally:
-            CHILDREN.discard(proc)
+    proc = _run_child(task.argv(layout), env, log, timeout)
     seconds = time.perf_counter() - t0
     if CHILDREN.stopping.is_set() and proc.returncode != 0:
         raise _Stopped(task.name)  # killed by the interrupt: neither a crash nor a result
@@ -245,17 +230,47 @@ def run_isolated(task: Task, cell, layout: Layout, timeout: float | None, cache:
     done = saved_record(cell, layout)
     if done is not None:
         return done
+    return write_record(cell, layout, _failure(cell, layout, proc.returncode, seconds, timeout, log))
+
+
+def _run_child(argv: list[str], env: dict, log: Path, timeout: float | None) -> subprocess.Popen:
+    """Run one child in its own session, its output appended to ``log``; killed (its whole
+    process group) when it overruns ``timeout`` or this process is interrupted."""
+    with open(log, "ab") as out:
+        proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, env=env,
+                                preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+                                start_new_session=True)
+        CHILDREN.add(proc)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        except BaseException:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            raise
+        finally:
+            CHILDREN.discard(proc)
+    return proc
+
+
+def _failure(cell, layout: Layout, returncode: int, seconds: float, timeout: float | None, log: Path) -> dict:
+    """The failure row of a cell whose child left no record: a timeout or a crash (a death with
+    the disk full is the machine's fault, not the cell's: EnvironmentFault)."""
+    from harness.engine.cell import failed_row
+
     full = full_disk(layout.cell_dir(cell.cell_id), layout.cache)
-    if proc.returncode != 0 and full is not None:  # COLMAP aborts when SQLite cannot write: the disk's fault
-        raise EnvironmentFault(f"cell {cell.cell_id}: its process died (exit {proc.returncode}) with no space left "
+    if returncode != 0 and full is not None:  # COLMAP aborts when SQLite cannot write: the disk's fault
+        raise EnvironmentFault(f"cell {cell.cell_id}: its process died (exit {returncode}) with no space left "
                                f"on the disk of {full}; nothing was recorded for it")
-    if proc.returncode == -signal.SIGKILL and timeout is not None and seconds >= timeout:
+    if returncode == -signal.SIGKILL and timeout is not None and seconds >= timeout:
         stage, reason = TIMEOUT_STAGE, f"--cell-timeout {timeout:g} s exceeded"
-    elif proc.returncode < 0:
-        stage, reason = CRASH_STAGE, f"the cell's process died of signal {-proc.returncode} ({log.name})"
+    elif returncode < 0:
+        stage, reason = CRASH_STAGE, f"the cell's process died of signal {-returncode} ({log.name})"
     else:
-        stage, reason = CRASH_STAGE, f"the cell's process exited {proc.returncode} without a record ({log.name})"
-    return write_record(cell, layout, failed_row(cell, stage, reason, seconds))
+        stage, reason = CRASH_STAGE, f"the cell's process exited {returncode} without a record ({log.name})"
+    return failed_row(cell, stage, reason, seconds)
 
 
 def pending(sweep: Sweep, layout: Layout) -> tuple[list[int], dict[int, dict]]:

@@ -287,15 +287,7 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
     """
     import pycolmap
 
-    cell_dir.mkdir(parents=True, exist_ok=True)
-    database = cell_dir / "database.db"
-    sparse = cell_dir / "sparse"
-    log = cell_dir / "colmap.log"
-    # SQLite's journal beside a stale database would be replayed into the new one.
-    for stale in (database, database.with_name("database.db-wal"), database.with_name("database.db-shm"), log):
-        stale.unlink(missing_ok=True)
-    shutil.rmtree(sparse, ignore_errors=True)
-    sparse.mkdir()
+    database, sparse, log = _fresh_cell(cell_dir)
     names = sorted(p.name for p in image_dir.glob("*.png"))
     if len(names) < 2:
         raise StageError("extraction", f"{len(names)} image(s); a reconstruction needs at least 2")
@@ -310,18 +302,7 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
         params = camera_params(options.camera_model, w, h, focal_ratio * w)
     pycolmap.set_random_seed(seed)
     seconds: dict[str, float] = {}
-    mapping = pycolmap.IncrementalPipelineOptions()
-    mapping.num_threads = options.num_threads
-    mapping.mapper.num_threads = options.num_threads  # its own default is every core
-    mapping.random_seed = seed
-    if camera is not None:
-        mapping.ba_refine_focal_length = False
-        mapping.ba_refine_principal_point = False
-        mapping.ba_refine_extra_params = False
-    elif options.refine_principal_point:
-        mapping.ba_refine_principal_point = True
-    _apply(mapping, options.mapper)
-
+    mapping = mapping_options(options, seed, fixed_camera=camera is not None)
     pairs = ring_pairs(names, options.overlap) if options.matcher == "sequential" else all_pairs(names)
     counts = {}
     with redirect_native_stderr(log):
@@ -349,6 +330,38 @@ def main(image_dir: Path, cell_dir: Path, options: ReconstructionOptions, seed: 
     best = max(models, key=lambda k: (models[k].num_reg_images(), -k))
     return ReconstructionResult(model_dir=sparse / str(best), n_models=len(models),
                                 initial_pair=initial, seconds=seconds, counts=counts, device=device_name(options))
+
+
+def _fresh_cell(cell_dir: Path) -> tuple[Path, Path, Path]:
+    """The cell's database, sparse folder and log, with nothing left from an earlier try (SQLite's
+    journal beside a stale database would be replayed into the new one)."""
+    cell_dir.mkdir(parents=True, exist_ok=True)
+    database, sparse, log = cell_dir / "database.db", cell_dir / "sparse", cell_dir / "colmap.log"
+    for stale in (database, database.with_name("database.db-wal"), database.with_name("database.db-shm"), log):
+        stale.unlink(missing_ok=True)
+    shutil.rmtree(sparse, ignore_errors=True)
+    sparse.mkdir()
+    return database, sparse, log
+
+
+def mapping_options(options: ReconstructionOptions, seed: int, fixed_camera: bool = False):
+    """pycolmap's incremental-mapping options for a cell: its threads and seed, the sweep's
+    ``mapper`` options, and the intrinsics held fixed for a known camera (or the principal point
+    refined where asked)."""
+    import pycolmap
+
+    mapping = pycolmap.IncrementalPipelineOptions()
+    mapping.num_threads = options.num_threads
+    mapping.mapper.num_threads = options.num_threads  # its own default is every core
+    mapping.random_seed = seed
+    if fixed_camera:
+        mapping.ba_refine_focal_length = False
+        mapping.ba_refine_principal_point = False
+        mapping.ba_refine_extra_params = False
+    elif options.refine_principal_point:
+        mapping.ba_refine_principal_point = True
+    _apply(mapping, options.mapper)
+    return mapping
 
 
 def incremental_mapping(database: Path, image_dir: Path, sparse: Path, options) -> tuple[dict, tuple | None]:

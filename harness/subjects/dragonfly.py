@@ -400,6 +400,27 @@ def ground_truth_points(scene: DragonflyOptions, per_mm2: float = 0.6, seed: int
 # Measurement
 
 
+def _row_edge(t: np.ndarray, high: bool, window: float, support: int) -> float:
+    """The coordinate of the outermost row of points along ``t`` (the highest with ``high``):
+    the median of the outermost run of at least ``support`` points within ``window`` x their
+    extent, so an isolated stray beyond it is skipped and a row with a missing dot is still found."""
+    t = np.sort(-t if high else t)
+    w = window * (t[-1] - t[0])
+    for i in range(len(t)):
+        run = t[(t >= t[i]) & (t <= t[i] + w)]
+        if len(run) >= min(support, len(t)):
+            return float(-np.median(run) if high else np.median(run))
+    return float(-t[0] if high else t[0])
+
+
+def _ring_centre(p: np.ndarray, u: np.ndarray, window: float, support: int) -> np.ndarray:
+    """A ring of dots' centre in its plane: the midpoint of its outer rows along ``u`` and across it."""
+    v = np.array([-u[1], u[0]])
+    tu, tv = p @ u, p @ v
+    return (0.5 * (_row_edge(tu, False, window, support) + _row_edge(tu, True, window, support)) * u
+            + 0.5 * (_row_edge(tv, False, window, support) + _row_edge(tv, True, window, support)) * v)
+
+
 def marker_edges(a: np.ndarray, b: np.ndarray, window: float = 0.08, support: int = 3,
                  ring_ratio: float | None = None, tolerance: float = 0.25) -> tuple[float, float, dict]:
     """Inner- and outer-edge distances between two planar markers from their points (any units).
@@ -429,20 +450,10 @@ def marker_edges(a: np.ndarray, b: np.ndarray, window: float = 0.08, support: in
     pa, pb = np.c_[a @ e1, a @ e2], np.c_[b @ e1, b @ e2]
 
     def edge(t: np.ndarray, high: bool) -> float:
-        # The row is the outermost run of at least `support` points within the window: an
-        # isolated stray beyond it is skipped, a row with a missing dot is still found.
-        t = np.sort(-t if high else t)
-        w = window * (t[-1] - t[0])
-        for i in range(len(t)):
-            run = t[(t >= t[i]) & (t <= t[i] + w)]
-            if len(run) >= min(support, len(t)):
-                return float(-np.median(run) if high else np.median(run))
-        return float(-t[0] if high else t[0])
+        return _row_edge(t, high, window, support)
 
     def centre(p: np.ndarray, u: np.ndarray) -> np.ndarray:
-        v = np.array([-u[1], u[0]])
-        tu, tv = p @ u, p @ v
-        return 0.5 * (edge(tu, False) + edge(tu, True)) * u + 0.5 * (edge(tv, False) + edge(tv, True)) * v
+        return _ring_centre(p, u, window, support)
 
     # The axis joins the two rings' centres (midpoints of their rows both ways), refined twice
     # from the first guess; rows are then located along it.

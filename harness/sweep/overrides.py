@@ -28,52 +28,45 @@ def apply_overrides(document: Any, overrides: list[str], source: str = "--set") 
         doc["scene"] = {"preset": doc["scene"]}
     problems = []
     for item in overrides:
-        key, sep, text = item.partition("=")
-        if not sep or not key:
-            problems.append(f"{source} {show_value(item)}: expected KEY.PATH=VALUE, e.g. capture.resolution=[640,480]")
-            continue
-        if not _KEY_PATH.fullmatch(key.strip()):
-            problems.append(f"{source} {show_value(item)}: {show_value(key)} is not a key path; expected names joined "
-                            f"by '.' with [N] for list items, e.g. capture.angle_step or preprocess[0].kernel")
-            continue
-        key = key.strip()
-        try:
-            value = load_yaml(text)
-            check_size(value, f"{source} {show_value(item)}")
-        except yaml.YAMLError as exc:
-            problems.append(f"{source} {show_value(item)}: value is not valid YAML: {' '.join(str(exc).split())}")
-            continue
-        tokens = re.findall(r"[^.\[\]]+|\[\d+\]", key)
-        node, ok = doc, True
-        for tok, nxt in zip(tokens, tokens[1:] + [None]):
-            index = int(tok[1:-1]) if tok.startswith("[") else None
-            if nxt is None:
-                break
-            if index is not None:
-                if not isinstance(node, list) or index >= len(node):
-                    problems.append(f"{source} {show_value(item)}: {tok} is not in the sweep file")
-                    ok = False
-                    break
-                node = node[index]
-            else:
-                if not isinstance(node, dict):
-                    problems.append(f"{source} {show_value(item)}: {tok} is not a section")
-                    ok = False
-                    break
-                node = node.setdefault(tok, {} if not nxt.startswith("[") else [])
-        if not ok:
-            continue
-        last = tokens[-1]
-        if last.startswith("["):
-            i = int(last[1:-1])
-            if not isinstance(node, list) or i >= len(node):
-                problems.append(f"{source} {show_value(item)}: {last} is not in the sweep file")
-                continue
-            node[i] = value
-        elif isinstance(node, dict):
-            node[last] = value
-        else:
-            problems.append(f"{source} {show_value(item)}: {last} is not in a section")
+        problem = _apply_one(doc, item, source)
+        if problem:
+            problems.append(f"{source} {show_value(item)}: {problem}")
     if problems:
         raise ConfigError(problems)
     return doc
+
+
+def _apply_one(doc: dict, item: str, source: str) -> str | None:
+    """Apply one ``KEY.PATH=YAML`` to ``doc`` in place; what is wrong with it, or None."""
+    key, sep, text = item.partition("=")
+    if not sep or not key:
+        return "expected KEY.PATH=VALUE, e.g. capture.resolution=[640,480]"
+    if not _KEY_PATH.fullmatch(key.strip()):
+        return (f"{show_value(key)} is not a key path; expected names joined by '.' with [N] for list items, "
+                f"e.g. capture.angle_step or preprocess[0].kernel")
+    try:
+        value = load_yaml(text)
+        check_size(value, f"{source} {show_value(item)}")
+    except yaml.YAMLError as exc:
+        return f"value is not valid YAML: {' '.join(str(exc).split())}"
+    tokens = re.findall(r"[^.\[\]]+|\[\d+\]", key.strip())
+    node = doc
+    for tok, nxt in zip(tokens[:-1], tokens[1:]):  # down to the last key's container, made where missing
+        if tok.startswith("["):
+            if not isinstance(node, list) or int(tok[1:-1]) >= len(node):
+                return f"{tok} is not in the sweep file"
+            node = node[int(tok[1:-1])]
+        elif not isinstance(node, dict):
+            return f"{tok} is not a section"
+        else:
+            node = node.setdefault(tok, [] if nxt.startswith("[") else {})
+    last = tokens[-1]
+    if last.startswith("["):
+        if not isinstance(node, list) or int(last[1:-1]) >= len(node):
+            return f"{last} is not in the sweep file"
+        node[int(last[1:-1])] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        return f"{last} is not in a section"
+    return None

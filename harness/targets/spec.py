@@ -174,70 +174,20 @@ def parse_targets(doc: Any, source: str = "<targets>") -> Targets:
         problems.append(f"{source}: dictionary: {dictionary!r} is not accepted; accepted: {', '.join(DICTIONARIES)}")
     else:
         size = dictionary_size(dictionary)
-    markers: list[Marker] = []
     raw_markers = doc.get("markers")
     if not isinstance(raw_markers, list) or not raw_markers or len(raw_markers) > MAX_MARKERS:
         problems.append(f"{source}: markers: expected a list of 1 to {MAX_MARKERS} markers")
         raw_markers = []
-    for i, m in enumerate(raw_markers):
-        path = f"{source}: markers[{i}]"
-        if isinstance(m, dict) and True in m and "on" not in m:  # YAML 1.1 reads a bare key on as true
-            m = {("on" if k is True else k): v for k, v in m.items()}
-        if not _keys(problems, path, m, ("id", "size_mm", "on", "at_mm", "rotation_deg", "normal"), ("id", "size_mm")):
-            continue
-        mid = _checked(problems, f"{path}.id", m.get("id"), Spec(int, lo=0, hi=(size or 10**6) - 1))
-        side = _checked(problems, f"{path}.size_mm", m.get("size_mm"), MARKER_SIZE)
-        rot = _checked(problems, f"{path}.rotation_deg", m.get("rotation_deg", 0.0), NUMBER)
-        on, at, normal = m.get("on"), None, None
-        if on is not None:
-            if not isinstance(on, str) or not on:
-                problems.append(f"{path}.on: {on!r} is not accepted; expected turntable, pose or a face's name")
-                on = None
-            else:
-                n = 3 if on == "pose" else 2
-                at = _checked(problems, f"{path}.at_mm", m.get("at_mm"), Spec(float, n=n, lo=-MAX_PLACEMENT_MM, hi=MAX_PLACEMENT_MM)) if "at_mm" in m else \
-                    problems.append(f"{path}.at_mm: missing; a marker on {on} needs its position ({n} numbers)")
-                if on == "pose":
-                    normal = _checked(problems, f"{path}.normal", m.get("normal"), DIRECTION) if "normal" in m else \
-                        problems.append(f"{path}.normal: missing; a marker at a pose needs its normal")
-                    if normal is not None and np.linalg.norm(normal) < 1e-9:
-                        problems.append(f"{path}.normal: {list(normal)} has no direction")
-                        normal = None
-                elif "normal" in m:
-                    problems.append(f"{path}.normal: only a marker on: pose has a normal")
-        elif "at_mm" in m or "normal" in m:
-            problems.append(f"{path}.on: missing; at_mm places a marker on turntable, pose or a face")
-        if mid is not None and side is not None and rot is not None:
-            markers.append(Marker(mid, side, on, at, rot, normal))
+    markers = [m for i, raw in enumerate(raw_markers)
+               if (m := _marker(problems, f"{source}: markers[{i}]", raw, size)) is not None]
     ids = [m.id for m in markers]
     for mid in sorted({x for x in ids if ids.count(x) > 1}):
         problems.append(f"{source}: markers: id {mid} appears more than once")
-    bars: list[Bar] = []
     raw_bars = doc.get("bars")
     if not isinstance(raw_bars, list) or len(raw_bars) < 2:
         problems.append(f"{source}: bars: expected a list of at least two bars (the reference and one to measure)")
         raw_bars = raw_bars if isinstance(raw_bars, list) else []
-    for i, b in enumerate(raw_bars):
-        path = f"{source}: bars[{i}]"
-        if not _keys(problems, path, b, ("name", "from", "to", "length_mm", "from_corner", "to_corner"),
-                     ("name", "from", "to")):
-            continue
-        name = b.get("name")
-        if not isinstance(name, str) or not _NAME.fullmatch(name):
-            problems.append(f"{path}.name: {name!r} is not accepted; expected up to 40 letters, digits, _, + or -")
-            continue
-        ends = []
-        for key in ("from", "to"):
-            v = b.get(key)
-            if v not in ids or isinstance(v, bool):
-                problems.append(f"{path}.{key}: {v!r} is not one of the markers' ids ({', '.join(map(str, ids))})")
-            ends.append(v)
-        if ends[0] == ends[1] and ends[0] in ids and b.get("from_corner") == b.get("to_corner"):
-            problems.append(f"{path}: joins marker {ends[0]} to itself")
-        length = _checked(problems, f"{path}.length_mm", b["length_mm"], BAR_LENGTH) if "length_mm" in b else None
-        corners = [_checked(problems, f"{path}.{k}", b[k], CORNER) if k in b else None
-                   for k in ("from_corner", "to_corner")]
-        bars.append(Bar(name, ends[0], ends[1], length, corners[0], corners[1]))
+    bars = [b for i, raw in enumerate(raw_bars) if (b := _bar(problems, f"{source}: bars[{i}]", raw, ids)) is not None]
     names = [b.name for b in bars]
     for name in sorted({x for x in names if names.count(x) > 1}):
         problems.append(f"{source}: bars: name {name!r} appears more than once")
@@ -247,6 +197,72 @@ def parse_targets(doc: Any, source: str = "<targets>") -> Targets:
     if problems:
         raise ConfigError(problems)
     return Targets(dictionary, tuple(markers), tuple(bars), reference)
+
+
+def _marker(problems: list[str], path: str, m: Any, size: int | None) -> Marker | None:
+    """One entry of ``markers:`` (its problems appended), or None when it cannot be one."""
+    if isinstance(m, dict) and True in m and "on" not in m:  # YAML 1.1 reads a bare key on as true
+        m = {("on" if k is True else k): v for k, v in m.items()}
+    if not _keys(problems, path, m, ("id", "size_mm", "on", "at_mm", "rotation_deg", "normal"), ("id", "size_mm")):
+        return None
+    mid = _checked(problems, f"{path}.id", m.get("id"), Spec(int, lo=0, hi=(size or 10**6) - 1))
+    side = _checked(problems, f"{path}.size_mm", m.get("size_mm"), MARKER_SIZE)
+    rot = _checked(problems, f"{path}.rotation_deg", m.get("rotation_deg", 0.0), NUMBER)
+    on, at, normal = m.get("on"), None, None
+    if on is not None:
+        if not isinstance(on, str) or not on:
+            problems.append(f"{path}.on: {on!r} is not accepted; expected turntable, pose or a face's name")
+            on = None
+        else:
+            at, normal = _placement(problems, path, m, on)
+    elif "at_mm" in m or "normal" in m:
+        problems.append(f"{path}.on: missing; at_mm places a marker on turntable, pose or a face")
+    if mid is None or side is None or rot is None:
+        return None
+    return Marker(mid, side, on, at, rot, normal)
+
+
+def _placement(problems: list[str], path: str, m: dict, on: str) -> tuple[Any, Any]:
+    """A placed marker's ``at_mm`` (2 numbers on a surface, 3 at a pose) and, at a pose, its normal."""
+    n = 3 if on == "pose" else 2
+    at = normal = None
+    if "at_mm" in m:
+        at = _checked(problems, f"{path}.at_mm", m.get("at_mm"), Spec(float, n=n, lo=-MAX_PLACEMENT_MM, hi=MAX_PLACEMENT_MM))
+    else:
+        problems.append(f"{path}.at_mm: missing; a marker on {on} needs its position ({n} numbers)")
+    if on == "pose":
+        if "normal" in m:
+            normal = _checked(problems, f"{path}.normal", m.get("normal"), DIRECTION)
+        else:
+            problems.append(f"{path}.normal: missing; a marker at a pose needs its normal")
+        if normal is not None and np.linalg.norm(normal) < 1e-9:
+            problems.append(f"{path}.normal: {list(normal)} has no direction")
+            normal = None
+    elif "normal" in m:
+        problems.append(f"{path}.normal: only a marker on: pose has a normal")
+    return at, normal
+
+
+def _bar(problems: list[str], path: str, b: Any, ids: list[int]) -> Bar | None:
+    """One entry of ``bars:`` between two of the markers ``ids``, or None when it cannot be one."""
+    if not _keys(problems, path, b, ("name", "from", "to", "length_mm", "from_corner", "to_corner"),
+                 ("name", "from", "to")):
+        return None
+    name = b.get("name")
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        problems.append(f"{path}.name: {name!r} is not accepted; expected up to 40 letters, digits, _, + or -")
+        return None
+    ends = []
+    for key in ("from", "to"):
+        v = b.get(key)
+        if v not in ids or isinstance(v, bool):
+            problems.append(f"{path}.{key}: {v!r} is not one of the markers' ids ({', '.join(map(str, ids))})")
+        ends.append(v)
+    if ends[0] == ends[1] and ends[0] in ids and b.get("from_corner") == b.get("to_corner"):
+        problems.append(f"{path}: joins marker {ends[0]} to itself")
+    length = _checked(problems, f"{path}.length_mm", b["length_mm"], BAR_LENGTH) if "length_mm" in b else None
+    corners = [_checked(problems, f"{path}.{k}", b[k], CORNER) if k in b else None for k in ("from_corner", "to_corner")]
+    return Bar(name, ends[0], ends[1], length, corners[0], corners[1])
 
 
 def load_targets(path: Path) -> Targets:
