@@ -26,6 +26,7 @@ effect is in every row (:func:`provenance`), beside the CPU's model and level.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import os
@@ -249,3 +250,18 @@ def cuda_available() -> bool:
         return bool(getattr(pycolmap, "has_cuda", False)) and pycolmap.get_num_cuda_devices() > 0
     except Exception:  # a CUDA build without a driver raises on the device query
         return False
+
+
+@contextlib.contextmanager
+def redirect_native_stderr(path: Path):
+    """Send everything written to file descriptor 2 (glog included) to ``path``."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with open(path, "ab") as log:
+        os.dup2(log.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)

@@ -266,3 +266,42 @@ def test_cloud_accuracy_and_completeness_hand_worked():
     # The background far from the scan (a turntable 100 mm away) is cropped, and counted.
     row = measure_cloud(np.vstack([scan, [[15.0, 100.0, 0.0]]]), Similarity(1.0, np.eye(3), np.zeros(3)), scan, 1.0)
     assert row["cloud_points"] == 4 and row["cloud_points_all"] == 5 and row["cloud_accuracy_median_mm"] == 0.0
+
+
+def test_colmaps_own_comparison_sits_beside_the_harness_and_agrees():
+    """pycolmap.compare_reconstructions on the same model: an exact model in another frame reads
+    zero; a camera moved 5 mm reads 5 mm at its maximum (the others inliers of the alignment);
+    a camera turned 2 degrees reads 2 degrees, as the harness's own columns do. The ring has a
+    height (a real ring is never exactly flat): on an exactly flat one COLMAP's alignment of
+    camera centres fails, and its columns are NaN with 0 images compared."""
+    from harness.truth.accuracy import colmap_comparison
+
+    R, t, C = ring(n=8, height=0.2)
+    names = tuple(f"p{k}.png" for k in range(8))
+    truth = TruthCameras(names, R, t, (("PINHOLE", 640, 480, (800.0,) * 4),) * 8, 1000.0)
+    views = [f"view_{k:03d}.png" for k in range(8)]
+    rename = {v: n for v, n in zip(views, names)}
+    Q = rot_z(33)
+    R2, C2 = np.einsum("nij,kj->nik", R, Q), 4.0 * C @ Q.T + 1.0
+    row = measure_poses(_model_from(R2, -np.einsum("nij,nj->ni", R2, C2), views), truth, rename)
+    assert row["colmap_images_compared"] == 8
+    assert row["colmap_rotation_error_max_deg"] < 1e-6 and row["colmap_centre_error_max_mm"] < 1e-6
+    C3 = C.copy()
+    C3[1] += 0.005 * np.array([-math.sin(math.pi / 4), math.cos(math.pi / 4), 0.0])
+    row = measure_poses(_model_from(R, -np.einsum("nij,nj->ni", R, C3), views), truth, rename)
+    # COLMAP refits its similarity by least squares on the inliers (all 8 within 5 % of the
+    # radius), as the harness's least_squares alignment does: the same numbers, the moved
+    # camera's error shared out by the fit (3.75 mm of the 5, the others read the rest).
+    assert row["colmap_centre_error_max_mm"] == pytest.approx(row["pose_centre_error_max_mm"], abs=1e-6)
+    assert row["colmap_centre_error_median_mm"] == pytest.approx(row["pose_centre_error_median_mm"], abs=1e-6)
+    assert 3.0 < row["colmap_centre_error_max_mm"] < 5.0
+    R4 = R.copy()
+    R4[2] = rot_x(2.0) @ R[2]  # camera 2 turned 2 degrees about its own x, centre kept
+    row = colmap_comparison(_model_from(R4, -np.einsum("nij,nj->ni", R4, C), views), truth, rename)
+    assert row["colmap_rotation_error_max_deg"] == pytest.approx(2.0, abs=1e-6)
+    assert row["colmap_centre_error_max_mm"] < 1e-6
+    assert colmap_comparison(_model_from(R[:1], t[:1], views[:1]), truth, rename)["colmap_images_compared"] == 0
+
+    Rf, tf, _ = ring(n=8, height=0.0)
+    flat = TruthCameras(names, Rf, tf, truth.cameras, 1000.0)
+    assert colmap_comparison(_model_from(Rf, tf, views), flat, rename)["colmap_images_compared"] == 0

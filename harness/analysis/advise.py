@@ -33,9 +33,10 @@ import pandas as pd
 from harness.analysis.load import value_label
 from harness.analysis.rules import compromise, highest_inliers
 from harness.errors import ConfigError
+from harness.machine import redirect_native_stderr
 from harness.options import PreprocessStep, ReconstructionOptions
 from harness.pipeline.preprocess import describe_steps
-from harness.pipeline.reconstruct import extract, match_pairs, redirect_native_stderr
+from harness.pipeline.reconstruct import extract, match_pairs
 from harness.pipeline.sfm_stats import database_counts, summarise_pairs
 from harness.store.layout import atomic_write_text, view_name, write_csv
 from harness.subjects.photos import IMAGE_SUFFIXES  # noqa: E402 - one list of photograph suffixes

@@ -7,16 +7,13 @@ mapper made under ``sparse/<k>/`` (COLMAP's binary format, for any COLMAP tool),
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import os
 import shutil
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from harness.machine import cuda_available
+from harness.machine import cuda_available, redirect_native_stderr
 from harness.options import ReconstructionOptions
 
 
@@ -43,22 +40,6 @@ class ReconstructionResult:
     counts: dict[str, int] = field(default_factory=dict)
     #: Where SIFT extraction and matching ran (``cpu`` or ``cuda``).
     device: str = "cpu"
-
-
-@contextlib.contextmanager
-def redirect_native_stderr(path: Path):
-    """Send everything written to file descriptor 2 (glog included) to ``path``."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with open(path, "ab") as log:
-        os.dup2(log.fileno(), 2)
-        try:
-            yield
-        finally:
-            sys.stderr.flush()
-            os.dup2(saved, 2)
-            os.close(saved)
-
 
 def ring_pairs(names: list[str], overlap: int) -> list[tuple[str, str]]:
     """Each view with its ``overlap`` successors around the turntable ring (wrapping)."""

@@ -54,7 +54,7 @@ def pycolmap_rejects(class_name: str, key: str, value: Any) -> str | None:
         return None
     import tempfile
 
-    from harness.pipeline.reconstruct import redirect_native_stderr
+    from harness.machine import redirect_native_stderr
 
     with tempfile.TemporaryDirectory(prefix="harness-check-") as tmp:
         log = Path(tmp) / "check.log"

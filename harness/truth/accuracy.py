@@ -5,11 +5,13 @@ pose errors and their AUC, baselines, and the cloud's accuracy and completeness.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
 from harness.geometry import Similarity, trimmed_similarity, umeyama
-from harness.truth.cameras import TruthCameras
+from harness.machine import redirect_native_stderr
+from harness.truth.cameras import TruthCameras, truth_reconstruction
 
 #: The relative-pose AUC thresholds, degrees (the Image Matching Challenge's).
 AUC_THRESHOLDS_DEG = (1.0, 2.0, 5.0)
@@ -197,6 +199,12 @@ def measure_cloud(points: np.ndarray, sim: Similarity, scan: np.ndarray, mm_per_
 
 
 #: The columns :func:`measure_poses` writes, NaN where a model has too few cameras.
+#: COLMAP's own comparison (pycolmap.compare_reconstructions, what `colmap model_comparer`
+#: prints) beside the harness's: users compare these with their COLMAP numbers.
+COLMAP_COLUMNS = ("colmap_rotation_error_median_deg", "colmap_rotation_error_max_deg",
+                  "colmap_centre_error_median_mm", "colmap_centre_error_max_mm", "colmap_images_compared")
+#: COLMAP's alignment inlier threshold on camera centres, as a fraction of the true ring's radius.
+COLMAP_INLIER_FRACTION = 0.05
 POSE_COLUMNS = ("pose_rotation_error_median_deg", "pose_rotation_error_max_deg", "pose_centre_error_median_mm",
                 "pose_centre_error_max_mm", *(f"pose_auc_{t:g}deg" for t in AUC_THRESHOLDS_DEG),
                 "baselines", "baselines_mean_abs_pct_error", "baselines_max_abs_pct_error", "pose_alignment_cameras")
@@ -227,6 +235,7 @@ def pose_fit(rec, truth: TruthCameras, truth_name: dict[str, str] | None = None,
         rows.append((k, np.asarray(pose.rotation.matrix(), float), np.asarray(pose.translation, float)))
     rows.sort(key=lambda r: r[0])
     out = {c: math.nan for c in POSE_COLUMNS}
+    out.update(colmap_comparison(rec, truth, truth_name))
     out.update(baselines=0, pose_alignment=alignment, pose_alignment_cameras=len(rows))
     if len(rows) < 3:
         return out, None
@@ -255,3 +264,33 @@ def pose_fit(rec, truth: TruthCameras, truth_name: dict[str, str] | None = None,
         out.update(baselines=len(pairs), baselines_mean_abs_pct_error=float(np.mean(np.abs(pct))),
                    baselines_max_abs_pct_error=float(np.max(np.abs(pct))))
     return out, sim
+
+
+def colmap_comparison(rec, truth: TruthCameras, truth_name: dict[str, str] | None = None) -> dict:
+    """COLMAP's comparison of model ``rec`` with the true cameras (the :data:`COLMAP_COLUMNS`):
+    ``pycolmap.compare_reconstructions`` aligns the model's camera centres to the truth's
+    (``alignment_error="proj_center"``: a truth model has no points to reproject) with an inlier
+    threshold of :data:`COLMAP_INLIER_FRACTION` of the true ring's radius, then reads each common
+    image's rotation error and centre distance. NaN columns (0 images) where it cannot align."""
+    import pycolmap
+
+    out = {c: math.nan for c in COLMAP_COLUMNS}
+    out["colmap_images_compared"] = 0
+    truth_rec = truth_reconstruction(truth, {v: k for k, v in (truth_name or {}).items()})
+    radius = float(np.median(np.linalg.norm(truth.centres - truth.centres.mean(axis=0), axis=1)))
+    if len(truth.names) < 3 or not radius > 0:
+        return out
+    try:
+        with redirect_native_stderr(os.devnull):  # COLMAP prints its comparison through glog
+            found = pycolmap.compare_reconstructions(rec, truth_rec, alignment_error="proj_center",
+                                                     max_proj_center_error=COLMAP_INLIER_FRACTION * radius)
+    except (RuntimeError, ValueError):  # too few common images to align
+        return out
+    if not found or not found.get("errors"):
+        return out
+    rot = np.array([e.rotation_error_deg for e in found["errors"]], float)
+    cen = np.array([e.proj_center_error for e in found["errors"]], float) * truth.mm_per_unit
+    out.update(colmap_rotation_error_median_deg=float(np.median(rot)), colmap_rotation_error_max_deg=float(rot.max()),
+               colmap_centre_error_median_mm=float(np.median(cen)), colmap_centre_error_max_mm=float(cen.max()),
+               colmap_images_compared=len(rot))
+    return out

@@ -250,3 +250,23 @@ def scaled_camera(camera: tuple[str, int, int, tuple[float, ...]], width: int, h
     else:  # fx, fy, cx, cy
         p[0], p[1], p[2], p[3] = p[0] * sx, p[1] * sy, p[2] * sx, p[3] * sy
     return model, ",".join(repr(float(v)) for v in p)
+
+
+def truth_reconstruction(truth: TruthCameras, rename: dict[str, str] | None = None):
+    """The true cameras as a pycolmap Reconstruction (no points), each image named by
+    ``rename`` (truth name -> the model's) where it has one, for COLMAP's own comparison."""
+    import pycolmap
+
+    rename = rename or {}
+    rec = pycolmap.Reconstruction()
+    ids: dict[tuple, int] = {}
+    for k, name in enumerate(truth.names, start=1):
+        model, width, height, params = truth.cameras[k - 1]
+        key = (model, width, height, tuple(params))
+        if key not in ids:
+            ids[key] = len(ids) + 1
+            rec.add_camera_with_trivial_rig(pycolmap.Camera(model=model, width=width, height=height,
+                                                            params=list(params), camera_id=ids[key]))
+        rec.add_image_with_trivial_frame(pycolmap.Image(name=rename.get(name, name), camera_id=ids[key], image_id=k),
+                                         pycolmap.Rigid3d(pycolmap.Rotation3d(truth.R[k - 1]), truth.t[k - 1]))
+    return rec
