@@ -260,6 +260,6 @@ def missing_names(root: Path, importers: list[Path]) -> list[str]:
 def test_every_imported_name_exists():
     """Function-local imports run only when their function does; check them all now."""
     tests = Path(__file__).resolve().parent
-    importers = sorted(PACKAGE.rglob("*.py")) + sorted(tests.glob("*.py"))
+    importers = sorted(PACKAGE.rglob("*.py")) + sorted(tests.rglob("*.py"))
     importers += sorted((tests.parent / "benchmarks").glob("*.py")) + sorted((tests.parent / "scripts").glob("*.py"))
     assert missing_names(PACKAGE, importers) == []

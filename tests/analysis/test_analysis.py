@@ -19,7 +19,7 @@ from harness.analysis.significance import friedman_permutation, spearman, wilson
 from harness.cli import main
 
 NAN = math.nan
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("values, peaks", [

@@ -26,7 +26,7 @@ from harness.assistant.indicators import (
 from harness.assistant.session import DEFAULT_THRESHOLD
 from harness.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def speckle(shape=(240, 320), seed=0, sigma=2.0):

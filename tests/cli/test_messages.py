@@ -11,7 +11,7 @@ from conftest import snapshot
 
 from harness.cli import main
 
-CLAHE = Path(__file__).resolve().parents[1] / "sweeps" / "clahe.yaml"
+CLAHE = Path(__file__).resolve().parents[2] / "sweeps" / "clahe.yaml"
 
 
 def fails(capsys, args, code=2):

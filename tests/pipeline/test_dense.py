@@ -20,7 +20,7 @@ from harness.options import DenseOptions
 from harness.pipeline import dense
 
 W, H, F = 320, 240, 400.0
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 # --------------------------------------------------------------------------------------------

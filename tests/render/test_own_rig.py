@@ -12,7 +12,7 @@ import yaml
 
 from harness.cli import main
 
-ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
 
 RING = {"dictionary": "DICT_APRILTAG_36h11",
         "markers": [{"id": i, "size_mm": 14.0, "on": "turntable",

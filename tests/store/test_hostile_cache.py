@@ -23,7 +23,7 @@ from harness.store.integrity import (
     write_sealed_json,
 )
 
-PACKAGE = Path(__file__).resolve().parents[1] / "harness"
+PACKAGE = Path(__file__).resolve().parents[2] / "harness"
 
 
 class _Payload:

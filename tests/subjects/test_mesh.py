@@ -9,7 +9,7 @@ from harness.errors import ConfigError
 from harness.subjects.mesh import Mesh, MeshOptions, mesh_problems, solid_pattern
 from harness.sweep.parser import parse_sweep
 
-ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
 BLOCK = str(ROOT / "scenes" / "meshes" / "stepped-block.ply")
 RING = "turntable-ring"
 

@@ -21,7 +21,7 @@ from harness.subjects.dragonfly import Dragonfly
 from harness.sweep.parser import load_sweep, parse_sweep
 from harness.sweep.presets import find_preset
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
 
 

@@ -123,7 +123,7 @@ def test_cli_rejects_bad_file_with_status_2_and_writes_nothing(tmp_path):
 def test_shipped_sweeps_are_valid():
     from pathlib import Path
 
-    files = sorted(Path(__file__).parent.parent.joinpath("sweeps").glob("*.yaml"))
+    files = sorted(Path(__file__).resolve().parents[2].joinpath("sweeps").glob("*.yaml"))
     assert {f.name for f in files} >= {"quick.yaml", "angle.yaml", "resolution.yaml",
                                        "convolution.yaml", "clahe.yaml"}
     for f in files:

@@ -330,7 +330,7 @@ def test_triangulation_is_the_same_on_every_run_and_keeps_the_agreeing_views():
     import sys as _sys
     from pathlib import Path as _Path
 
-    _sys.path.insert(0, str(_Path(__file__).resolve().parents[1] / "benchmarks"))
+    _sys.path.insert(0, str(_Path(__file__).resolve().parents[2] / "benchmarks"))
     from triangulation import observations, ring
 
     from harness.targets.triangulate import triangulate

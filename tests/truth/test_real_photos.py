@@ -19,7 +19,7 @@ from harness.subjects.photos import PhotosOptions, choose, read_angles
 from harness.sweep.parser import parse_sweep
 from harness.truth.cameras import read_truth
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DINO = ROOT / "scenes" / "photos" / "dinoSparseRing"
 TRUTH = DINO / "truth"
 #: Six neighbouring views (22.5 degrees a step, 112.5 in all) that register with the defaults (the
