@@ -1,11 +1,12 @@
 """harness: photogrammetry image-preprocessing studies as reproducible experiments.
 
-A cell's stages (one module each) are run in order by :mod:`harness.engine.cell`:
-
-``config`` (sweep files, into ``options``) -> ``capture`` (a ``subjects`` subject on the ``rig``,
-rendered, with the sensor model and ground truth) -> ``preprocess`` (image ops) -> ``reconstruct``
-(pycolmap) -> ``stats`` (feature / match statistics) -> ``measure`` (the subject's lengths,
-percent length error and accuracy). ``schedule`` runs the cells, ``results`` writes the table.
+A cell's stages are run in order by :mod:`harness.engine.cell`: :mod:`harness.sweep` (sweep
+files, into :mod:`harness.options`) -> :mod:`harness.render` (a :mod:`harness.subjects` subject
+on the rig, rendered, with the sensor model and ground truth; or photographs) ->
+:mod:`harness.pipeline` (preprocess, reconstruct with pycolmap, feature and match statistics,
+dense, measure). :mod:`harness.engine.schedule` runs the cells, :mod:`harness.engine.results`
+writes the table, :mod:`harness.analysis` reads it. The subpackages are layers that import
+only downward (tests/test_architecture.py).
 
 From Python (a notebook), the front door is two functions::
 
