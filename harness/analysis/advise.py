@@ -181,6 +181,21 @@ class Advice:
     files: list[Path] = field(default_factory=list)
 
 
+def prompt_and_safe(ratios: list[tuple[int, float]], band: tuple[float, float] = PROMPT_BAND
+                    ) -> tuple[int | None, int | None]:
+    """The capture app's rule on the ratios ``(k, ratio)`` of pair (0, k) to pair (0, 1), in
+    order of k: where it would prompt (the first k whose ratio is at or below the band's upper
+    edge) and the last k still safe (every ratio up to it at or above the lower edge; a NaN ratio
+    ends the run). None where there is none."""
+    prompt = next((k for k, ratio in ratios if ratio <= band[1]), None)
+    safe = None
+    for k, ratio in ratios:
+        if not ratio >= band[0]:
+            break
+        safe = k
+    return prompt, safe
+
+
 def overlap_check(images: list[Path], steps, options: ReconstructionOptions, work: Path, seed: int,
                   angle_step: float | None, min_inliers: int = 100, consecutive=None) -> Overlap:
     """Ratios of pair (0, k) to pair (0, 1) for k = 1..len(images) - 1 (see module docstring)."""
@@ -192,12 +207,7 @@ def overlap_check(images: list[Path], steps, options: ReconstructionOptions, wor
         rows.append({"k": k, "angle_deg": k * angle_step if angle_step else math.nan, "putative": putative,
                      "inliers": inliers, "ratio": putative / ref if ref else math.nan})
     table = pd.DataFrame(rows)
-    prompt = next((r["k"] for r in rows if r["ratio"] <= PROMPT_BAND[1]), None)
-    safe = None
-    for r in rows:
-        if not r["ratio"] >= PROMPT_BAND[0]:
-            break
-        safe = r["k"]
+    prompt, safe = prompt_and_safe([(r["k"], r["ratio"]) for r in rows])
     ok = True
     if consecutive:
         ok = all(inl >= min_inliers and (ref == 0 or put >= PROMPT_BAND[1] * ref)

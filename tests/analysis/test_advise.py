@@ -7,7 +7,7 @@ import textwrap
 import pandas as pd
 import pytest
 
-from harness.analysis.advise import PROMPT_BAND, candidates, list_images
+from harness.analysis.advise import candidates, list_images, prompt_and_safe
 from harness.cli import main
 from harness.sweep.parser import load_sweep
 
@@ -60,10 +60,10 @@ def test_advise_on_plain_images(bare_folder, tmp_path, capsys):
     assert list(ov["k"]) == [1, 2, 3] and list(ov["angle_deg"]) == [30, 60, 90]
     assert ov["ratio"].iloc[0] == 1.0
     assert ov["ratio"].iloc[-1] < ov["ratio"].iloc[0]  # 90 degrees apart shares less
-    # The prompt is at the first view whose ratio falls to the band's upper edge, and said so.
+    # The prompt and the safe step are the rule's on the ratios measured (the rule itself is
+    # tested on hand-worked ratios below), and the prompt is said so.
     k = advice["overlap"]["prompt_k"]
-    below = [int(r.k) for r in ov.itertuples() if r.ratio <= PROMPT_BAND[1]]
-    assert k == (below[0] if below else None)
+    assert (k, advice["overlap"]["last_safe_k"]) == prompt_and_safe(list(zip(ov["k"], ov["ratio"])))
     if k is None:
         assert "a larger step is likely safe" in printed and "capture app" not in printed
     else:
@@ -86,12 +86,7 @@ def _advice(ratios, consecutive_ok=True):
     table = pd.DataFrame([{"setting": "none", "value": 0.0, "features": 1000.0, "putative": 400.0,
                            "inliers": 380.0, "pct_matched": 40.0, "pct_inliers": 95.0, "inlier_peak": True}])
     ov = pd.DataFrame({"k": range(1, len(ratios) + 1), "ratio": ratios})
-    prompt = next((k for k, r in zip(ov["k"], ratios) if r <= PROMPT_BAND[1]), None)
-    safe = None
-    for k, r in zip(ov["k"], ratios):
-        if r < PROMPT_BAND[0]:
-            break
-        safe = k
+    prompt, safe = prompt_and_safe(list(zip(ov["k"], ratios)))
     pick = Candidate("none", 0.0, ())
     return Advice(table, pick, pick, Overlap(ov, prompt, safe, consecutive_ok), 3, 1.0)
 
@@ -134,3 +129,14 @@ def test_the_advisor_gives_the_same_advice_on_every_run_with_every_core(bare_fol
         pd.testing.assert_frame_equal(table, tables[0][0], check_exact=True)
         pd.testing.assert_frame_equal(overlap, tables[0][1], check_exact=True)
         assert pick == tables[0][2]
+
+
+def test_the_capture_apps_rule_on_hand_worked_ratios():
+    """Band 30-50 %: the prompt is the first ratio at or below 0.50, the safe step the last of
+    the leading run at or above 0.30."""
+    assert prompt_and_safe([(1, 1.0), (2, 0.72), (3, 0.50), (4, 0.31), (5, 0.29), (6, 0.40)]) == (3, 4)
+    assert prompt_and_safe([(1, 1.0), (2, 0.9), (3, 0.8)]) == (None, 3)  # never prompts: all safe
+    assert prompt_and_safe([(1, 1.0), (2, 0.2)]) == (2, 1)
+    assert prompt_and_safe([(1, float("nan")), (2, 0.4)]) == (2, None)  # no reference pair: nothing safe
+    assert prompt_and_safe([]) == (None, None)
+    assert prompt_and_safe([(1, 0.45), (2, 0.35)], band=(0.4, 0.6)) == (1, 1)
