@@ -81,3 +81,46 @@ def test_the_python_front_door(tmp_path):
     assert r.sweep.name == "tiny" and r.axes == ()
     with pytest.raises(harness.ConfigError, match="not found"):
         harness.load_results(tmp_path)
+    # The same sweep as a dict: the same cell, read from the cache (nothing is recomputed).
+    again = harness.run_sweep(yaml.safe_load(TINY_SWEEP), out=tmp_path / "out-dict", cache=tmp_path / "cache",
+                              set=["capture.resolution=[320, 240]"])
+    assert again.table["cell_id"].tolist() == outcome.table["cell_id"].tolist()
+    assert again.table.loc[0, "mean_abs_pct_error"] == outcome.table.loc[0, "mean_abs_pct_error"]
+    import matplotlib
+
+    backend = matplotlib.get_backend()
+    analysis = harness.analyze(tmp_path / "out")
+    assert analysis.report.is_file() and matplotlib.get_backend() == backend
+
+
+def test_shipped_sweeps_are_found_by_name_from_any_folder(tmp_path, monkeypatch, capsys):
+    from harness.shipped import shipped_dir, sweep_file
+
+    monkeypatch.chdir(tmp_path)
+    assert sweep_file("quick") == shipped_dir("sweeps") / "quick.yaml" == sweep_file("quick.yaml")
+    assert sweep_file("no-such-sweep") == Path("no-such-sweep")  # its reader says it is missing
+    (tmp_path / "quick.yaml").write_text(TINY_SWEEP)
+    assert sweep_file("quick.yaml") == Path("quick.yaml")  # a file here comes first
+    assert main(["sweep", "quick", "--dry-run"]) == 0  # the shipped one: "quick" names no file here
+    assert "sweep quick: 4 cells, rig clean" in capsys.readouterr().out
+    assert main(["sweeps"]) == 0
+    listed = capsys.readouterr().out
+    assert "quick " in listed and "dino " in listed and "a small sweep through every stage" in listed
+    assert main(["init", "mine"]) == 0
+    assert (tmp_path / "mine" / "sweeps" / "quick.yaml").read_bytes() == (shipped_dir("sweeps") / "quick.yaml").read_bytes()
+    assert (tmp_path / "mine" / "rigs" / "paper.yaml").is_file() and (tmp_path / "mine" / "scenes" / "cuboid-paper.yaml").is_file()
+    capsys.readouterr()
+    # The copies run from where they are (their presets and rigs found beside them or shipped).
+    assert main(["sweep", "mine/sweeps/dino.yaml", "--dry-run"]) == 0
+    assert main(["init", "mine"]) == 2  # nothing is overwritten
+    assert "would overwrite" in capsys.readouterr().err
+
+
+def test_the_version_has_one_home():
+    from importlib.metadata import version
+
+    from harness._version import __version__
+
+    out = subprocess.run([sys.executable, "-m", "harness.cli", "--version"], capture_output=True, text=True)
+    assert out.stdout.strip() == f"harness {__version__}" == f"harness {harness.__version__}"
+    assert version("photogrammetry-harness") == __version__

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from harness._version import __version__
 from harness.sweep.grid import Limits
 
 DESCRIPTION = """harness: run an image-preprocessing study for photogrammetry as one experiment.
@@ -17,7 +18,8 @@ failures are rows of the table), 2 bad input (nothing written), 3 results folder
 of the machine or of harness (disk full, permission; rerun to resume), 130 interrupted.
 """
 
-SWEEP_FILE_HELP = "sweep file (YAML): scene, capture, preprocess, reconstruction, seeds; see sweeps/"
+SWEEP_FILE_HELP = ("sweep file (YAML: scene, capture, preprocess, reconstruction, seeds), or a shipped sweep's "
+                   "name (harness sweeps lists them)")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -27,6 +29,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="harness", description=DESCRIPTION,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"harness {__version__}")
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     p.add_argument("--debug", action="store_true", help="show the traceback of an error instead of one line")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -42,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_truth(sub)
     _add_targets(sub)
     _add_cache(sub)
+    _add_sweeps(sub)
+    _add_init(sub)
     return p
 
 
@@ -213,3 +218,13 @@ def _run_options(p) -> None:
                    help="discard every cell's record (and results of another configuration) and rerun")
     p.add_argument("--retry-failed", action="store_true", help="rerun the cells recorded as failed")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _add_sweeps(sub) -> None:
+    sub.add_parser("sweeps", help="list the shipped sweeps (run one by name: harness sweep quick)")
+
+
+def _add_init(sub) -> None:
+    p = sub.add_parser("init", help="copy the shipped sweeps, scene presets and rigs into a folder to edit")
+    p.add_argument("folder", type=Path, help="where to write sweeps/, scenes/ and rigs/ (existing files are kept: "
+                   "nothing is overwritten)")
