@@ -125,8 +125,9 @@ def pin_blas() -> None:
         runs = ", ".join(f"{lib}'s runs {core}" for lib, core in sorted(other.items()))
         warnings.warn(ReproducibilityWarning(
             f"OpenBLAS was loaded before harness could pin it to {wanted} ({runs}): numbers "
-            f"computed in this process may differ in the last bits from a sweep's cells. Import "
-            f"harness before numpy, or set OPENBLAS_CORETYPE={wanted} before Python starts"), stacklevel=2)
+            f"computed in this process may differ in the last bits from a sweep's cells. Run the "
+            f"harness command (or import harness.cli before numpy), or set OPENBLAS_CORETYPE={wanted} "
+            f"before Python starts"), stacklevel=2)
 
 
 #: What each build of OpenBLAS calls its ``openblas_get_corename`` (scipy-openblas renames them).

@@ -65,12 +65,15 @@ def test_render_code_keys_renders_by_variant_and_target(monkeypatch):
     assert row["cpu_model"] == "Xeon" and row["cpu_level"] == "x86-64-v4" and row["pinned"] is False
 
 
-def test_harness_pins_openblas_before_pycolmap_loads():
+def test_the_command_line_pins_openblas_before_pycolmap_loads():
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", machine.PIN_ENV)}
-    code = "import harness, os, pycolmap; print(os.environ.get('OPENBLAS_CORETYPE'))"
+    code = "import harness.cli, os, pycolmap; print(os.environ.get('OPENBLAS_CORETYPE'))"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     expected = machine.TARGETS[machine.pin_level()][1] if machine.pinned() else "None"
     assert out.stdout.strip() == expected
+    front_door = "import harness, os, pycolmap; print(os.environ.get('OPENBLAS_CORETYPE'))"
+    out = subprocess.run([sys.executable, "-c", front_door], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "None"  # importing harness itself sets nothing
     env["OPENBLAS_CORETYPE"] = "Zen"  # a user's own choice is kept
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "Zen"
@@ -81,7 +84,7 @@ def test_mitsuba_compiles_for_the_pinned_target():
     """In a child (the probe may set DRJIT_LIBLLVM_PATH): after harness.render.variant.mitsuba(), Dr.Jit's
     LLVM back end compiles for the pinned target; HARNESS_PIN=0 leaves it at the host's."""
     code = ("from harness.render.variant import mitsuba, choose_variant; from harness import machine; mitsuba(); "
-            "print(choose_variant(), machine.llvm_target())")
+            "fns = machine._drjit_core(); print(choose_variant(), f\"{fns['cpu']().decode()}/{fns['width']()}\")")
     env = {k: v for k, v in os.environ.items() if k not in (machine.PIN_ENV, "HARNESS_MITSUBA_VARIANT")}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     variant, _, target = out.stdout.strip().partition(" ")
@@ -267,10 +270,11 @@ def test_blas_cores_reads_the_maps_of_the_process(tmp_path):
     assert cores.get("numpy") and all(cores.values())
 
 
-def test_numpy_loaded_before_harness_keeps_its_kernels_and_is_recorded_and_warned():
-    """The pin reaches only copies of OpenBLAS loaded after ``import harness``: where numpy came
-    first its copy runs the host's kernels, the row says so and the import warns (on a CPU
-    whose own core is the pinned one, the two agree and nothing is said)."""
+def test_importing_harness_changes_nothing_and_the_command_line_pins():
+    """``import harness`` (a notebook's) pins nothing and warns of nothing, whatever came first;
+    the command line (``harness.cli``) and the worker pin OpenBLAS before they load numpy. Where
+    numpy was loaded before the pin its copy runs the host's kernels, the row says so, and the
+    pin warns (on a CPU whose own core is the pinned one, the two agree and nothing is said)."""
     if not machine.pinned():
         pytest.skip("nothing is pinned on this CPU")
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", machine.PIN_ENV)}
@@ -280,20 +284,37 @@ def test_numpy_loaded_before_harness_keeps_its_kernels_and_is_recorded_and_warne
     own = json.loads(host.stdout)["numpy"]
     pin = machine.TARGETS[machine.pin_level()][1]
 
-    def run(before: str, after: str):
+    def run(before: str, during: str):
         code = (f"import warnings, json\n{before}\nwith warnings.catch_warnings(record=True) as w:\n"
-                f"    warnings.simplefilter('always')\n    import harness, harness.machine as m\n{after}\n"
+                f"    warnings.simplefilter('always')\n    import harness, harness.machine as m\n    {during}\n"
                 "print(json.dumps([m.blas_cores(), m.provenance('scalar_rgb')['blas_coretype'], "
-                "[str(x.message) for x in w if x.category is harness.ReproducibilityWarning]]))")
+                "[str(x.message) for x in w]]))")
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
         return json.loads(out.stdout)
 
-    cores, column, warned = run("", "import numpy")
+    cores, column, warned = run("", "import numpy")  # a notebook: nothing pinned, nothing said
+    assert cores["numpy"] == own and column == own and warned == []
+    cores, column, warned = run("import numpy", "import cv2")
+    assert cores["numpy"] == own and warned == []
+    cores, column, warned = run("", "import harness.cli, numpy")  # the command line pins first
     assert cores["numpy"] == pin and column == pin and warned == []
-    cores, column, warned = run("import numpy", "import cv2")  # OpenCV's copy loads after the pin
+    cores, column, warned = run("import numpy", "import harness.cli, cv2")  # OpenCV's copy loads after the pin
     assert cores["numpy"] == own and cores["opencv_contrib_python_headless"] == pin
     if own.lower() == pin.lower():
         assert column == pin and warned == []
     else:
         assert column == f"numpy:{own},opencv_contrib_python_headless:{pin}" and len(warned) == 1
         assert f"numpy's runs {own}" in warned[0] and f"OPENBLAS_CORETYPE={pin}" in warned[0]
+
+
+def test_a_notebook_imports_numpy_then_harness_without_a_warning():
+    """The order every notebook has, with warnings as errors; matplotlib's backend and style are
+    the caller's after a figure is drawn."""
+    code = ("import numpy, matplotlib\nmatplotlib.use('pdf')\nimport harness\n"
+            "from harness.analysis.plot import _style, styled\n"
+            "@styled\ndef draw():\n    fig, ax = _style().subplots(figsize=(2, 2))\n    ax.plot([0, 1])\n"
+            "    return fig\n"
+            "draw()\nassert matplotlib.get_backend() == 'pdf', matplotlib.get_backend()\n"
+            "assert matplotlib.rcParams['font.size'] == 10.0\nprint('ok')")
+    out = subprocess.run([sys.executable, "-W", "error", "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]

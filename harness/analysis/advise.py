@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from harness.analysis.load import value_label
+from harness.analysis.plot import COLUMN_WIDTH_IN, PANEL_HEIGHT_IN, _style, styled
 from harness.analysis.rules import compromise, highest_inliers
 from harness.errors import ConfigError
 from harness.machine import redirect_native_stderr
@@ -285,8 +286,8 @@ def _write(advice: Advice, out: Path, angle_step) -> list[Path]:
     return files
 
 
+@styled
 def plot_advice(advice: Advice, stem: Path) -> list[Path]:
-    from harness.analysis.plot import COLUMN_WIDTH_IN, PANEL_HEIGHT_IN, _style
 
     plt = _style()
     t = advice.table

@@ -58,19 +58,53 @@ def axis_label(axis: AxisInfo) -> str:
     return axis.path
 
 
-def _style():
-    import matplotlib
+#: The figures' style, applied inside each plotting call only (the caller's rcParams are left alone).
+STYLE = {"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": 6,
+         "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 1.0,
+         "lines.markersize": 3, "savefig.dpi": 300, "pdf.fonttype": 42,
+         # Labels, titles and legends come from a table (someone else's, maybe):
+         # no '$' in them is read as mathtext, which can fail or draw formulas.
+         "text.parse_math": False}
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    plt.rcParams.update({"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": 6,
-                         "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 1.0,
-                         "lines.markersize": 3, "savefig.dpi": 300, "pdf.fonttype": 42,
-                         # Labels, titles and legends come from a table (someone else's, maybe):
-                         # no '$' in them is read as mathtext, which can fail or draw formulas.
-                         "text.parse_math": False})
-    return plt
+class _Figures:
+    """pyplot's figure-making calls without pyplot: each figure belongs to no backend and to no
+    pyplot registry, so a notebook's backend, its open figures and its style stay as they were."""
+
+    @staticmethod
+    def subplots(*args, figsize=None, **kw):
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize)
+        return fig, fig.subplots(*args, **kw)
+
+    @staticmethod
+    def figure(figsize=None):
+        from matplotlib.figure import Figure
+
+        return Figure(figsize=figsize)
+
+    @staticmethod
+    def close(fig) -> None:
+        """Nothing to release: the figure is garbage once unreferenced."""
+
+
+def styled(fn):
+    """Run a plotting function inside :data:`STYLE` (``matplotlib.rc_context``)."""
+    import functools
+
+    @functools.wraps(fn)
+    def run(*args, **kwargs):
+        import matplotlib
+
+        with matplotlib.rc_context(STYLE):
+            return fn(*args, **kwargs)
+
+    return run
+
+
+def _style() -> _Figures:
+    return _Figures()
 
 
 def _x(axis: AxisInfo, summary):
@@ -136,6 +170,7 @@ def _series(ax, x, summary, column, label, dodge: float = 0.0, **kw):
         ax.plot(x, y, label=label, **kw)
 
 
+@styled
 def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
     """The three figures of one axis; returns the files written."""
     plt = _style()
@@ -184,6 +219,7 @@ def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
     return written
 
 
+@styled
 def plot_heatmap(results: Results, a: AxisInfo, b: AxisInfo, out_dir: Path) -> list[Path]:
     """Mean |%E| over two axes; failed combinations are left blank and marked."""
     plt = _style()

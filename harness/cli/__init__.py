@@ -9,28 +9,36 @@ import logging
 import os
 import sys
 
-from harness.cli.commands import (
+from harness.machine import pin_blas
+
+# Before anything imports numpy or pycolmap: OpenBLAS reads its kernel choice once, when loaded.
+pin_blas()
+
+from harness.cli.commands import (  # noqa: E402 (after the pin)
     cmd_advise,
     cmd_analyze,
     cmd_cache,
     cmd_capture,
+    cmd_init,
     cmd_measure,
     cmd_plot,
     cmd_render,
     cmd_study,
     cmd_sweep,
+    cmd_sweeps,
     cmd_targets,
     cmd_truth,
 )
-from harness.cli.parser import build_parser, parse_args
-from harness.errors import ConfigError, EnvironmentFault
+from harness.cli.parser import build_parser, parse_args  # noqa: E402
+from harness.errors import ConfigError, EnvironmentFault  # noqa: E402
 
 __all__ = ["COMMANDS", "build_parser", "main", "parse_args"]
 
 COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "targets": cmd_targets, "measure": cmd_measure, "truth": cmd_truth,
             "plot": cmd_plot,
             "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "capture": cmd_capture,
-            "cache": cmd_cache}
+            "cache": cmd_cache,
+            "sweeps": cmd_sweeps, "init": cmd_init}
 
 
 def main(argv=None) -> int:

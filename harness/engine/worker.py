@@ -14,6 +14,10 @@ import sys
 from pathlib import Path
 
 from harness.errors import FAULT_EXIT, FAULT_PREFIX
+from harness.machine import pin_blas
+
+# A child task pins OpenBLAS's kernels before anything it runs imports numpy.
+pin_blas()
 
 
 def main(argv: list[str]) -> int:

@@ -26,10 +26,10 @@ LABEL_MM = 4.0  # room under a marker for its label
 
 
 def _page(paper: tuple[float, float]):
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend and figures are left alone
 
     w, h = paper
-    fig = plt.figure(figsize=(w / 25.4, h / 25.4))
+    fig = Figure(figsize=(w / 25.4, h / 25.4))
     ax = fig.add_axes((0, 0, 1, 1))
     ax.set_xlim(0, w)
     ax.set_ylim(0, h)
@@ -110,10 +110,6 @@ def grid(targets: Targets, paper) -> list[list[tuple[object, tuple[float, float]
 def print_sheet(targets: Targets, out: Path, name: str = "targets", paper: str = "a4", dpi: int = 600) -> int:
     """Write the sheet to ``out`` (``.pdf``: every page; ``.png``: the first page at ``dpi``);
     returns the number of pages."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.backends.backend_pdf import PdfPages
 
     size = PAPERS[paper]
@@ -143,16 +139,12 @@ def print_sheet(targets: Targets, out: Path, name: str = "targets", paper: str =
         figures.append(fig)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        if out.suffix.lower() == ".png":
-            figures[0].savefig(out, dpi=dpi)
-        else:
-            with PdfPages(out) as pdf:
-                for fig in figures:
-                    pdf.savefig(fig)
-    finally:
-        for fig in figures:
-            plt.close(fig)
+    if out.suffix.lower() == ".png":
+        figures[0].savefig(out, dpi=dpi)
+    else:
+        with PdfPages(out) as pdf:
+            for fig in figures:
+                pdf.savefig(fig)
     return total
 
 
