@@ -4,7 +4,7 @@ except where a stated reason says why not.
 
 The layers, lowest first (a module may import its own layer and those below it):
 
-0. the foundation: ``errors``, ``userfiles``, ``geometry``, ``metrics``, ``machine``, ``options``
+0. the foundation: ``errors``, ``userfiles``, ``shipped``, ``geometry``, ``metrics``, ``machine``, ``options``
 1. ``store``: every path, atomic writes, the cache, its keys, PLY files, COLMAP models
 2. ``truth``: calibrated cameras and accuracy against them
 3. ``targets``: coded targets and scale bars
@@ -27,7 +27,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "harness"
 
-FOUNDATION = ("_version", "errors", "userfiles", "geometry", "metrics", "machine", "options")
+FOUNDATION = ("_version", "errors", "userfiles", "shipped", "geometry", "metrics", "machine", "options")
 LAYERS = (FOUNDATION, ("store",), ("truth",), ("targets",), ("subjects",), ("render",), ("pipeline",), ("sweep",),
           ("engine",), ("analysis",), ("assistant",), ("cli", ""))
 

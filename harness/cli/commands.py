@@ -13,8 +13,6 @@ from harness.store.layout import DEFAULT_RESULTS, Layout, default_cache, images_
 from harness.sweep.grid import Limits
 from harness.sweep.parser import load_sweep
 
-SWEEP_FILE_HELP = "sweep file (YAML): scene, capture, preprocess, reconstruction, seeds; see sweeps/"
-
 
 def _options(args):
     from harness.engine.schedule import Options
@@ -330,4 +328,27 @@ def cmd_capture(args) -> int:
     if s["warnings"]:
         print(f"{len(s['warnings'])} warnings, e.g. {'; '.join(s['warnings'][:3])} (capture.json)")
     print(f"written: {args.out}/capture.csv, capture.json, contact_sheet.png, keyframes/")
+    return 0
+
+
+def cmd_sweeps(args) -> int:
+    from harness.shipped import shipped_dir, shipped_sweeps
+
+    found = shipped_sweeps()
+    width = max((len(n) for n in found), default=0)
+    for name, about in found.items():
+        print(f"{name:{width}s}  {about}")
+    print(f"\n(in {shipped_dir('sweeps')}; run one with: harness sweep NAME; copy them to edit: harness init DIR)")
+    return 0
+
+
+def cmd_init(args) -> int:
+    from harness.shipped import copy_shipped
+
+    try:
+        written = copy_shipped(args.folder)
+    except FileExistsError as exc:
+        raise ConfigError([str(exc)]) from None
+    print(f"{args.folder}: {len(written)} files (sweeps/, scenes/, rigs/); run one with: "
+          f"harness sweep {args.folder / 'sweeps' / 'quick.yaml'}")
     return 0

@@ -28,6 +28,7 @@ from harness.options import (
     Spec,
 )
 from harness.pipeline import preprocess as _preprocess
+from harness.shipped import sweep_file
 from harness.subjects import get_subject, other_subjects_with
 from harness.sweep.checks import (
     PYCOLMAP_BOUNDS,
@@ -220,7 +221,7 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None, limits: Lim
     """Read and validate a sweep file (with optional ``--set`` overrides, see
     :func:`apply_overrides`); raise :class:`ConfigError` listing every problem. A scene preset's
     relative path is looked up beside the sweep file first."""
-    path = Path(path)
+    path = sweep_file(path)  # a path, or a shipped sweep's name (quick)
     document = read_yaml_file(path)
     if overrides:
         document = apply_overrides(document, overrides)

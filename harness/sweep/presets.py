@@ -6,10 +6,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from harness.shipped import shipped_dir
+
 #: The shipped scene presets (the project's top-level scenes/ folder).
-SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
+SCENES_DIR = shipped_dir("scenes")
 #: The shipped rig presets (``rig: paper`` reads rigs/paper.yaml).
-RIGS_DIR = SCENES_DIR.parent / "rigs"
+RIGS_DIR = shipped_dir("rigs")
 
 
 def find_path(ref: str, base: Path | None) -> Path:
