@@ -65,3 +65,26 @@ def test_the_golden_sweep_reproduces_the_golden_table(tmp_path):
     exact = here == GOLDEN["code_paths"]
     problems = differences(GOLDEN, rows, exact)
     assert not problems, (f"{'same' if exact else 'other'} code paths ({here}):\n" + "\n".join(problems))
+
+
+def test_the_lock_pins_the_golden_tables_libraries_and_every_dependency():
+    """constraints.txt (what scripts/setup and CI install) holds the library versions the golden
+    table was made with, and a version of every dependency pyproject.toml declares."""
+    import re
+    import tomllib
+
+    lock = {}
+    for line in (ROOT / "constraints.txt").read_text().splitlines():
+        if line and not line.startswith("#"):
+            name, _, version = line.partition("==")
+            lock[re.sub(r"[-_.]+", "-", name).lower()] = version
+    golden = json.loads((ROOT / "tests" / "golden" / "golden.json").read_text())
+    recorded = golden["code_paths"]
+    for package, column in (("pycolmap", "pycolmap_version"), ("mitsuba", "mitsuba_version"),
+                            ("numpy", "numpy_version"), ("opencv-contrib-python-headless", "opencv_version")):
+        assert lock[package].startswith(recorded[column]), (package, lock[package], recorded[column])
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = project["dependencies"] + project["optional-dependencies"]["test"]
+    for requirement in declared:
+        name = re.sub(r"[-_.]+", "-", re.match(r"[A-Za-z0-9_.-]+", requirement).group(0)).lower()
+        assert name in lock, f"{name} is declared but not in constraints.txt"
