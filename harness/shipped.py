@@ -57,11 +57,13 @@ def sweep_file(ref: str | Path) -> Path:
 
 
 def copy_shipped(dest: Path) -> list[Path]:
-    """Copy the shipped sweeps, scene presets and rigs (the YAML files, not the photographs or
-    meshes they name, which stay found where they are shipped) into ``dest``'s ``sweeps/``,
-    ``scenes/`` and ``rigs/``; refuses to overwrite a file. Returns the files written."""
+    """Copy the shipped sweeps (with their JSON Schema), scene presets and rigs (the YAML files,
+    not the photographs or meshes they name, which stay found where they are shipped) into
+    ``dest``'s ``sweeps/``, ``scenes/`` and ``rigs/``; refuses to overwrite a file. Returns the
+    files written."""
     dest = Path(dest)
     plan = [(src, dest / kind / src.name) for kind in KINDS for src in sorted(shipped_dir(kind).glob("*.yaml"))]
+    plan.append((shipped_dir("sweeps") / "sweep.schema.json", dest / "sweeps" / "sweep.schema.json"))
     existing = [str(target) for _, target in plan if target.exists()]
     if existing:
         raise FileExistsError(f"{dest}: would overwrite {len(existing)} file(s), e.g. {existing[0]}")

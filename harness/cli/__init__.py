@@ -23,6 +23,7 @@ from harness.cli.commands import (  # noqa: E402 (after the pin)
     cmd_measure,
     cmd_plot,
     cmd_render,
+    cmd_schema,
     cmd_study,
     cmd_sweep,
     cmd_sweeps,
@@ -38,7 +39,7 @@ COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "targets": cmd_targets, "m
             "plot": cmd_plot,
             "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "capture": cmd_capture,
             "cache": cmd_cache,
-            "sweeps": cmd_sweeps, "init": cmd_init}
+            "sweeps": cmd_sweeps, "init": cmd_init, "schema": cmd_schema}
 
 
 def main(argv=None) -> int:

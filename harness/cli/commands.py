@@ -352,3 +352,10 @@ def cmd_init(args) -> int:
     print(f"{args.folder}: {len(written)} files (sweeps/, scenes/, rigs/); run one with: "
           f"harness sweep {args.folder / 'sweeps' / 'quick.yaml'}")
     return 0
+
+
+def cmd_schema(args) -> int:
+    from harness.sweep.schema import schema_text
+
+    sys.stdout.write(schema_text())
+    return 0

@@ -47,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_cache(sub)
     _add_sweeps(sub)
     _add_init(sub)
+    _add_schema(sub)
     return p
 
 
@@ -228,3 +229,7 @@ def _add_init(sub) -> None:
     p = sub.add_parser("init", help="copy the shipped sweeps, scene presets and rigs into a folder to edit")
     p.add_argument("folder", type=Path, help="where to write sweeps/, scenes/ and rigs/ (existing files are kept: "
                    "nothing is overwritten)")
+
+
+def _add_schema(sub) -> None:
+    sub.add_parser("schema", help="print the JSON Schema of sweep files (for an editor's YAML language server)")
