@@ -1,6 +1,6 @@
 """The harness's own exceptions, and how a fault is told from a result.
 
-Three kinds of trouble, three exits (see the README's *Guarantees*):
+Three kinds of trouble, three exits (see the documentation's engine/running page, *Guarantees*):
 
 * :class:`ConfigError` - the user's input cannot be used (a sweep file, an option, a folder, a
   photograph, a model): exit 2, one line per problem, nothing written.

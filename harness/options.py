@@ -196,7 +196,9 @@ class CaptureOptions:
     #: Radial distortion beyond k1, and tangential (decentring) distortion: OpenCV's k2, p1, p2,
     #: which COLMAP's ``OPENCV`` camera model can represent and ``SIMPLE_RADIAL`` cannot.
     k2: float = opt(0.0, Spec(float, lo=-0.5, hi=0.5), omit_default=True)
+    #: Tangential distortion along x (OpenCV's p1).
     p1: float = opt(0.0, Spec(float, lo=-0.05, hi=0.05), omit_default=True)
+    #: Tangential distortion along y (OpenCV's p2).
     p2: float = opt(0.0, Spec(float, lo=-0.05, hi=0.05), omit_default=True)
     #: Exposure time, seconds; with ``turntable_dps`` it blurs each view by the angle the table
     #: turns while the shutter is open (continuous-rotation capture).
@@ -255,11 +257,14 @@ class ReconstructionOptions:
     #: ``sequential``: each view with its ``overlap`` successors around the ring, including
     #: the wrap-around from the last view to the first; ``exhaustive``: every pair.
     matcher: str = opt("sequential", Spec(str, choices=("sequential", "exhaustive")))
+    #: Successors each view is matched with by the ``sequential`` matcher.
     overlap: int = opt(3, Spec(int, lo=1, hi=1000))
+    #: COLMAP's camera model for the images (all views share one camera).
     camera_model: str = opt(
         "SIMPLE_RADIAL",
         Spec(str, choices=("SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV")),
     )
+    #: The most SIFT features extracted from an image.
     max_num_features: int = opt(8192, Spec(int, lo=16, hi=1_000_000))
     #: Threads per cell for extraction, matching and mapping. 1 makes RANSAC deterministic.
     num_threads: int = opt(1, Spec(int, lo=1, hi=256))
@@ -275,9 +280,13 @@ class ReconstructionOptions:
     #: Refine the principal point in bundle adjustment (``estimate`` only). COLMAP's default is
     #: no: with few, similar views it is poorly constrained and drifts.
     refine_principal_point: bool = opt(False, Spec(bool), omit_default=True)
+    #: pycolmap's SiftExtractionOptions by name (e.g. ``peak_threshold``), checked against its bounds.
     sift: tuple = ()
+    #: pycolmap's SiftMatchingOptions by name (e.g. ``max_ratio``).
     matching: tuple = ()
+    #: pycolmap's TwoViewGeometryOptions by name (e.g. ``min_num_inliers``): the geometric verification.
     verification: tuple = ()
+    #: pycolmap's IncrementalPipelineOptions by name (e.g. ``min_model_size``).
     mapper: tuple = ()
 
 

@@ -65,6 +65,7 @@ class DragonflyOptions(SubjectOptions):
     wing_opacity: float = opt(0.25, Spec(float, lo=0.0, hi=1.0))
     #: Distance between the two markers' centres, and each marker's side.
     marker_distance_mm: float = opt(42.0, Spec(float, lo=5.0, hi=200.0))
+    #: The side of each marker's square of dots.
     marker_size_mm: float = opt(14.0, Spec(float, lo=2.0, hi=50.0))
 
 

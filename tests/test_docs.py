@@ -1,0 +1,54 @@
+"""The documentation cannot drift from the code: every option, operation parameter and column has
+a description, every column of every committed results table is in the registry, and the
+committed reference pages are what the code generates (the docs build regenerates them)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+
+from harness.cli.reference import columns_markdown, commands_markdown, options_markdown, undocumented
+from harness.engine.columns import describe
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_option_parameter_and_column_has_a_description():
+    assert undocumented() == []
+
+
+def _committed_columns() -> set[str]:
+    columns = set()
+    for table in (ROOT / "docs" / "results").rglob("results.csv"):
+        with open(table, newline="") as f:
+            columns |= set(next(csv.reader(f)))
+    return columns
+
+
+def test_every_committed_tables_column_is_in_the_registry():
+    columns = _committed_columns()
+    assert len(columns) > 200  # the committed tables are found
+    assert sorted(c for c in columns if describe(c) is None) == []
+    assert describe("no_such_column") is None  # the registry can refuse
+
+
+def test_the_registry_reads_a_dense_column_as_its_sparse_twin():
+    unit, text = describe("dense_pct_error_x1")
+    assert unit == "%" and text.startswith("on the dense cloud: Eq. 6")
+    assert describe("preprocess_1_clip_limit")[1].startswith("one column per swept key path")
+
+
+@pytest.mark.parametrize("page, make", [("options.md", options_markdown), ("columns.md", columns_markdown),
+                                        ("commands.md", commands_markdown)])
+def test_the_committed_reference_pages_are_current(page, make):
+    assert (ROOT / "docs" / "reference" / page).read_text() == make(), (
+        "regenerate: .venv/bin/sphinx-build -b html docs docs/_build/html (or harness.cli.reference.write_reference)")
+
+
+def test_every_command_is_in_the_commands_reference():
+    text = commands_markdown()
+    for command in ("sweep", "analyze", "plot", "advise", "study", "capture", "render", "measure", "targets",
+                    "truth", "cache", "sweeps", "init", "schema"):
+        assert f"## `harness {command}`" in text, command
