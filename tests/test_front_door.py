@@ -124,3 +124,18 @@ def test_the_version_has_one_home():
     out = subprocess.run([sys.executable, "-m", "harness.cli", "--version"], capture_output=True, text=True)
     assert out.stdout.strip() == f"harness {__version__}" == f"harness {harness.__version__}"
     assert version("photogrammetry-harness") == __version__
+
+
+@pytest.mark.slow
+def test_the_quickstart_notebook_runs_in_a_kernel_without_a_warning(tmp_path):
+    """examples/quickstart.ipynb, executed by a real Jupyter kernel in a folder of its own: every
+    cell runs, nothing writes to stderr (no warning), and the figure cell shows a PNG."""
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    nb = nbformat.read(ROOT / "examples" / "quickstart.ipynb", as_version=4)
+    nbclient.NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
+    outputs = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    assert not [o for o in outputs if o.output_type == "stream" and o.name == "stderr"], "a warning or a log line"
+    assert any("image/png" in o.get("data", {}) for o in outputs)
+    assert (tmp_path / "results" / "quick" / "results.csv").is_file()
