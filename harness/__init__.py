@@ -50,7 +50,8 @@ def load_results(directory: str | Path):
 
 def run_sweep(sweep: str | Path | Mapping, out: str | Path | None = None, cache: str | Path | None = None,
               set: list[str] | tuple[str, ...] = (), **options):
-    """Run (or resume) a sweep, as ``harness sweep`` does; return its
+    """Run (or resume) a sweep, as ``harness sweep`` does (with ``jobs=1`` in this process, whose
+    OpenBLAS kernels the rows record; see the Python guide); return its
     :class:`harness.engine.schedule.Outcome` (``.table`` is the results table).
 
     ``sweep`` is a sweep file's path, a shipped sweep's name (``"quick"``) or a sweep document

@@ -1,10 +1,16 @@
 import os
 
-import pytest
+# The test process runs sweeps in process as the command line does: OpenBLAS pinned before numpy
+# loads (the command line and the workers pin; importing harness alone does not).
+from harness.machine import pin_blas
 
-from harness.options import CaptureOptions
-from harness.store.layout import Layout
-from harness.subjects.cuboid import CuboidOptions
+pin_blas()
+
+import pytest  # noqa: E402
+
+from harness.options import CaptureOptions  # noqa: E402
+from harness.store.layout import Layout  # noqa: E402
+from harness.subjects.cuboid import CuboidOptions  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -25,11 +25,9 @@ A lock on the results folder refuses a second sweep into it while one runs.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -40,6 +38,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from harness.engine import processes
 from harness.errors import ConfigError, EnvironmentFault, Status, full_disk
 from harness.render.capture import capture_key, is_rendered, render_key, view_angles
 from harness.store.integrity import is_complete
@@ -131,17 +130,6 @@ def run_task(task: Task, sweep: Sweep, layout: Layout, cache: bool = True) -> di
     return {"kind": task.kind, "seconds": time.perf_counter() - t0}
 
 
-def _die_with_parent():  # pragma: no cover - runs in the child between fork and exec
-    """Linux: the child gets SIGKILL when the thread that started it dies (kill -9 of a sweep
-    leaves no orphan still writing into its cell)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-
-
 class _Children:
     """The task processes this process started and still waits on, so an interrupt can stop
     them all at once (they run in their own sessions, out of reach of the terminal's Ctrl-C)."""
@@ -166,11 +154,10 @@ class _Children:
         self.stopping.set()
         with self._lock:
             procs = list(self._procs)
-        for sig in (signal.SIGTERM, signal.SIGKILL):
+        for sig in processes.STOP_SIGNALS:
             for proc in procs:
                 if proc.poll() is None:
-                    with contextlib.suppress(ProcessLookupError, PermissionError):
-                        os.killpg(proc.pid, sig)
+                    processes.kill(proc, sig)
             deadline = time.monotonic() + grace
             while any(p.poll() is None for p in procs) and time.monotonic() < deadline:
                 time.sleep(0.02)
@@ -237,17 +224,15 @@ def _run_child(argv: list[str], env: dict, log: Path, timeout: float | None) -> 
     """Run one child in its own session, its output appended to ``log``; killed (its whole
     process group) when it overruns ``timeout`` or this process is interrupted."""
     with open(log, "ab") as out:
-        proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, env=env,
-                                preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
-                                start_new_session=True)
+        proc = processes.spawn(argv, env, out)
         CHILDREN.add(proc)
         try:
             proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
+            processes.kill(proc)
             proc.wait()
         except BaseException:
-            os.killpg(proc.pid, signal.SIGKILL)
+            processes.kill(proc)
             proc.wait()
             raise
         finally:
@@ -264,9 +249,9 @@ def _failure(cell, layout: Layout, returncode: int, seconds: float, timeout: flo
     if returncode != 0 and full is not None:  # COLMAP aborts when SQLite cannot write: the disk's fault
         raise EnvironmentFault(f"cell {cell.cell_id}: its process died (exit {returncode}) with no space left "
                                f"on the disk of {full}; nothing was recorded for it")
-    if returncode == -signal.SIGKILL and timeout is not None and seconds >= timeout:
+    if processes.killed(returncode) and timeout is not None and seconds >= timeout:
         stage, reason = TIMEOUT_STAGE, f"--cell-timeout {timeout:g} s exceeded"
-    elif returncode < 0:
+    elif processes.died_of_signal(returncode) is not None:
         stage, reason = CRASH_STAGE, f"the cell's process died of signal {-returncode} ({log.name})"
     else:
         stage, reason = CRASH_STAGE, f"the cell's process exited {returncode} without a record ({log.name})"
@@ -398,7 +383,7 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
     from tqdm import tqdm
 
     from harness.engine.results import prepare, write_table
-    from harness.store.cache import lock
+    from harness.store.cache import LockHeld, lock
     from harness.store.layout import claim
 
     opts = opts or Options(**kw)
@@ -444,9 +429,8 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
             outcome.table = pd.DataFrame([rows[i] for i in sorted(rows)])
             outcome.seconds = time.perf_counter() - t_start
             return outcome
-    except BlockingIOError:
-        pid = (layout.results / ".lock").read_text().strip() or "?"
-        raise SweepBusy(f"{layout.results}: another `harness sweep` (pid {pid}) is writing into this "
+    except LockHeld as held:
+        raise SweepBusy(f"{layout.results}: another `harness sweep` (pid {held.owner}) is writing into this "
                         f"folder; wait for it, or use --out elsewhere") from None
 
 

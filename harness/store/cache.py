@@ -25,7 +25,6 @@ same artifact.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import logging
 import os
 import shutil
@@ -185,25 +184,43 @@ class StageCache:
             yield
 
 
+class LockHeld(BlockingIOError):
+    """Another process holds the lock (``owner``: its pid as it wrote it, or ``?``)."""
+
+    def __init__(self, path: Path, owner: str):
+        super().__init__(f"{path}: held by pid {owner}")
+        self.path, self.owner = path, owner
+
+
 @contextlib.contextmanager
 def lock(path: Path, blocking: bool = True):
-    """An exclusive ``flock`` on ``path`` for the duration of the block.
+    """An exclusive lock on ``path`` for the duration of the block (``filelock``: ``flock`` on
+    Linux and macOS, ``msvcrt`` locking on Windows).
 
-    The kernel drops the lock when its process dies (kill -9 included), so a crashed run never
-    leaves a stale lock. Raises ``BlockingIOError`` when ``blocking`` is False and it is held.
+    The operating system drops the lock when its process dies (kill -9 included), so a crashed
+    run never leaves a stale lock. The holder's pid is written beside it (``<path>.owner``) for
+    the message of :class:`LockHeld`, raised when ``blocking`` is False and the lock is held.
     """
+    from filelock import FileLock, Timeout
+
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    held = FileLock(str(path), timeout=-1 if blocking else 0)
+    owner = path.with_name(path.name + ".owner")
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+        held.acquire()
+    except Timeout:
         try:
-            os.ftruncate(fd, 0)
-            os.write(fd, f"{os.getpid()}\n".encode())
-            yield
-        finally:
-            fcntl.flock(fd, fcntl.LOCK_UN)
+            who = owner.read_text().strip() or "?"
+        except OSError:
+            who = "?"
+        raise LockHeld(path, who) from None
+    try:
+        with contextlib.suppress(OSError):
+            owner.write_text(f"{os.getpid()}\n")
+        yield
     finally:
-        os.close(fd)
+        held.release()
 
 
 def artifact_lock(cache: Path, kind: str, key: str):
