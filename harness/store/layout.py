@@ -204,7 +204,8 @@ def claim(folder: Path, kind: str, create: bool = True) -> Path:
         if parent is not None and not parent.is_dir():
             raise ConfigError([f"{folder}: a part of this path ({parent}) is a file, not a folder"])
         if parent is not None and not os.access(parent, os.W_OK | os.X_OK):
-            why = "Read-only file system" if os.statvfs(parent).f_flag & os.ST_RDONLY else "Permission denied"
+            read_only = hasattr(os, "statvfs") and os.statvfs(parent).f_flag & os.ST_RDONLY  # POSIX only
+            why = "Read-only file system" if read_only else "Permission denied"
             raise ConfigError([f"{folder}: cannot write there ({why} at {parent}); choose a folder you can write"])
         return folder
     try:
