@@ -27,6 +27,8 @@ exclude_patterns = ["_build"]
 # reached from the results pages' links, not from a table of contents.
 suppress_warnings = ["toc.no_title"]
 html_theme = "alabaster"
+# The committed reports are reached from the results pages, not listed in the sidebar.
+html_theme_options = {"sidebar_includehidden": False}
 html_title = f"harness {release}"
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
