@@ -379,6 +379,12 @@ class CellConfig:
 # Hashing
 
 
+#: The sweep file's option sections and the dataclass each is read into (the parser, the JSON
+#: Schema and the option reference all take them from here).
+SECTIONS = {"capture": CaptureOptions, "reconstruction": ReconstructionOptions, "measurement": MeasurementOptions,
+            "dense": DenseOptions}
+
+
 def to_jsonable(obj: Any) -> Any:
     if hasattr(type(obj), "__json__"):  # a value with a file form of its own (harness.targets.spec.Targets)
         return to_jsonable(obj.__json__())

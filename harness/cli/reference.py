@@ -16,12 +16,9 @@ import textwrap
 from pathlib import Path
 
 from harness.engine.columns import COLUMNS
-from harness.options import CaptureOptions, DenseOptions, MeasurementOptions, ReconstructionOptions, to_jsonable
+from harness.options import SECTIONS, to_jsonable
 from harness.pipeline.preprocess import OPS
 from harness.subjects import BUILTIN, get_subject
-
-SECTIONS = {"capture": CaptureOptions, "reconstruction": ReconstructionOptions, "dense": DenseOptions,
-            "measurement": MeasurementOptions}
 
 
 def attribute_docs(cls: type) -> dict[str, str]:

@@ -35,6 +35,7 @@ import numpy as np
 from harness.errors import CacheCorrupt, ConfigError
 from harness.store.integrity import load_npz, save_npz, sha256_file
 from harness.store.layout import CACHE_KINDS, cache_entry
+from harness.userfiles import read_bounded
 
 logger = logging.getLogger(__name__)
 
@@ -210,9 +211,9 @@ def lock(path: Path, blocking: bool = True):
     try:
         held.acquire()
     except Timeout:
-        try:
-            who = owner.read_text().strip() or "?"
-        except OSError:
+        try:  # someone else's folder: a regular file, a few bytes, never a FIFO's endless read
+            who = read_bounded(owner, 64, "a lock's owner file").decode("ascii", "replace").strip() or "?"
+        except (OSError, ConfigError):
             who = "?"
         raise LockHeld(path, who) from None
     try:

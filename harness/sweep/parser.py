@@ -21,9 +21,7 @@ from harness.errors import ConfigError
 from harness.options import (
     _PYCOLMAP_SECTIONS,
     MAX_SEED,
-    CaptureOptions,
-    DenseOptions,
-    MeasurementOptions,
+    SECTIONS,
     ReconstructionOptions,
     Spec,
 )
@@ -51,12 +49,6 @@ __all__ = ["ConfigError", "load_sweep", "parse_sweep", "Limits"]
 # Parsing
 
 
-_SECTION_CLASSES = {
-    "capture": CaptureOptions,
-    "reconstruction": ReconstructionOptions,
-    "measurement": MeasurementOptions,
-    "dense": DenseOptions,
-}
 _TOP_KEYS = ("name", "rig", "scene", "capture", "preprocess", "reconstruction", "dense", "measurement", "seeds", "zip")
 #: What a rig file holds (see :meth:`_Parser.rig`).
 
@@ -252,7 +244,7 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
         tree["scene"], expanded = p.scene(raw_scene, base)
     p.check_rig_subjects()
     document, raw_capture, capture_origin = _rig_capture(p, document, tree["scene"])
-    for key, cls in _SECTION_CLASSES.items():
+    for key, cls in SECTIONS.items():
         raw = document.get(key)
         if key == "dense" and isinstance(raw, (bool, list)):  # ``dense: true`` (or a list: an axis)
             raw = {"enabled": raw}

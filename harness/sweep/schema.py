@@ -18,9 +18,7 @@ from typing import Any
 from harness.options import (
     _PYCOLMAP_SECTIONS,
     MAX_SEED,
-    CaptureOptions,
-    DenseOptions,
-    MeasurementOptions,
+    SECTIONS,
     ReconstructionOptions,
     Spec,
 )
@@ -29,8 +27,6 @@ from harness.subjects import BUILTIN, get_subject
 from harness.sweep.grid import KEY_PATH, LABEL
 
 SCHEMA_ID = "https://github.com/harness/photogrammetry-harness/sweep.schema.json"
-SECTIONS = {"capture": CaptureOptions, "reconstruction": ReconstructionOptions, "measurement": MeasurementOptions,
-            "dense": DenseOptions}
 _TYPES = {int: "integer", float: "number", str: "string", bool: "boolean"}
 
 
@@ -123,9 +119,7 @@ def preprocess_schema() -> dict:
 
 def sweep_schema() -> dict:
     """The whole sweep file, with the scene and rig definitions it shares with presets and rigs."""
-    defs = {"scene": scene_schema(), "capture": section_schema(CaptureOptions),
-            "reconstruction": section_schema(ReconstructionOptions),
-            "measurement": section_schema(MeasurementOptions), "dense": section_schema(DenseOptions),
+    defs = {"scene": scene_schema(), **{name: section_schema(cls) for name, cls in SECTIONS.items()},
             "preprocess": preprocess_schema()}
     dense = {"anyOf": [{"$ref": "#/$defs/dense"}, {"type": "boolean"},
                        {"type": "array", "items": {"type": "boolean"}}], "description": "the dense stage's options, "
