@@ -14,6 +14,8 @@ import shutil
 from importlib import resources
 from pathlib import Path
 
+from harness.errors import ConfigError
+
 KINDS = ("sweeps", "scenes", "rigs")
 
 
@@ -59,14 +61,18 @@ def sweep_file(ref: str | Path) -> Path:
 def copy_shipped(dest: Path) -> list[Path]:
     """Copy the shipped sweeps (with their JSON Schema), scene presets and rigs (the YAML files,
     not the photographs or meshes they name, which stay found where they are shipped) into
-    ``dest``'s ``sweeps/``, ``scenes/`` and ``rigs/``; refuses to overwrite a file. Returns the
-    files written."""
+    ``dest``'s ``sweeps/``, ``scenes/`` and ``rigs/``; ConfigError (nothing copied) where a file would be
+    overwritten or a part of ``dest`` is a file. Returns the files written."""
     dest = Path(dest)
+    blocking = next((q for q in [dest, *dest.parents] if q.exists()), None)
+    if blocking is not None and not blocking.is_dir():
+        raise ConfigError([f"{dest}: a part of this path ({blocking}) is a file, not a folder; give a folder"])
     plan = [(src, dest / kind / src.name) for kind in KINDS for src in sorted(shipped_dir(kind).glob("*.yaml"))]
     plan.append((shipped_dir("sweeps") / "sweep.schema.json", dest / "sweeps" / "sweep.schema.json"))
     existing = [str(target) for _, target in plan if target.exists()]
     if existing:
-        raise FileExistsError(f"{dest}: would overwrite {len(existing)} file(s), e.g. {existing[0]}")
+        raise ConfigError([f"{dest}: would overwrite {len(existing)} file(s), e.g. {existing[0]}; nothing was "
+                           f"copied (give a new folder, or move them away)"])
     for src, target in plan:
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(src, target)

@@ -114,6 +114,11 @@ def test_shipped_sweeps_are_found_by_name_from_any_folder(tmp_path, monkeypatch,
     assert main(["sweep", "mine/sweeps/dino.yaml", "--dry-run"]) == 0
     assert main(["init", "mine"]) == 2  # nothing is overwritten
     assert "would overwrite" in capsys.readouterr().err
+    (tmp_path / "afile").write_text("x")
+    for dest in ("afile", "afile/sub"):  # a file where the folder would go: bad input, not a fault
+        assert main(["init", dest]) == 2
+        assert "is a file, not a folder" in capsys.readouterr().err
+    assert (tmp_path / "afile").read_text() == "x"
 
 
 def test_the_version_has_one_home():

@@ -345,10 +345,7 @@ def cmd_sweeps(args) -> int:
 def cmd_init(args) -> int:
     from harness.shipped import copy_shipped
 
-    try:
-        written = copy_shipped(args.folder)
-    except FileExistsError as exc:
-        raise ConfigError([str(exc)]) from None
+    written = copy_shipped(args.folder)  # ConfigError: exit 2, nothing copied
     print(f"{args.folder}: {len(written)} files (sweeps/, scenes/, rigs/); run one with: "
           f"harness sweep {args.folder / 'sweeps' / 'quick.yaml'}")
     return 0
