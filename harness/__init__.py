@@ -86,10 +86,9 @@ def analyze(results: str | Path, out: str | Path | None = None, points: str = "s
 
 def plot(results: str | Path, out: str | Path | None = None, points: str = "sparse") -> list[Path]:
     """What ``harness plot`` does: the paper's figures of a results folder, PNG and PDF, in
-    ``RESULTS/figures`` (or ``out``); returns the files. The caller's matplotlib backend and
-    style are left as they were, so a notebook shows the PNGs with its own tools."""
-    from harness.analysis.load import load_results as _load
-    from harness.analysis.plot import plot_results
+    ``RESULTS/analysis/figures`` (where ``analyze`` puts them; or ``out``); returns the files.
+    The caller's matplotlib backend and style are left as they were, so a notebook shows the
+    PNGs with its own tools."""
+    from harness.analysis.report import plot_figures
 
-    r = _load(Path(results), points)
-    return plot_results(r, Path(out) if out else r.directory / ("figures" if points == "sparse" else f"figures-{points}"))
+    return plot_figures(Path(results), Path(out) if out else None, points)

@@ -18,5 +18,6 @@ preprocess:
   - {op: resize, factor: [1.0, 0.7, 0.7]}
   - {op: clahe, clip_limit: [0, 0, 1.5], tile_grid: 8}
 zip: [["preprocess[0].kernel", "preprocess[1].factor", "preprocess[2].clip_limit"]]
+labels: {"preprocess[0].kernel": [unfiltered, "sharpen + resize 0.7", "all filters"]}
 reconstruction: {matcher: sequential, overlap: 3}
 seeds: [0, 1, 2]

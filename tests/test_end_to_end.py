@@ -113,4 +113,4 @@ def test_analyze_and_plot_a_real_sweep(sweep_run):
     (axis,) = summary["axes"]
     assert axis["lowest_error_value"] == 15.0  # the 90-degree cell failed
     assert summary["failed"] == 1
-    assert (out / "analysis" / "figures" / "errors_capture_angle_step.pdf").exists()
+    assert (out / "analysis" / "figures" / "paper_capture_angle_step.pdf").exists()

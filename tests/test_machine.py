@@ -311,8 +311,8 @@ def test_a_notebook_imports_numpy_then_harness_without_a_warning():
     """The order every notebook has, with warnings as errors; matplotlib's backend and style are
     the caller's after a figure is drawn."""
     code = ("import numpy, matplotlib\nmatplotlib.use('pdf')\nimport harness\n"
-            "from harness.analysis.plot import _style, styled\n"
-            "@styled\ndef draw():\n    fig, ax = _style().subplots(figsize=(2, 2))\n    ax.plot([0, 1])\n"
+            "from harness.analysis.plot import new_figure, styled\n"
+            "@styled\ndef draw():\n    fig = new_figure((2, 2))\n    fig.subplots().plot([0, 1])\n"
             "    return fig\n"
             "draw()\nassert matplotlib.get_backend() == 'pdf', matplotlib.get_backend()\n"
             "assert matplotlib.rcParams['font.size'] == 10.0\nprint('ok')")

@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from harness.analysis.load import value_label
-from harness.analysis.plot import COLUMN_WIDTH_IN, PANEL_HEIGHT_IN, _style, styled
+from harness.analysis.plot import COLUMN_WIDTH_IN, new_figure, styled
 from harness.analysis.rules import compromise, highest_inliers
 from harness.errors import ConfigError
 from harness.machine import redirect_native_stderr
@@ -288,12 +288,11 @@ def _write(advice: Advice, out: Path, angle_step) -> list[Path]:
 
 @styled
 def plot_advice(advice: Advice, stem: Path) -> list[Path]:
-
-    plt = _style()
     t = advice.table
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in t["value"])
     x = t["value"].astype(float).to_numpy() if numeric else np.arange(len(t))
-    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, PANEL_HEIGHT_IN))
+    fig = new_figure((COLUMN_WIDTH_IN, 2.6))
+    ax = fig.subplots()
     ax.plot(x, t["pct_matched"], "o-", label="% matched")
     ax.plot(x, t["pct_inliers"], "^-", label="% inliers")
     ax.set_ylabel(f"First {advice.n_first} images (%)")
@@ -316,7 +315,6 @@ def plot_advice(advice: Advice, stem: Path) -> list[Path]:
         p = stem.with_suffix(ext)
         fig.savefig(p, bbox_inches="tight")
         files.append(p)
-    plt.close(fig)
     return files
 
 

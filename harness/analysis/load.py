@@ -50,6 +50,14 @@ class AxisInfo:
     path: str  # key path in the sweep file, e.g. preprocess[0].clip_limit
     column: str  # its column in results.csv
     values: tuple  # in sweep order
+    #: The sweep's readable name of each value (``labels:``), or None: the values themselves.
+    labels: tuple | None = None
+
+    def label(self, v) -> str:
+        """A value's readable name: the sweep's ``labels:`` entry, else :func:`value_label`."""
+        if self.labels is not None and v in self.values:
+            return self.labels[self.values.index(v)]
+        return value_label(v)
 
     @property
     def numeric(self) -> bool:
@@ -185,6 +193,7 @@ def load_results(directory: Path, points: str = "sparse") -> Results:
             zipped_with[path] = [p for p in group if p != path]
     axes, seen = [], set()
     by_path = {a.path: a for a in sweep.axes}
+    names = dict(sweep.labels)
     for axis in sweep.axes:
         if axis.path in seen:
             continue
@@ -195,7 +204,7 @@ def load_results(directory: Path, points: str = "sparse") -> Results:
             if c in table.columns:
                 table[c] = table[c].map(value_key)
         if not others:
-            axes.append(AxisInfo(axis.path, col, tuple(value_key(v) for v in axis.values)))
+            axes.append(AxisInfo(axis.path, col, tuple(value_key(v) for v in axis.values), names.get(axis.path)))
             continue
         # A zip group is one axis whose values are the zipped combinations ("1 | 0.7 | 1.5"):
         # its first parameter alone may repeat (Table I: kernel 1, 3, 3).
@@ -209,7 +218,7 @@ def load_results(directory: Path, points: str = "sparse") -> Results:
         if all(c in table.columns for c in cols):
             table[combined] = [combo(r) for r in table[cols].itertuples(index=False)]
         values = tuple(combo(vs) for vs in zip(*[by_path[p].values for p in paths]))
-        axes.append(AxisInfo(" | ".join(paths), combined, values))
+        axes.append(AxisInfo(" | ".join(paths), combined, values, names.get(axis.path)))
     return Results(directory, table, sweep, tuple(axes), points)
 
 
@@ -236,7 +245,7 @@ def summarise(table: pd.DataFrame, axis: AxisInfo, metrics) -> pd.DataFrame:
         sub = table[table[axis.column].map(value_key) == v] if axis.column in table.columns else table.iloc[:0]
         ok = sub[sub["status"] == Status.OK]
         stages = sub.loc[sub["status"] != Status.OK, "failure_stage"].dropna()
-        row = {"value": v, "label": value_label(v), "n_cells": len(sub), "n_ok": len(ok),
+        row = {"value": v, "label": axis.label(v), "n_cells": len(sub), "n_ok": len(ok),
                "n_failed": len(sub) - len(ok),
                "failure": stages.mode().iloc[0] if len(stages) else ""}
         for m in metrics:

@@ -1,25 +1,34 @@
-"""The paper's figures from a results table, as PNG and PDF sized for one journal column.
+"""The paper's figures from a results table, as PNG and PDF, one journal column wide per panel
+column, text at least 6 pt.
 
-For every swept axis (one figure each, one panel per combination of the other axes):
+For every swept axis:
 
-* ``errors_<axis>``: per-length percent error and mean |%E| against the parameter (paper Figs
-  3, 4, 7, 11); error bars are the sd across seeds;
-* ``matching_<axis>``: percent matched and percent inliers of the first three images (Figs 5, 8,
-  12);
-* ``features_<axis>``: mean extracted features of the first three images (Figs 6, 9, 13);
+* ``paper_<axis>``: the paper's comparison in one figure, stacked panels on one x axis (one
+  column of panels per combination of the other axes, each with its own y scale): the length
+  error (each length's signed %E, mean |%E| with each seed as a point and a 95 % t-interval of
+  the mean over seeds; paper Figs 3, 4, 7, 11), percent matched and percent inliers of the first
+  three images (Figs 5, 8, 12), and their features, putative and inlier counts (Figs 6, 9, 13);
+* ``early_<axis>``: each early statistic against mean |%E|, one point per successful cell, with
+  Spearman's rho and its p (the claim under test, drawn);
 * ``heatmap_<a>_<b>`` when exactly two axes are swept: mean |%E| over both.
 
-Failed cells are drawn, not dropped: a red cross on the axis where every seed failed, and the
-failed/total count where some did.
+Points are drawn where they are: a numeric axis places every mean at its value (the per-length
+series are offset by a fixed small fraction of the axis range, never by the gaps between
+values); a categorical axis (a zip group, a list of scenes) gets categorical ticks and markers
+without a trend line. Failed cells are drawn, not dropped, in a colour outside the series cycle.
+Where one point would squash the rest (a 27 % error among 0-2 %), the panel is cut at the rest
+and the point is marked at the edge with its value. :func:`caption` says what the bars are.
 """
 
 from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from harness.analysis.findings import BARS
 from harness.analysis.load import (
@@ -30,63 +39,59 @@ from harness.analysis.load import (
     bar_columns,
     error_columns,
     groups,
-    summarise,
     value_key,
     value_label,
 )
+from harness.analysis.significance import spearman
 from harness.errors import Status
 from harness.store.layout import figure_name
 
 COLUMN_WIDTH_IN = 3.5  # one column of a two-column paper
-PANEL_HEIGHT_IN = 2.6
+PAGE_WIDTH_IN = 7.2  # both columns
+ROW_HEIGHT_IN = 1.45
+#: Failures: a colour no series takes (matplotlib's default cycle is tab10, which has no magenta).
+FAILED_COLOR = "#c800c8"
+SEED_COLOR = "0.55"
+#: Per-length series are offset sideways by this fraction of the axis range (never of the gaps between values).
+DODGE_FRACTION = 0.012
+MIN_FONT_PT = 6
 
 _LABELS = [
-    (r"capture_angle_step", "Angle between consecutive views (°)"),
-    (r"capture_resolution", "Render resolution (px)"),
-    (r"preprocess_\d+_factor", "Downsampling factor"),
-    (r"preprocess_\d+_kernel", "Kernel size (−k low pass, +k high pass)"),
-    (r"preprocess_\d+_clip_limit", "CLAHE clip limit (0: none)"),
-    (r"preprocess_\d+_sigma", "Gaussian sigma (px)"),
-    (r"preprocess_\d+_ksize", "Kernel size (px)"),
+    (r"capture_angle_step", "Angle between consecutive views (°)", "angle (°)"),
+    (r"capture_resolution", "Render resolution (px)", "resolution"),
+    (r"preprocess_\d+_factor", "Downsampling factor", "factor"),
+    (r"preprocess_\d+_kernel", "Kernel size (−k low pass, +k high pass)", "kernel"),
+    (r"preprocess_\d+_clip_limit", "CLAHE clip limit (0: none)", "clip limit"),
+    (r"preprocess_\d+_sigma", "Gaussian sigma (px)", "sigma"),
+    (r"preprocess_\d+_ksize", "Kernel size (px)", "ksize"),
 ]
 
 
+def _short(column: str) -> str:
+    for pattern, _, short in _LABELS:
+        if re.fullmatch(pattern, column):
+            return short
+    return column.split("_")[-1] if "_" in column else column
+
+
 def axis_label(axis: AxisInfo) -> str:
-    for pattern, label in _LABELS:
+    """The x label: the paper's wording for a known parameter; a zip group's parts by their short
+    names ("kernel | factor | clip limit"), never raw key paths."""
+    if " | " in axis.column:
+        return " | ".join(_short(c) for c in axis.column.split(" | "))
+    for pattern, label, _ in _LABELS:
         if re.fullmatch(pattern, axis.column):
             return label
     return axis.path
 
 
 #: The figures' style, applied inside each plotting call only (the caller's rcParams are left alone).
-STYLE = {"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": 6,
-         "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 1.0,
+STYLE = {"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": MIN_FONT_PT,
+         "xtick.labelsize": MIN_FONT_PT, "ytick.labelsize": MIN_FONT_PT, "lines.linewidth": 1.0,
          "lines.markersize": 3, "savefig.dpi": 300, "pdf.fonttype": 42,
          # Labels, titles and legends come from a table (someone else's, maybe):
          # no '$' in them is read as mathtext, which can fail or draw formulas.
          "text.parse_math": False}
-
-
-class _Figures:
-    """pyplot's figure-making calls without pyplot: each figure belongs to no backend and to no
-    pyplot registry, so a notebook's backend, its open figures and its style stay as they were."""
-
-    @staticmethod
-    def subplots(*args, figsize=None, **kw):
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=figsize)
-        return fig, fig.subplots(*args, **kw)
-
-    @staticmethod
-    def figure(figsize=None):
-        from matplotlib.figure import Figure
-
-        return Figure(figsize=figsize)
-
-    @staticmethod
-    def close(fig) -> None:
-        """Nothing to release: the figure is garbage once unreferenced."""
 
 
 def styled(fn):
@@ -103,126 +108,345 @@ def styled(fn):
     return run
 
 
-def _style() -> _Figures:
-    return _Figures()
+def new_figure(figsize):
+    """A figure that belongs to no backend and to no pyplot registry, so a notebook's backend,
+    its open figures and its style stay as they were."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize)
 
 
-def _x(axis: AxisInfo, summary):
+# --------------------------------------------------------------------------------------------
+# Pure helpers (tested on hand-worked numbers)
+
+
+def t_interval(values) -> tuple[float, float, int]:
+    """``(mean, half-width of its 95 % t-interval, n)`` over the finite values; the half-width
+    is NaN below 2 values."""
+    from scipy.stats import t
+
+    v = np.asarray([x for x in values if x is not None and math.isfinite(float(x))], float)
+    n = len(v)
+    if n == 0:
+        return math.nan, math.nan, 0
+    if n == 1:
+        return float(v[0]), math.nan, 1
+    return float(v.mean()), float(t.ppf(0.975, n - 1) * v.std(ddof=1) / math.sqrt(n)), n
+
+
+def dodge_offsets(x, n_series: int, fraction: float = DODGE_FRACTION) -> np.ndarray:
+    """Sideways offsets of ``n_series`` series on x positions ``x``: a fixed ``fraction`` of the
+    axis range apart, centred on zero (a 15-degree point stays within a fraction of a degree of 15)."""
+    x = np.asarray(x, float)
+    span = float(np.ptp(x)) if len(x) > 1 else 1.0
+    span = span if span > 0 else 1.0
+    return fraction * span * (np.arange(n_series) - (n_series - 1) / 2)
+
+
+def clip_range(values, fence: float = 0.5, squash: float = 3.0) -> tuple[float, float] | None:
+    """The y range that shows the bulk of ``values`` when a few far points would squash it, or
+    None when every point fits. The bulk is the 10th to 90th percentile widened by ``fence`` of
+    its width either side; the panel is cut to it when some points lie outside and the whole
+    range is more than ``squash`` times the bulk's (27 among values of 0-2 is cut away, an even
+    spread of signed errors either side of zero is not). Needs 5 finite values."""
+    v = np.asarray([x for x in values if math.isfinite(x)], float)
+    if len(v) < 5:
+        return None
+    p10, p90 = np.percentile(v, [10, 90])
+    width = max(p90 - p10, 1e-12 * max(1.0, abs(p90)))
+    lo, hi = p10 - fence * width, p90 + fence * width
+    if (v.min() >= lo and v.max() <= hi) or np.ptp(v) <= squash * (hi - lo):
+        return None
+    return float(lo), float(hi)
+
+
+def shares_renders(table: pd.DataFrame) -> bool | None:
+    """Whether the table's seeds share their images (renders are keyed without the seed, and a
+    folder of photographs is the same for every seed): True for every table harness writes today
+    with more than one seed; None with a single seed."""
+    return None if table["seed"].nunique() < 2 else True
+
+
+def caption(results: Results) -> str:
+    """The line under a figure: what its points and bars are, over how many seeds, and what
+    the seeds vary."""
+    n = int(results.table["seed"].nunique())
+    if n < 2:
+        return ("One seed: each point is that seed's cell; there is no interval. Failed cells are marked "
+                "in magenta.")
+    photos = "photos_given" in results.table and results.table["photos_given"].notna().all()
+    varies = ("the same photographs for every seed: the seeds differ only in RANSAC's random draws"
+              if photos else "one render set shared by every seed: the seeds differ in the sensor's noise, "
+              "exposure and white-balance drift and RANSAC, not in placement, light or print")
+    return (f"Lines: the mean over {n} seeds (successful cells); grey points: each seed; bars: 95 % "
+            f"t-interval of the mean over the seeds (n = {n}). The seeds are not independent trials "
+            f"({varies}), so the bars understate a lab's trial-to-trial scatter. Failures in magenta.")
+
+
+# --------------------------------------------------------------------------------------------
+# One axis
+
+
+@dataclass
+class _Column:
+    """One column of panels: a combination of the other axes and its cells."""
+
+    group: dict
+    table: pd.DataFrame
+    x: np.ndarray
+
+
+def _positions(axis: AxisInfo) -> tuple[np.ndarray, list[str] | None]:
     if axis.numeric:
-        return np.asarray([float(v) for v in summary["value"]]), None
-    return np.arange(len(summary)), list(summary["label"])
+        return np.asarray([float(v) for v in axis.values]), None
+    return np.arange(len(axis.values), dtype=float), [axis.label(v) for v in axis.values]
 
 
-def _mark_failures(ax, x, summary):
+def _cells(table: pd.DataFrame, axis: AxisInfo, v, column: str, ok_only: bool) -> pd.DataFrame:
+    sub = table[table[axis.column].map(value_key) == v] if axis.column in table else table.iloc[:0]
+    if ok_only:
+        sub = sub[sub["status"] == Status.OK]
+    if column not in sub:
+        return sub.iloc[:0].assign(_y=[])
+    return sub.assign(_y=pd.to_numeric(sub[column], errors="coerce")).dropna(subset=["_y"])
+
+
+def _stat(col: _Column, axis: AxisInfo, column: str, ok_only: bool):
+    rows = [t_interval(_cells(col.table, axis, v, column, ok_only)["_y"]) for v in axis.values]
+    return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+
+
+class _Panel:
+    """One panel, remembering what it drew so a far point can be cut and marked."""
+
+    def __init__(self, ax, categorical: bool, positions):
+        self.ax, self.categorical, self.ys = ax, categorical, []
+        self.positions = np.asarray(positions, float)
+
+    def series(self, x, y, half=None, label=None, **kw):
+        if self.categorical:
+            kw["linestyle"] = "none"
+        ok = np.isfinite(y)
+        if not ok.any():
+            return
+        if half is not None and np.isfinite(half).any():
+            h = np.where(np.isfinite(half), half, 0)
+            line = self.ax.errorbar(x[ok], y[ok], yerr=h[ok], label=label, capsize=1.5, elinewidth=0.6, **kw)[0]
+        else:
+            (line,) = self.ax.plot(x[ok], y[ok], label=label, **kw)
+        self.ys += [(xi, yi, line.get_color()) for xi, yi in zip(x[ok], y[ok])]
+
+    def cut(self) -> None:
+        """Cut the y range at the bulk where far points would squash it; mark those at the edge,
+        the values beyond it written beside the mark (several at one place in one label)."""
+        r = clip_range([y for _, y, _ in self.ys])
+        if r is None:
+            return
+        lo, hi = r
+        self.ax.set_ylim(lo, hi)
+        beyond: dict = {}
+        for x, y, color in self.ys:  # grouped by the setting they belong to (a dodged series too)
+            if not lo <= y <= hi:
+                at = float(self.positions[np.argmin(np.abs(self.positions - x))])
+                beyond.setdefault((at, bool(y > hi)), []).append((x, y, color))
+        for (at, above), points in beyond.items():
+            edge, va, marker = (hi, "top", "^") if above else (lo, "bottom", "v")
+            for x, _, color in points:
+                self.ax.plot([x], [edge], marker=marker, color=color, markersize=4, clip_on=False, linestyle="none")
+            colors = {c for _, _, c in points}
+            text = ", ".join(f"{y:.3g}" for y in sorted({y for _, y, _ in points}, reverse=above))
+            self.ax.annotate(text, (at, edge), xytext=(5, -1 if above else 1), textcoords="offset points",
+                             fontsize=MIN_FONT_PT, color=colors.pop() if len(colors) == 1 else "0.2", va=va)
+        if beyond:
+            self.ax.plot([], [], "^", color="0.3", markersize=4, linestyle="none", label="beyond the axis (value beside)")
+
+
+def _mark_failures(ax, col: _Column, axis: AxisInfo) -> None:
     import matplotlib.transforms as mtransforms
 
     trans = mtransforms.blended_transform_factory(ax.transData, ax.transAxes)
-    all_failed = (summary["n_ok"] == 0) & (summary["n_cells"] > 0)
-    if all_failed.any():
-        ax.plot(x[all_failed.to_numpy()], np.full(int(all_failed.sum()), 0.03), "x", color="red",
-                markersize=6, transform=trans, clip_on=False, label="failed (every seed)")
-    some = (summary["n_failed"] > 0) & ~all_failed
-    for xi, (_, r) in zip(x[some.to_numpy()], summary[some].iterrows()):
-        ax.annotate(f"{r['n_failed']}/{r['n_cells']} failed", (xi, 0.03), xycoords=trans, color="red",
-                    fontsize=5, ha="center", va="bottom", rotation=90)
+    for xi, v in zip(col.x, axis.values):
+        sub = col.table[col.table[axis.column].map(value_key) == v] if axis.column in col.table else col.table.iloc[:0]
+        n, failed = len(sub), int((sub["status"] != Status.OK).sum())
+        if n and failed == n:
+            ax.plot([xi], [0.92], "x", color=FAILED_COLOR, markersize=5, transform=trans, clip_on=False,
+                    label="failed (every seed)")
+        elif failed:
+            ax.annotate(f"{failed}/{n} failed", (xi, 0.97), xycoords=trans, color=FAILED_COLOR, fontsize=MIN_FONT_PT,
+                        ha="center", va="top")
 
 
-def _panel_title(group: dict) -> str:
-    return ", ".join(f"{k.split('.')[-1]} = {value_label(v)}" for k, v in group.items())
+def _errors(panel: _Panel, col: _Column, axis: AxisInfo, results: Results) -> None:
+    lengths, bars = error_columns(results.table), bar_columns(results.table)
+    x = col.x
+    for off, c in zip(dodge_offsets(x, len(lengths)), lengths):
+        y, _ = _stat(col, axis, c, True)
+        panel.series(x + off, y, label=c.replace("pct_error_", ""), marker="o", markersize=2, linewidth=0.6, alpha=0.8)
+    for c in bars:
+        y, _ = _stat(col, axis, c, True)
+        panel.series(x, y, label="bar " + c[len("bar_"):-len("_pct_error")], linestyle="--", marker=".", linewidth=0.6)
+    if bars and BARS in results.table:
+        y, half = _stat(col, axis, BARS, True)
+        panel.series(x, y, half, label="bars mean |%E|", color="0.35", linestyle="--", marker="D", markersize=2.5)
+    for xi, v in zip(x, axis.values):
+        seeds = _cells(col.table, axis, v, ERROR, True)["_y"].to_numpy()
+        if len(seeds):
+            panel.ax.plot(np.full(len(seeds), xi), seeds, "o", color=SEED_COLOR, markersize=2, zorder=3,
+                          label="mean |%E|, each seed")
+            panel.ys += [(xi, s, SEED_COLOR) for s in seeds]
+    y, half = _stat(col, axis, ERROR, True)
+    panel.series(x, y, half, label="mean |%E| (95 % interval)", color="black", linewidth=1.3, marker="s", markersize=3,
+                 zorder=4)
+    panel.ax.axhline(0, color="0.6", linewidth=0.4)
 
 
-def _figure(plt, n_panels: int):
-    fig, axes = plt.subplots(1, n_panels, figsize=(COLUMN_WIDTH_IN * (1 if n_panels == 1 else 0.75 * n_panels),
-                                                   PANEL_HEIGHT_IN), sharey=True, squeeze=False)
-    return fig, axes[0]
+def _matching(panel: _Panel, col: _Column, axis: AxisInfo, results: Results) -> None:
+    for c, label, marker, color in (("first3_pct_matched", "% matched", "o", "tab:blue"),
+                                    ("first3_pct_inliers", "% inliers", "^", "tab:orange")):
+        y, half = _stat(col, axis, c, False)
+        panel.series(col.x, y, half, label=label, marker=marker, color=color)
 
 
-def _finish(fig, axes, axis, ticklabels_per_panel, path_stem: Path) -> list[Path]:
-    for ax, ticks in zip(axes, ticklabels_per_panel):
-        ax.set_xlabel(axis_label(axis))
-        if ticks is not None:
-            ax.set_xticks(range(len(ticks)), ticks, rotation=30, ha="right")
-        ax.grid(True, linewidth=0.3, alpha=0.5)
-    handles, labels = axes[0].get_legend_handles_labels()
-    seen = {}
-    for handle, label in zip(handles, labels):
-        seen.setdefault(label, handle)
-    fig.tight_layout()
+def _counts(panel: _Panel, col: _Column, axis: AxisInfo, results: Results) -> None:
+    for c, label, marker, color in (("first3_features", "features", "o", "tab:green"),
+                                    ("first3_putative", "putative matches", "s", "tab:purple"),
+                                    ("first3_inliers", "verified inliers", "^", "tab:brown")):
+        y, half = _stat(col, axis, c, False)
+        panel.series(col.x, y, half, label=label, marker=marker, color=color)
+
+
+ROWS = ((_errors, "Length error %E (%)"), (_matching, "First three\nimages (%)"),
+        (_counts, "First three images\n(count)"))
+
+
+def _legend(fig, axes) -> None:
+    seen: dict = {}
+    for ax in np.ravel(axes):  # every panel's entries, each once
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(label, handle)
     if seen:  # below the panels, so it never hides a curve
         fig.legend(seen.values(), seen.keys(), loc="upper center", bbox_to_anchor=(0.5, 0.0),
-                   ncol=min(4, len(seen)), frameon=False)
-    path_stem.parent.mkdir(parents=True, exist_ok=True)
+                   ncol=min(3, len(seen)), frameon=False)
+
+
+def _save(fig, stem: Path) -> list[Path]:
+    stem.parent.mkdir(parents=True, exist_ok=True)
     out = []
     for ext in (".png", ".pdf"):
-        p = path_stem.with_suffix(ext)
+        p = stem.with_suffix(ext)
         fig.savefig(p, bbox_inches="tight")
         out.append(p)
     return out
 
 
-def _series(ax, x, summary, column, label, dodge: float = 0.0, **kw):
-    x = x + dodge
-    y = summary[column].to_numpy(float) if column in summary else np.full(len(x), math.nan)
-    sd = summary[column + "_sd"].to_numpy(float) if column + "_sd" in summary else None
-    if sd is not None and np.isfinite(sd).any():
-        ax.errorbar(x, y, yerr=np.where(np.isfinite(sd), sd, 0), label=label, capsize=2, elinewidth=0.6, **kw)
-    else:
-        ax.plot(x, y, label=label, **kw)
+def _title(group: dict) -> str:
+    return ", ".join(f"{k.split('.')[-1]} = {value_label(v)}" for k, v in group.items())
+
+
+def _columns(results: Results, axis: AxisInfo) -> list[_Column]:
+    x, _ = _positions(axis)
+    return [_Column(g, sub, x) for g, sub in groups(results, axis)]
 
 
 @styled
-def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
-    """The three figures of one axis; returns the files written."""
-    plt = _style()
-    lengths = error_columns(results.table)
-    bars = bar_columns(results.table)
-    metrics = [ERROR, *lengths, *bars, *([BARS] if bars else []), *EARLY]
-    panels = [(g, summarise(sub, axis, metrics)) for g, sub in groups(results, axis)]
-    ticks = [_x(axis, s)[1] for _, s in panels]
+def plot_paper(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
+    """The paper's comparison along one axis in one figure; returns the files written."""
+    return _save(paper_figure(results, axis), out_dir / figure_name("paper", axis.column))
 
-    def figure(name: str, ylabel: str, draw) -> list[Path]:
-        fig, axes = _figure(plt, len(panels))
-        for ax, (group, s) in zip(axes, panels):
-            x, _ = _x(axis, s)
-            draw(ax, x, s)
-            _mark_failures(ax, x, s)
-            ax.set_title(_panel_title(group))
-        axes[0].set_ylabel(ylabel + (" (dense points)" if results.points == "dense" and "%E" in ylabel else ""))
-        files = _finish(fig, axes, axis, ticks, out_dir / figure_name(name, axis.column))
-        plt.close(fig)
-        return files
 
-    def errors(ax, x, s):
-        step = np.min(np.diff(np.unique(x))) if len(np.unique(x)) > 1 else 1.0
-        for k, col in enumerate(lengths):  # dodged sideways so the error bars stay apart
-            _series(ax, x, s, col, col.replace("pct_error_", ""), marker="o", markersize=2.5,
-                    dodge=0.06 * step * (k - (len(lengths) - 1) / 2), linewidth=0.8)
-        for col in bars:  # scale bars: dashed, so a subject's own lengths stand apart
-            _series(ax, x, s, col, "bar " + col[len("bar_"):-len("_pct_error")], linestyle="--", marker=".",
-                    linewidth=0.7)
-        if bars and ERROR in s and BARS in s and not np.allclose(s[ERROR], s[BARS], equal_nan=True):
-            _series(ax, x, s, BARS, "bars mean |%E|", color="0.35", linewidth=1.2, linestyle="--", marker="D",
-                    markersize=3)
-        _series(ax, x, s, ERROR, "mean |%E|", color="black", linewidth=1.6, marker="s")
-        ax.axhline(0, color="0.5", linewidth=0.5)
+@styled
+def paper_figure(results: Results, axis: AxisInfo):
+    """The figure :func:`plot_paper` writes (a matplotlib ``Figure``)."""
+    cols = _columns(results, axis)
+    _, ticks = _positions(axis)
+    width = COLUMN_WIDTH_IN if len(cols) == 1 else min(PAGE_WIDTH_IN, 2.3 * len(cols))
+    fig = new_figure((width, ROW_HEIGHT_IN * len(ROWS)))
+    axes = fig.subplots(len(ROWS), len(cols), sharex="col", squeeze=False)
+    for j, col in enumerate(cols):
+        for i, (draw, ylabel) in enumerate(ROWS):
+            ax = axes[i][j]
+            panel = _Panel(ax, ticks is not None, col.x)
+            draw(panel, col, axis, results)
+            if i == 0:
+                panel.cut()
+                _mark_failures(ax, col, axis)
+                if col.group:
+                    ax.set_title(_title(col.group))
+            if j == 0:
+                ax.set_ylabel(ylabel + (" (dense)" if i == 0 and results.points == "dense" else ""))
+            ax.grid(True, linewidth=0.3, alpha=0.5)
+        bottom = axes[-1][j]
+        bottom.set_xlabel(axis_label(axis))
+        if ticks is not None:
+            bottom.set_xticks(col.x, ticks, rotation=30, ha="right")
+        else:
+            bottom.set_xticks(col.x, [axis.label(v) for v in axis.values])
+    fig.tight_layout(h_pad=0.4)
+    _legend(fig, axes)
+    return fig
 
-    def matching(ax, x, s):
-        _series(ax, x, s, "first3_pct_matched", "% matched", marker="o")
-        _series(ax, x, s, "first3_pct_inliers", "% inliers", marker="^")
 
-    def features(ax, x, s):
-        _series(ax, x, s, "first3_features", "mean features", marker="o", color="tab:green")
+@styled
+def plot_early(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
+    """Each early statistic against mean |%E| over the successful cells, with Spearman's rho."""
+    fig = early_figure(results, axis)
+    return [] if fig is None else _save(fig, out_dir / figure_name("early", axis.column))
 
-    written = figure("errors", "Length error %E (%)", errors)
-    written += figure("matching", "First three images (%)", matching)
-    written += figure("features", "Mean extracted features,\nfirst three images", features)
-    return written
+
+@styled
+def early_figure(results: Results, axis: AxisInfo):
+    """The figure :func:`plot_early` writes, or None without early statistics or a successful cell."""
+    t = results.table
+    ok = t[t["status"] == Status.OK] if ERROR in t else t.iloc[:0]
+    stats = [s for s in EARLY if s in t.columns]
+    if not stats or ok.empty:
+        return None
+    fig = new_figure((COLUMN_WIDTH_IN, 2.5))
+    axes = fig.subplots(2, 3, sharey=True, squeeze=False).ravel()
+    import matplotlib
+
+    cmap = matplotlib.colormaps["viridis"]
+    colors = {v: cmap(k / max(1, len(axis.values) - 1)) for k, v in enumerate(axis.values)}
+    err = pd.to_numeric(ok[ERROR], errors="coerce")
+    cut = clip_range(err.to_numpy(float))
+    from matplotlib.ticker import MaxNLocator
+
+    for ax, stat in zip(axes, stats):
+        x = pd.to_numeric(ok[stat], errors="coerce")
+        keys = ok[axis.column].map(value_key) if axis.column in ok else pd.Series([None] * len(ok))
+        for v in axis.values:
+            m = (keys == v).to_numpy()
+            ax.plot(x[m], err[m], "o", markersize=2.2, color=colors[v], label=axis.label(v))
+        if cut is not None:  # one far error would squash the rest: cut, and mark it at the edge
+            ax.set_ylim(*cut)
+            far = (err > cut[1]).to_numpy()
+            ax.plot(x[far], np.full(int(far.sum()), cut[1]), "^", color="0.2",
+                    markersize=3, clip_on=False, linestyle="none")
+        ax.xaxis.set_major_locator(MaxNLocator(3))
+        rho, p, n = spearman(x, err)
+        ax.set_title(f"rho {rho:+.2f}, p {p:.2g}" if math.isfinite(rho) else f"rho – (n {n})", fontsize=MIN_FONT_PT)
+        ax.set_xlabel(stat.replace("first3_", "").replace("pct_", "% ").replace("_", " "), fontsize=MIN_FONT_PT)
+        ax.grid(True, linewidth=0.3, alpha=0.5)
+    axes[0].set_ylabel("mean |%E| (%)")
+    axes[3].set_ylabel("mean |%E| (%)")
+    last = axes[len(stats)] if len(stats) < len(axes) else None
+    for ax in axes[len(stats):]:
+        ax.axis("off")
+    handles, labels = axes[0].get_legend_handles_labels()
+    if last is not None and handles:
+        title = axis_label(axis) if len(axis_label(axis)) <= 24 else " | ".join(_short(c) for c in axis.column.split(" | "))
+        if cut is not None and (err > cut[1]).any():
+            handles.append(last.plot([], [], "^", color="0.2", markersize=3, linestyle="none")[0])
+            labels.append(f"beyond the axis (up to {err.max():.3g})")
+        last.legend(handles, labels, title=title, loc="center", frameon=False, fontsize=MIN_FONT_PT,
+                    title_fontsize=MIN_FONT_PT)
+    fig.tight_layout(h_pad=0.5, w_pad=0.3)
+    return fig
 
 
 @styled
 def plot_heatmap(results: Results, a: AxisInfo, b: AxisInfo, out_dir: Path) -> list[Path]:
     """Mean |%E| over two axes; failed combinations are left blank and marked."""
-    plt = _style()
     t = results.table
     grid = np.full((len(b.values), len(a.values)), math.nan)
     failed = np.zeros_like(grid, bool)
@@ -233,25 +457,25 @@ def plot_heatmap(results: Results, a: AxisInfo, b: AxisInfo, out_dir: Path) -> l
             if len(ok):
                 grid[i, j] = float(ok[ERROR].mean())
             failed[i, j] = len(sub) > 0 and len(ok) == 0
-    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, PANEL_HEIGHT_IN))
+    fig = new_figure((COLUMN_WIDTH_IN, 2.6))
+    ax = fig.subplots()
     im = ax.imshow(grid, origin="lower", cmap="viridis", aspect="auto")
     for i, j in zip(*np.nonzero(failed)):
-        ax.text(j, i, "failed", ha="center", va="center", color="red", fontsize=5)
+        ax.text(j, i, "failed", ha="center", va="center", color=FAILED_COLOR, fontsize=MIN_FONT_PT)
     for i, j in zip(*np.nonzero(np.isfinite(grid))):
-        ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", color="white", fontsize=5)
-    ax.set_xticks(range(len(a.values)), [value_label(v) for v in a.values])
-    ax.set_yticks(range(len(b.values)), [value_label(v) for v in b.values])
+        ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", color="white", fontsize=MIN_FONT_PT)
+    ax.set_xticks(range(len(a.values)), [a.label(v) for v in a.values])
+    ax.set_yticks(range(len(b.values)), [b.label(v) for v in b.values])
     ax.set_xlabel(axis_label(a))
     ax.set_ylabel(axis_label(b))
     fig.colorbar(im, ax=ax, label="mean |%E| (%)")
     fig.tight_layout()
-    out = []
-    for ext in (".png", ".pdf"):
-        p = out_dir / f"{figure_name('heatmap', a.column, b.column)}{ext}"
-        fig.savefig(p, bbox_inches="tight")
-        out.append(p)
-    plt.close(fig)
-    return out
+    return _save(fig, out_dir / figure_name("heatmap", a.column, b.column))
+
+
+def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
+    """The figures of one axis (:func:`plot_paper`, :func:`plot_early`); returns the files written."""
+    return plot_paper(results, axis, out_dir) + plot_early(results, axis, out_dir)
 
 
 def plot_results(results: Results, out_dir: Path) -> list[Path]:

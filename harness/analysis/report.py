@@ -14,7 +14,7 @@ from pathlib import Path
 
 from harness.analysis.findings import BARS, SUBJECT_AXIS, correlations, findings, pooled_agreement
 from harness.analysis.load import ERROR, load_results, value_label
-from harness.analysis.plot import plot_results
+from harness.analysis.plot import caption, plot_results
 from harness.analysis.rules import flat_line
 from harness.errors import Status
 from harness.store.layout import atomic_write_text, claim, figure_name, json_safe
@@ -64,6 +64,13 @@ def _group_text(group: dict) -> str:
     # A key path (letters, digits, dots, [n]) is no markup; anything else is escaped.
     return ", ".join(f"{k if KEY_PATH.fullmatch(str(k)) else markdown_text(k)} = {_label(v)}"
                      for k, v in group.items())
+
+
+def figure_captions(results) -> dict[str, str]:
+    """The line under each kind of figure: what its points and bars are (:func:`caption`)."""
+    return {"paper": caption(results),
+            "early": "One point per successful cell, coloured by setting; rho and p: Spearman's rank correlation "
+                     "with mean |%E| over those cells, not corrected for the five statistics tested."}
 
 
 @dataclass(frozen=True)
@@ -157,21 +164,34 @@ def _effect_lines(f) -> list[str]:
             f"{e.statistic:.2f}, permutation p = {e.p_value:.3g} ({how}): {verdict} at the 5 % level."]
 
 
+def analysis_dir(results, out: Path | None = None) -> Path:
+    """The analysis folder of ``results`` (``analysis``, or ``analysis-dense``), claimed: the one
+    place its report and its figures go, whichever command makes them."""
+    default = results.directory / ("analysis" if results.points == "sparse" else f"analysis-{results.points}")
+    return claim(Path(out or default), "analysis")
+
+
+def plot_figures(directory: Path, out: Path | None = None, points: str = "sparse") -> list[Path]:
+    """What ``harness plot`` does: every figure, into the analysis folder's ``figures/`` (or ``out``)."""
+    results = load_results(directory, points)
+    return plot_results(results, Path(out) if out else analysis_dir(results) / "figures")
+
+
 def analyze(directory: Path, out: Path | None = None, points: str = "sparse") -> Analysis:
     """Write ``report.md`` (figures embedded) and ``summary.json`` for a results folder, ranking
     by the measurement on ``points`` (``sparse``, or ``dense``: the dense stage's cloud; its
     default folder is then ``analysis-dense``)."""
     results = load_results(directory, points)
-    out = claim(Path(out or results.directory / ("analysis" if points == "sparse" else f"analysis-{points}")),
-                "analysis")
+    out = analysis_dir(results, out)
     figures = plot_results(results, out / "figures")
     found = findings(results)
     corr = correlations(results.table)
     t = results.table
     n_ok = int((t["status"] == Status.OK).sum())
     lines = _overview(results, points, n_ok)
+    captions = figure_captions(results)
     for f in found:
-        lines += _axis_section(f, out, figures, lines)
+        lines += _axis_section(f, out, figures, lines, captions)
     lines += per_subject(found)
     for fig in figures:
         if fig.suffix == ".png" and fig.stem.startswith("heatmap_"):
@@ -204,7 +224,7 @@ def _overview(results, points: str, n_ok: int) -> list[str]:
     return lines
 
 
-def _axis_section(f, out: Path, figures: list[Path], before: list[str]) -> list[str]:
+def _axis_section(f, out: Path, figures: list[Path], before: list[str], captions: dict) -> list[str]:
     """One swept axis: its table, the rules' picks and verdict, the seeds' verdicts, the
     settings' effect and its figures (each figure once in the report, ``before`` holding what
     came earlier)."""
@@ -230,10 +250,11 @@ def _axis_section(f, out: Path, figures: list[Path], before: list[str]) -> list[
               + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
               *_seed_lines(f), *_effect_lines(f), ""]
     shown = "\n".join(before)
-    for kind in ("errors", "matching", "features"):
+    for kind, what in (("paper", "the paper's comparison"), ("early", "early statistics against the error")):
         fig = out / "figures" / f"{figure_name(kind, f.column)}.png"
         if fig in figures and f"figures/{fig.name}" not in shown + "\n".join(lines):
-            lines.append(f"![{kind} against {markdown_text(f.axis)}](figures/{fig.name})")
+            lines += [f"![{what} along {markdown_text(f.axis)}](figures/{fig.name})", "",
+                      f"*{markdown_text(captions[kind])}*", ""]
     lines.append("")
     return lines
 

@@ -214,12 +214,9 @@ def _print_row(row: dict, as_json: bool) -> None:
 
 
 def cmd_plot(args) -> int:
-    from harness.analysis.load import load_results
-    from harness.analysis.plot import plot_results
+    from harness.analysis.report import plot_figures
 
-    results = load_results(args.results, args.points)
-    files = plot_results(results, args.out or results.directory / (
-        "figures" if args.points == "sparse" else f"figures-{args.points}"))
+    files = plot_figures(args.results, args.out, args.points)
     if not files:
         print(f"{args.results}: the sweep has no swept axis; nothing to plot", file=sys.stderr)
         return 1

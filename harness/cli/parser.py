@@ -98,7 +98,7 @@ def _add_measure(sub) -> None:
 def _add_plot(sub) -> None:
     p = sub.add_parser("plot", help="the paper's figures (PNG and PDF) from a results folder")
     p.add_argument("results", type=Path, help="results folder written by `harness sweep`")
-    p.add_argument("--out", type=Path, help="figures folder (default RESULTS/figures, or figures-dense)")
+    p.add_argument("--out", type=Path, help="figures folder (default RESULTS/analysis/figures, or analysis-dense/figures: where analyze puts them)")
     p.add_argument("--points", choices=("sparse", "dense"), default="sparse",
                     help="plot the measurement on the sparse SfM points or on the dense stage's cloud")
 

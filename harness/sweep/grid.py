@@ -105,7 +105,8 @@ class Sweep:
     def grid(self) -> "Grid":
         """What analysing this sweep's results needs of it."""
         return Grid(self.name, self.seeds, self.axes,
-                    tuple(tuple(g) for g in (self.document.get("zip") or [])))
+                    tuple(tuple(g) for g in (self.document.get("zip") or [])),
+                    tuple((k, tuple(v)) for k, v in (self.document.get("labels") or {}).items()))
 
 
 #: A swept key path as a sweep file writes it (``preprocess[1].clip_limit``, ``scene``).
@@ -122,12 +123,16 @@ class Grid:
     seeds: tuple[int, ...]
     axes: tuple[Axis, ...]
     zip: tuple[tuple[str, ...], ...] = ()
+    #: Readable names of an axis's values, one per value (a zip group's on its first key path):
+    #: ``(path, (label, ...))`` pairs.
+    labels: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
     def to_json(self) -> dict:
         from harness.options import to_jsonable
 
         return {"name": self.name, "seeds": list(self.seeds), "zip": [list(g) for g in self.zip],
-                "axes": [{"path": a.path, "values": to_jsonable(list(a.values))} for a in self.axes]}
+                "axes": [{"path": a.path, "values": to_jsonable(list(a.values))} for a in self.axes],
+                "labels": {k: list(v) for k, v in self.labels}}
 
     @classmethod
     def from_json(cls, data: Any, source: str) -> "Grid":
@@ -149,12 +154,17 @@ class Grid:
         if not isinstance(groups, list) or not all(
                 isinstance(g, list) and all(isinstance(q, str) and KEY_PATH.fullmatch(q) for q in g) for g in groups):
             raise bad("zip groups are not lists of key paths")
+        labels = data.get("labels", {})
+        if not isinstance(labels, dict) or not all(
+                KEY_PATH.fullmatch(k) and isinstance(v, list) and all(isinstance(x, str) and VALUE_LABEL.fullmatch(x)
+                                                                      for x in v) for k, v in labels.items()):
+            raise bad("labels are not key paths with lists of names")
 
         def frozen(v):
             return tuple(frozen(x) for x in v) if isinstance(v, list) else v
 
         return cls(name, tuple(seeds), tuple(Axis(a["path"], tuple(frozen(v) for v in a["values"])) for a in axes),
-                   tuple(tuple(g) for g in groups))
+                   tuple(tuple(g) for g in groups), tuple((k, tuple(v)) for k, v in labels.items()))
 
 
 def grid_size(axes: tuple[Axis, ...], groups: list[list[str]], n_seeds: int) -> int:
@@ -213,6 +223,35 @@ def zip_groups(p: _Parser, raw: Any) -> list[list[str]]:
             p.problem(f"zip[{gi}]", f"axes zipped together must have equal lengths, got {sorted(lengths)}")
         groups.append(list(group))
     return groups
+
+
+#: A value's readable name (``labels:``): printable, one line, at most 40 characters.
+VALUE_LABEL = re.compile(r"[^\x00-\x1f\x7f|`<>\\]{1,40}")
+
+
+def axis_labels(p: _Parser, raw: Any, groups: list[list[str]]) -> dict[str, list[str]]:
+    """``labels:``: a readable name per value of an axis (a zip group's on its first key path),
+    for tick labels and tables (``{"preprocess[0].kernel": [none, sharpen, all filters]}``)."""
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        p.problem("labels", f"{show_value(raw)} is not accepted; expected a mapping of swept key paths to lists of names")
+        return {}
+    by_path = {a.path: a for a in p.axes}
+    later = {q for g in groups for q in g[1:]}
+    out = {}
+    for path, names in raw.items():
+        where = f"labels.{path}"
+        if path not in by_path or path in later:
+            first = ", ".join(g[0] for g in groups) or "none"
+            p.problem(where, f"{path!r} is not a swept key path (or not the first of its zip group: {first})")
+        elif not isinstance(names, list) or len(names) != len(by_path[path].values):
+            p.problem(where, f"expected a list of {len(by_path[path].values)} names, one per value")
+        elif not all(isinstance(n, str) and VALUE_LABEL.fullmatch(n) for n in names) or len(set(names)) != len(names):
+            p.problem(where, "names must be distinct text of 1-40 characters without | ` < > \\ or control characters")
+        else:
+            out[path] = list(names)
+    return out
 
 
 def _set_path(tree: dict, path: str, value: Any) -> None:

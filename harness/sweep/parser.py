@@ -37,7 +37,7 @@ from harness.sweep.checks import (
     pycolmap_rejects,
     target_problems,
 )
-from harness.sweep.grid import Axis, Limits, Sweep, axis_values, expand_grid, grid_size, zip_groups
+from harness.sweep.grid import Axis, Limits, Sweep, axis_labels, axis_values, expand_grid, grid_size, zip_groups
 from harness.sweep.overrides import apply_overrides
 from harness.sweep.scenes import SceneSections, scene_list
 from harness.userfiles import check_size, read_yaml_file, show_value
@@ -49,7 +49,7 @@ __all__ = ["ConfigError", "load_sweep", "parse_sweep", "Limits"]
 # Parsing
 
 
-_TOP_KEYS = ("name", "rig", "scene", "capture", "preprocess", "reconstruction", "dense", "measurement", "seeds", "zip")
+_TOP_KEYS = ("name", "rig", "scene", "capture", "preprocess", "reconstruction", "dense", "measurement", "seeds", "zip", "labels")
 #: What a rig file holds (see :meth:`_Parser.rig`).
 
 
@@ -259,6 +259,7 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
 
     seeds = _seeds(p, document.get("seeds", [0]))
     groups = zip_groups(p, document.get("zip"))
+    axis_labels(p, document.get("labels"), groups)
     check_work(p, tree, limits)
     if p.problems:
         raise ConfigError(p.problems)

@@ -145,6 +145,11 @@ def sweep_schema() -> dict:
             "zip": {"type": "array", "items": {"type": "array", "items": {"type": "string",
                                                                            "pattern": f"^{KEY_PATH.pattern}$"}},
                     "description": "groups of swept key paths that vary together"},
+            "labels": {"type": "object", "propertyNames": {"pattern": f"^{KEY_PATH.pattern}$"},
+                       "additionalProperties": {"type": "array", "items": {"type": "string", "minLength": 1,
+                                                                           "maxLength": 40}},
+                       "description": "a readable name per value of a swept key path (a zip group's first), "
+                                      "for figures and tables"},
         },
         "$defs": defs,
     }

@@ -278,7 +278,7 @@ def test_analyze_writes_report_summary_and_figures(results_dir):
     assert rho["first3_pct_inliers"]["rho"] < -0.8  # made up: more inliers, less error
     text = a.report.read_text()
     assert "**agree**" in text and "2 × mapping: no initial pair" in text
-    for kind in ("errors", "matching", "features"):
+    for kind in ("paper", "early"):
         for ext in ("png", "pdf"):
             f = a.report.parent / "figures" / f"{kind}_preprocess_0_clip_limit.{ext}"
             assert f.exists() and f.stat().st_size > 1000
@@ -300,9 +300,9 @@ def test_two_axes_give_panels_and_a_heat_map(tmp_path):
                              "first3_features": 1000 + 10 * clip})
     pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
     assert main(["plot", str(tmp_path)]) == 0
-    figs = {p.name for p in (tmp_path / "figures").iterdir()}
+    figs = {p.name for p in (tmp_path / "analysis" / "figures").iterdir()}
     assert "heatmap_capture_angle_step_preprocess_0_clip_limit.png" in figs
-    assert {"errors_capture_angle_step.pdf", "matching_preprocess_0_clip_limit.png"} <= figs
+    assert {"paper_capture_angle_step.pdf", "early_preprocess_0_clip_limit.png"} <= figs
     summary = json.loads(analyze(tmp_path).summary.read_text())
     by_axis = [a for a in summary["axes"] if a["column"] == "preprocess_0_clip_limit"]
     assert [a["group"] for a in by_axis] == [{"capture.angle_step": 30.0}, {"capture.angle_step": 45.0}]
@@ -338,10 +338,10 @@ def test_a_zip_group_is_one_axis_of_combinations(tmp_path):
     assert axis_summary["lowest_error_value"] == "3 | 0.7 | 1.5"
     assert [s["n_cells"] for s in axis_summary["settings"]] == [1, 1, 1]
     names = {p.name for p in (tmp_path / "analysis" / "figures").iterdir() if p.suffix == ".png"}
-    assert "errors_preprocess_0_kernel+preprocess_1_factor+preprocess_2_clip_limit.png" in names
+    assert "paper_preprocess_0_kernel+preprocess_1_factor+preprocess_2_clip_limit.png" in names
     assert all(" " not in n and "|" not in n for n in names)
     report = (tmp_path / "analysis" / "report.md").read_text()
-    assert "(figures/errors_preprocess_0_kernel+preprocess_1_factor+preprocess_2_clip_limit.png)" in report
+    assert "(figures/paper_preprocess_0_kernel+preprocess_1_factor+preprocess_2_clip_limit.png)" in report
     # A combination is one table cell: its bars are escaped, so every row has the header's 6 cells.
     row = next(line for line in report.splitlines() if line.startswith("| 3 \\| 0.7 \\| 1.5 |"))
     assert len(row.replace("\\|", "").strip("|").split("|")) == 6

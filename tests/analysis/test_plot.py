@@ -1,0 +1,196 @@
+"""The figures' layout on hand-made tables: points drawn where they are, failures in their own
+colour with a legend entry, each subject on its own scale, far points cut and marked, readable
+labels for zipped conditions, no text under 6 pt; and the pure helpers on hand-worked numbers."""
+
+import math
+import textwrap
+
+import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
+
+from harness.analysis.load import load_results
+from harness.analysis.plot import (
+    FAILED_COLOR,
+    MIN_FONT_PT,
+    caption,
+    clip_range,
+    dodge_offsets,
+    early_figure,
+    paper_figure,
+    t_interval,
+)
+from harness.analysis.significance import spearman
+
+NAN = math.nan
+
+
+def test_t_interval_hand_worked():
+    # [1, 2, 3]: mean 2, sd 1, t(0.975, 2 df) = 4.302653; half-width 4.302653 / sqrt(3).
+    mean, half, n = t_interval([1, 2, 3, NAN])
+    assert (mean, n) == (2.0, 3) and half == pytest.approx(4.302653 / math.sqrt(3), rel=1e-6)
+    assert t_interval([5.0])[:2] == (5.0, pytest.approx(NAN, nan_ok=True)) and t_interval([])[2] == 0
+
+
+def test_dodge_is_a_fraction_of_the_axis_range_not_of_the_gaps():
+    # 15 and 30 degrees, 3 series: 0.012 x 15 = 0.18 degrees apart.
+    assert dodge_offsets([15, 30], 3) == pytest.approx([-0.18, 0.0, 0.18])
+    assert dodge_offsets([0.3, 0.5, 1.0], 1) == pytest.approx([0.0])
+
+
+def test_clip_range_cuts_one_far_point_and_keeps_an_even_spread():
+    # 0, 0.25, ..., 2 and 27: p10 = 0.225, p90 = 2 + 0.1 x 25 = 4.5 (numpy's linear percentiles);
+    # width 4.275, widened by half of it either side: -1.9125 to 6.6375; 27 spans more than 3 x that.
+    values = [0.25 * k for k in range(9)] + [27.0]
+    assert clip_range(values) == pytest.approx((-1.9125, 6.6375))
+    assert clip_range([-2, -1, 0, 1, 2, 1.5]) is None  # signed errors either side of zero
+    assert clip_range([0.1, 27]) is None  # too short to have a bulk
+
+
+def _folder(tmp_path, sweep: str, rows: list[dict]):
+    (tmp_path / "sweep.yaml").write_text(textwrap.dedent(sweep))
+    pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
+    return load_results(tmp_path)
+
+
+def _row(i, seed, ok=True, **kw):
+    base = {"cell_id": f"{i:04d}-x", "seed": seed, "status": "ok" if ok else "failed",
+            "failure_stage": "" if ok else "mapping", "failure_reason": "" if ok else "no initial pair",
+            "first3_pct_inliers": 90.0, "first3_pct_matched": 30.0, "first3_features": 1000.0,
+            "first3_putative": 400.0, "first3_inliers": 350.0}
+    return {**base, **kw}
+
+
+def _angles(tmp_path, failed_at=None):
+    rows = []
+    for step in (15.0, 30.0, 45.0):
+        for seed in (0, 1, 2):
+            ok = step != failed_at
+            rows.append(_row(len(rows), seed, ok, capture_angle_step=step,
+                             mean_abs_pct_error=(step / 10 + 0.1 * seed) if ok else NAN,
+                             pct_error_ab=(step / 10) if ok else NAN))
+    return _folder(tmp_path, """
+        name: angles
+        scene: {type: cuboid}
+        capture: {angle_step: [15, 30, 45]}
+        seeds: [0, 1, 2]
+    """, rows)
+
+
+def _line(ax, label):
+    for line in ax.get_lines():
+        if line.get_label() == label:
+            return line
+    for container in ax.containers:  # an errorbar's data line
+        if container.get_label() == label:
+            return container.lines[0]
+    raise AssertionError(f"no {label!r} in {[line.get_label() for line in ax.get_lines()]}")
+
+
+def test_a_15_degree_point_is_drawn_at_15_degrees_with_its_seeds_and_interval(tmp_path):
+    r = _angles(tmp_path)
+    fig = paper_figure(r, r.axes[0])
+    top = fig.axes[0]
+    mean = _line(top, "mean |%E| (95 % interval)")
+    assert list(mean.get_xdata()) == [15.0, 30.0, 45.0]
+    assert mean.get_ydata() == pytest.approx([1.6, 3.1, 4.6])  # mean of step/10 + 0, 0.1, 0.2
+    seeds = [line for line in top.get_lines() if line.get_label() == "mean |%E|, each seed"]
+    assert sorted(float(x) for line in seeds for x in line.get_xdata()) == [15.0] * 3 + [30.0] * 3 + [45.0] * 3
+    # One length's series is dodged by 0.012 x 30 degrees at most, never towards the next value.
+    length = _line(top, "ab")
+    assert np.all(np.abs(np.asarray(length.get_xdata()) - [15, 30, 45]) <= 0.012 * 30 + 1e-9)
+    # Three stacked panels share the x axis: matching and counts at the same positions.
+    assert list(_line(fig.axes[1], "% inliers").get_xdata()) == [15.0, 30.0, 45.0]
+    assert list(_line(fig.axes[2], "putative matches").get_xdata()) == [15.0, 30.0, 45.0]
+
+
+def test_a_failure_has_its_own_colour_and_legend_entry(tmp_path):
+    r = _angles(tmp_path, failed_at=45.0)
+    fig = paper_figure(r, r.axes[0])
+    cycle = [matplotlib.colors.to_hex(c) for c in matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]]
+    assert FAILED_COLOR.lower() not in cycle
+    (legend,) = fig.legends
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert "failed (every seed)" in labels
+    handle = legend.legend_handles[labels.index("failed (every seed)")]
+    assert matplotlib.colors.to_hex(handle.get_color()) == FAILED_COLOR.lower()
+    cross = _line(fig.axes[0], "failed (every seed)")
+    assert list(cross.get_xdata()) == [45.0]
+
+
+def test_each_subject_has_its_own_scale(tmp_path):
+    rows = []
+    for scene, scale in (("cuboid", 0.02), ("dragonfly", 2.5)):
+        for clip in (0.0, 1.0, 2.0):
+            for seed in (0, 1):
+                rows.append(_row(len(rows), seed, scene=scene, preprocess_0_clip_limit=clip,
+                                 mean_abs_pct_error=scale * (1 + clip / 10 + seed / 20)))
+    r = _folder(tmp_path, """
+        name: subjects
+        scene: [{type: cuboid}, {type: dragonfly}]
+        preprocess: [{op: clahe, clip_limit: [0, 1, 2]}]
+        seeds: [0, 1]
+    """, rows)
+    axis = next(a for a in r.axes if a.column == "preprocess_0_clip_limit")
+    fig = paper_figure(r, axis)
+    left, right = fig.axes[0], fig.axes[1]  # the top row: one column per subject
+    assert "cuboid" in left.get_title() and "dragonfly" in right.get_title()
+    assert left.get_ylim()[1] < 0.1 < 2.0 < right.get_ylim()[1]
+
+
+def test_one_far_point_is_cut_away_and_marked_with_its_value(tmp_path):
+    rows = []
+    for step in (3.0, 6.0, 9.0, 12.0, 15.0):
+        for seed in (0, 1, 2):
+            rows.append(_row(len(rows), seed, capture_angle_step=step,
+                             mean_abs_pct_error=27.0 if (step, seed) == (3.0, 0) else 0.5 + step / 30 + seed / 50))
+    r = _folder(tmp_path, """
+        name: angles
+        scene: {type: cuboid}
+        capture: {angle_step: [3, 6, 9, 12, 15]}
+        seeds: [0, 1, 2]
+    """, rows)
+    top = paper_figure(r, r.axes[0]).axes[0]
+    assert top.get_ylim()[1] < 5  # the 0.5-1.1 % story is readable
+    texts = [t.get_text() for t in top.texts]
+    assert any("27" in t for t in texts)
+    assert "beyond the axis (value beside)" in [line.get_label() for line in top.get_lines()]
+
+
+def test_zipped_conditions_get_their_labels_categorical_ticks_and_no_trend_line(tmp_path):
+    rows = [_row(i, 0, preprocess_0_kernel=k, preprocess_1_factor=f, mean_abs_pct_error=e)
+            for i, (k, f, e) in enumerate(((1, 1.0, 3.0), (3, 0.7, 2.0), (3, 0.5, 1.0)))]
+    r = _folder(tmp_path, """
+        name: table1
+        scene: {type: cuboid}
+        preprocess:
+          - {op: convolution, kernel: [1, 3, 3]}
+          - {op: resize, factor: [1.0, 0.7, 0.5]}
+        zip: [["preprocess[0].kernel", "preprocess[1].factor"]]
+        labels: {"preprocess[0].kernel": [unfiltered, sharpen, "sharpen + resize"]}
+    """, rows)
+    (axis,) = r.axes
+    fig = paper_figure(r, axis)
+    bottom = fig.axes[-1]
+    assert [t.get_text() for t in bottom.get_xticklabels()] == ["unfiltered", "sharpen", "sharpen + resize"]
+    assert bottom.get_xlabel() == "kernel | factor"
+    assert _line(fig.axes[0], "mean |%E| (95 % interval)").get_linestyle() == "None"
+
+
+def test_no_text_is_smaller_than_6_pt_and_the_early_figure_reports_spearman(tmp_path):
+    r = _angles(tmp_path, failed_at=45.0)
+    for fig in (paper_figure(r, r.axes[0]), early_figure(r, r.axes[0])):
+        sizes = [t.get_fontsize() for t in fig.findobj(matplotlib.text.Text) if t.get_text()]
+        assert sizes and min(sizes) >= MIN_FONT_PT
+    early = early_figure(r, r.axes[0])
+    ok = r.table[r.table["status"] == "ok"]
+    rho, p, _ = spearman(ok["first3_features"], ok["mean_abs_pct_error"])
+    assert math.isnan(rho)  # constant features: no correlation to report
+    assert early.axes[0].get_title().startswith("rho –")
+
+
+def test_the_caption_says_what_the_bars_are_and_that_seeds_share_renders(tmp_path):
+    text = caption(_angles(tmp_path))
+    assert "95 % t-interval" in text and "n = 3" in text and "share" not in text.split("(")[0]
+    assert "one render set shared by every seed" in text and "not independent trials" in text
