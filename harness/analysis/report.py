@@ -78,6 +78,7 @@ class Analysis:
     report: Path
     summary: Path
     figures: list[Path]
+    page: Path | None = None
 
 
 def _lowest(summary, column: str):
@@ -199,12 +200,16 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
     lines += _correlation_section(corr)
     report = out / "report.md"
     atomic_write_text(report, "\n".join(lines))
+    from harness.analysis.html import write_page
+    from harness.analysis.viewer import cell_views
+
+    page = write_page(results, report, out, cell_views(t, results.directory / "resolved.json", results.directory, out))
     summary = out / "summary.json"
     atomic_write_text(summary, json.dumps(json_safe({
         "sweep": results.sweep.name, "cells": len(t), "ok": n_ok, "failed": len(t) - n_ok,
         "seeds": list(results.sweep.seeds), "axes": [f.to_json() for f in found],
         "spearman": corr}), indent=1, sort_keys=True))
-    return Analysis(report, summary, figures)
+    return Analysis(report, summary, figures, page)
 
 
 def _overview(results, points: str, n_ok: int) -> list[str]:

@@ -417,8 +417,7 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
                     outcome.ran += 1
                     outcome.task_seconds["cell"] = outcome.task_seconds.get("cell", 0.0) + (row.get("seconds_cell") or 0)
                     write_table([rows[i] for i in sorted(rows)], layout)
-                    err = row.get("mean_abs_pct_error")
-                    bar.set_postfix_str(f"{row['status']} {err if err is not None else float('nan'):.2f}%")
+                    bar.set_postfix_str(progress_note(row, [rows[i] for i in sorted(rows)]))
                     bar.update()
 
                 runner.run([Task("cell", i) for i in todo], landed)
@@ -432,6 +431,19 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
     except LockHeld as held:
         raise SweepBusy(f"{layout.results}: another `harness sweep` (pid {held.owner}) is writing into this "
                         f"folder; wait for it, or use --out elsewhere") from None
+
+
+def progress_note(row: dict, rows: list[dict]) -> str:
+    """The progress line's note after a cell lands: the counts so far and the last cell's outcome,
+    its mean |%E| where it measured and its failure stage where it failed (never "nan%")."""
+    ok = sum(r.get("status") == Status.OK for r in rows)
+    counts = f"{ok} ok, {len(rows) - ok} failed"
+    if row.get("status") != Status.OK:
+        return f"{counts}; last failed at {row.get('failure_stage') or 'an unknown stage'}"
+    err = row.get("mean_abs_pct_error")
+    if isinstance(err, (int, float)) and math.isfinite(err):
+        return f"{counts}; last mean |%E| {err:.2f} %"
+    return f"{counts}; last ok (no length measured)"
 
 
 def summary(outcome: Outcome) -> str:

@@ -62,3 +62,15 @@ def test_a_full_disk_in_a_stage_is_a_fault_not_a_row(one, monkeypatch):
     monkeypatch.setattr(cell_module, "STAGES", (Stage("capture", "capture", full),))
     with pytest.raises(EnvironmentFault, match="stage capture: OSError"):
         _run_stages(cell, layout, None)
+
+
+def test_the_progress_note_never_reads_nan_percent():
+    from harness.engine.schedule import progress_note
+
+    ok = {"status": "ok", "mean_abs_pct_error": 0.4242}
+    failed = {"status": "failed", "failure_stage": "mapping", "mean_abs_pct_error": None}
+    unmeasured = {"status": "ok", "mean_abs_pct_error": float("nan")}
+    assert progress_note(ok, [ok, failed]) == "1 ok, 1 failed; last mean |%E| 0.42 %"
+    assert progress_note(failed, [ok, failed]) == "1 ok, 1 failed; last failed at mapping"
+    assert progress_note(unmeasured, [unmeasured]) == "1 ok, 0 failed; last ok (no length measured)"
+    assert "nan" not in progress_note({"status": "failed"}, [{"status": "failed"}])
