@@ -165,6 +165,28 @@ def _effect_lines(f) -> list[str]:
             f"{e.statistic:.2f}, permutation p = {e.p_value:.3g} ({how}): {verdict} at the 5 % level."]
 
 
+def short_summary(summary_file: Path) -> list[str]:
+    """What ``harness analyze`` prints: the counts and, per axis, the lowest error, the rule's
+    pick and whether the settings differ beyond the seeds' scatter (the rest is in the report)."""
+    data = json.loads(Path(summary_file).read_text())
+    lines = [f"{data['sweep']}: {data['cells']} cells, {data['ok']} ok, {data['failed']} failed; seeds {data['seeds']}"]
+    for a in data["axes"]:
+        group = ", ".join(f"{k} = {value_label(v)}" for k, v in (a.get("group") or {}).items())
+        best = a.get("lowest_error_value")
+        err = a.get("lowest_error")
+        rule = a.get("compromise_value")
+        verdict = {True: "agrees", False: "disagrees", None: "cannot be compared"}[a.get("agrees")]
+        effect = a.get("setting_effect") or {}
+        p = effect.get("p_value")
+        lines.append(f"  {a['axis']}{f' ({group})' if group else ''}: lowest mean |%E| at "
+                     f"{value_label(best) if best is not None else '-'}"
+                     f"{f' ({err:.3f} %)' if isinstance(err, (int, float)) and math.isfinite(err) else ''}; "
+                     f"the rule picks {value_label(rule) if rule is not None else '-'} ({verdict})"
+                     + (f"; settings differ beyond the seeds' scatter: {'yes' if p < 0.05 else 'not shown'} "
+                        f"(Friedman p = {p:.2g})" if isinstance(p, (int, float)) else ""))
+    return lines
+
+
 def analysis_dir(results, out: Path | None = None) -> Path:
     """The analysis folder of ``results`` (``analysis``, or ``analysis-dense``), claimed: the one
     place its report and its figures go, whichever command makes them."""

@@ -19,7 +19,7 @@ def _options(args):
 
     return Options(jobs=args.jobs, backend=args.backend, scheduler=args.scheduler,
                    cell_timeout=args.cell_timeout, overwrite=args.overwrite,
-                   retry_failed=args.retry_failed, progress=not args.no_progress)
+                   retry_failed=args.retry_failed, progress=not (args.no_progress or args.quiet))
 
 
 def _limits(args) -> Limits:
@@ -87,16 +87,33 @@ def cmd_sweep(args) -> int:
         w = plan(sweep)
         print(f"work: {w.renders} view renders, {w.captures} captures, {w.preprocessed} preprocessed "
               f"image sets, {w.reconstructions} reconstructions (extraction, matching, mapping)")
+        from harness.engine.estimate import estimate, missing_renders, recorded
+
+        est = estimate(sweep, missing_renders(sweep, layout), opts.jobs, *recorded(layout.results.parent))
+        print(f"estimated run time: about {_duration(est.seconds)}, from:")
+        for line in est.lines:
+            print(f"  {line}")
         print(f"results would go to {layout.results}")
         return 0
     outcome = run_sweep(sweep, layout, opts)
     df = outcome.table
+    if args.quiet:
+        print(layout.table)
+        return 0
     print(f"{sweep.name}: {summary(outcome)}; table: {layout.table}")
     cols = [c for c in ("cell_id", "status", "failure_stage", "registered", "n_views",
                         "first3_pct_inliers", "mean_abs_pct_error") if c in df.columns]
     axes = [axis_column(a.path) for a in sweep.axes if axis_column(a.path) in df.columns]
     print(df[["seed"] + axes + cols[1:]].to_string(index=False))
     return 0
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def cmd_render(args) -> int:
@@ -226,11 +243,15 @@ def cmd_plot(args) -> int:
 
 
 def cmd_analyze(args) -> int:
-    from harness.analysis.report import analyze
+    from harness.analysis.report import analyze, short_summary
 
     result = analyze(args.results, args.out, args.points)
-    print(result.report.read_text())
-    print(f"report: {result.report}\nsummary: {result.summary}")
+    if not args.quiet:
+        for line in short_summary(result.summary):
+            print(line)
+        print()
+    print(f"report: {result.page or result.report}  (and {result.report.name}, {result.summary.name}, "
+          f"figures/ beside it)")
     return 0
 
 

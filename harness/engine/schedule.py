@@ -42,7 +42,7 @@ from harness.engine import processes
 from harness.errors import ConfigError, EnvironmentFault, Status, full_disk
 from harness.render.capture import capture_key, is_rendered, render_key, view_angles
 from harness.store.integrity import is_complete
-from harness.store.layout import Layout, render_file
+from harness.store.layout import Layout, atomic_write_text, render_file
 from harness.sweep.grid import Sweep
 
 #: A cell's own timeout stage and reason, as they appear in the table.
@@ -127,7 +127,14 @@ def run_task(task: Task, sweep: Sweep, layout: Layout, cache: bool = True) -> di
         return run_cell(sweep.cells[task.index], layout, cache=cache)
     else:
         raise ValueError(f"unknown task kind {task.kind!r}")
-    return {"kind": task.kind, "seconds": time.perf_counter() - t0}
+    out = {"kind": task.kind, "seconds": time.perf_counter() - t0}
+    if task.kind == "render":  # what `sweep --dry-run` estimates the next sweep's renders from
+        from harness.engine.estimate import render_record
+
+        out.update(render_record(c, len(task.angles)))
+        (layout.results / "logs").mkdir(parents=True, exist_ok=True)
+        atomic_write_text(layout.results / "logs" / f"{task.name}.json", json.dumps(out))
+    return out
 
 
 class _Children:

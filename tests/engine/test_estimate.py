@@ -1,0 +1,72 @@
+"""`sweep --dry-run`'s run-time estimate on hand-worked numbers: rates from this machine's
+records where alike, the reference's otherwise, cached renders not counted, and the sources named."""
+
+import json
+
+import pandas as pd
+import pytest
+from conftest import TINY_SWEEP
+
+from harness.cli import main
+from harness.engine.estimate import (
+    REFERENCE_CELL_S_PER_VIEW_MP,
+    REFERENCE_RENDER_S_PER_MP,
+    cell_rate,
+    estimate,
+    recorded,
+    render_rate,
+)
+from harness.sweep.parser import load_sweep
+
+
+def test_render_rate_takes_this_machines_alike_logs_else_the_reference():
+    logs = [{"seconds": 12.0, "views": 4, "megapixels": 0.5, "rig": "clean", "subject": "cuboid", "spp": 8},
+            {"seconds": 20.0, "views": 4, "megapixels": 0.5, "rig": "clean", "subject": "cuboid", "spp": 8},
+            {"seconds": 99.0, "views": 1, "megapixels": 0.5, "rig": "paper", "subject": "cuboid", "spp": 8}]
+    # 12 / (4 x 0.5) = 6 and 20 / 2 = 10 s per view-megapixel: the median is 8.
+    assert render_rate(logs, "clean", "cuboid", 8).seconds_per_unit == 8.0
+    ref = render_rate(logs, "clean", "dragonfly", 8)
+    assert ref.seconds_per_unit == REFERENCE_RENDER_S_PER_MP[("clean", "dragonfly")] and "reference" in ref.source
+    assert render_rate(logs, "clean", "cuboid", 64).source.startswith("the reference")  # other samples per pixel
+
+
+def test_cell_rate_uses_cells_of_a_like_image_size():
+    rows = [{"status": "ok", "n_views": 10, "image_width": 1000, "image_height": 1000, "seconds_cell": 30.0},
+            {"status": "ok", "n_views": 10, "image_width": 100, "image_height": 100, "seconds_cell": 5.0},
+            {"status": "failed", "n_views": 10, "image_width": 1000, "image_height": 1000, "seconds_cell": 1.0}]
+    assert cell_rate(rows, 1.0).seconds_per_unit == 3.0  # 30 s / (10 views x 1 MP); the failed cell is left out
+    assert cell_rate(rows, 0.01).seconds_per_unit == 50.0  # 5 / (10 x 0.01)
+    assert cell_rate(rows, 0.2).seconds_per_unit == REFERENCE_CELL_S_PER_VIEW_MP
+
+
+def test_the_estimate_adds_renders_and_cells_and_divides_by_the_jobs(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY_SWEEP)
+    sweep = load_sweep(path)  # one cell: 24 views of 320 x 240 (0.0768 MP)
+    logs = [{"seconds": 9.216, "views": 24, "megapixels": 0.0768, "rig": "clean", "subject": "cuboid", "spp": 2}]
+    rows = [{"status": "ok", "n_views": 24, "image_width": 320, "image_height": 240, "seconds_cell": 18.432}]
+    missing = {("clean", "cuboid", 2): (24, 0.0768)}
+    # renders 24 x 0.0768 x 5 s/MP = 9.216 s; the cell 24 x 0.0768 x 10 s/MP = 18.432 s; two jobs: 13.824 s.
+    est = estimate(sweep, missing, 2, logs, rows)
+    assert est.seconds == pytest.approx((9.216 + 18.432) / 2)
+    assert "1 render task(s)" in est.lines[0] and "1 cell(s) of a like image size" in est.lines[1]
+    assert estimate(sweep, {("clean", "cuboid", 2): (0, 0.0768)}, 1, logs, rows).seconds == pytest.approx(18.432)
+
+
+def test_dry_run_prints_the_estimate_and_where_it_came_from(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tiny.yaml").write_text(TINY_SWEEP)
+    logs = tmp_path / "results" / "older" / "logs"
+    logs.mkdir(parents=True)
+    (logs / "render-0000-ab.json").write_text(json.dumps(
+        {"kind": "render", "seconds": 4.608, "views": 12, "megapixels": 0.0768, "rig": "clean", "subject": "cuboid",
+         "spp": 2}))
+    (logs / "render-0001-cd.json").write_text("not json")  # someone else's file: skipped
+    pd.DataFrame([{"status": "ok", "n_views": 24, "image_width": 320, "image_height": 240, "seconds_cell": 18.432,
+                   "cell_id": "x", "seed": 0}]).to_csv(tmp_path / "results" / "older" / "results.csv", index=False)
+    assert len(recorded(tmp_path / "results")[0]) == 1
+    assert main(["sweep", "tiny.yaml", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    # 24 views at 5 s/MP x 0.0768 = 0.384 s each (9.2 s) and the cell's 18.4 s: 28 s.
+    assert "estimated run time: about 28 s" in out
+    assert "24 views of cuboid on rig clean at 0.4 s each (from 1 render task(s)" in out
