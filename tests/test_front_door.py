@@ -35,7 +35,7 @@ def test_advise_on_a_bare_folder_of_photographs(tiny_render, tmp_path, monkeypat
     assert main(["advise", "photos", "--threads", "1", "--overlap-views", "0"]) == 0
     out = capsys.readouterr().out
     assert "recommended:" in out
-    advice = json.loads((tmp_path / "results" / "clahe" / "advice-photos" / "advice.json").read_text())
+    advice = json.loads((tmp_path / "photos-advice" / "advice.json").read_text())  # beside the photographs
     labels = [s["setting"] for s in advice["settings"]]
     assert len(labels) == 8 and labels[0] == "clahe(clip_limit=0.0, tile_grid=8)"
     assert advice["pick"] in labels

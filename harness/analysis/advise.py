@@ -180,6 +180,59 @@ class Advice:
     n_first: int
     seconds: float
     files: list[Path] = field(default_factory=list)
+    #: Whether the pick stands out from the runner-up beyond the pairs' spread (:func:`winner`).
+    verdict: "Verdict | None" = None
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The pick against the runner-up (the other setting with the most % inliers): their mean %
+    inliers over the image pairs, the pairs' spread (the larger of the two settings' ranges) and
+    whether the pick leads by more than that spread. ``clear`` is None with a single pair (no
+    spread to judge by)."""
+
+    runner_up: int | None
+    margin_pp: float
+    spread_pp: float
+    clear: bool | None
+
+    def text(self, labels: list[str], pick: int) -> str:
+        if self.runner_up is None:
+            return "only one setting measured: nothing to compare the pick with"
+        what = (f"the pick's % inliers leads the runner-up {labels[self.runner_up]} by {self.margin_pp:+.1f} "
+                f"percentage points")
+        if self.clear is None:
+            return f"cannot tell a clear winner: {what}, on one image pair (no spread between pairs to judge by)"
+        if self.clear:
+            return f"a clear winner: {what}, more than the pairs' spread of {self.spread_pp:.1f}"
+        return (f"no clear winner: {what}, within the pairs' spread of {self.spread_pp:.1f}; any of the two "
+                f"(and any setting within that spread) is as good on this evidence")
+
+
+def pair_pct_inliers(counts: list[tuple[int, int, int, int]]) -> list[float]:
+    """% inliers of each image pair ``(i, j, putative, inliers)`` (NaN where nothing matched)."""
+    return [100.0 * inl / put if put else math.nan for _, _, put, inl in counts]
+
+
+def winner(per_pair: list[list[float]], pick: int | None) -> Verdict | None:
+    """:class:`Verdict` of setting ``pick`` among settings whose pairs' % inliers are ``per_pair``."""
+    if pick is None:
+        return None
+    means = [float(np.nanmean(p)) if np.isfinite(p).any() else math.nan for p in map(np.asarray, per_pair)]
+    others = [i for i, m in enumerate(means) if i != pick and math.isfinite(m)]
+    if not others:
+        return Verdict(None, math.nan, math.nan, None)
+    r = max(others, key=lambda i: (means[i], -i))
+
+    def spread(i):
+        v = np.asarray(per_pair[i], float)
+        v = v[np.isfinite(v)]
+        return float(v.max() - v.min()) if len(v) > 1 else math.nan
+
+    margin, sp = means[pick] - means[r], max(spread(pick), spread(r))
+    if not math.isfinite(sp):
+        return Verdict(r, margin, math.nan, None)
+    return Verdict(r, margin, sp, bool(margin > sp))
 
 
 def prompt_and_safe(ratios: list[tuple[int, float]], band: tuple[float, float] = PROMPT_BAND
@@ -240,7 +293,13 @@ def advise(images: list[Path], cands: list[Candidate], options: ReconstructionOp
         t0 = time.perf_counter()
         s, pairs = early_statistics(first, c.steps, options, work / f"{i:03d}", seed)
         counts.append(pairs)
-        rows.append({"setting": c.label, "value": c.value, **s, "seconds": time.perf_counter() - t0})
+        per_pair = pair_pct_inliers(pairs)
+        finite = [v for v in per_pair if math.isfinite(v)]
+        rows.append({"setting": c.label, "value": c.value, **s,
+                     "pct_inliers_pairs": "; ".join(f"{v:.2f}" for v in per_pair),
+                     "pct_inliers_low": min(finite) if finite else math.nan,
+                     "pct_inliers_high": max(finite) if finite else math.nan,
+                     "seconds": time.perf_counter() - t0})
         logger.info("advise %s: %s", c.label, s)
     table = pd.DataFrame(rows)
     rule = compromise(table["pct_inliers"], table["pct_matched"], table["features"])
@@ -257,7 +316,8 @@ def advise(images: list[Path], cands: list[Candidate], options: ReconstructionOp
         consecutive = counts[rule.index] if pick is not None else None
         ov = overlap_check(images[:k + 1], steps, options, work / "overlap", seed, angle_step,
                            consecutive=consecutive)
-    advice = Advice(table, pick, highest, ov, len(first), time.perf_counter() - t_all)
+    advice = Advice(table, pick, highest, ov, len(first), time.perf_counter() - t_all,
+                    verdict=winner([pair_pct_inliers(c) for c in counts], rule.index))
     advice.files = _write(advice, out, angle_step)
     shutil.rmtree(work, ignore_errors=True)
     return advice
@@ -271,6 +331,7 @@ def _write(advice: Advice, out: Path, angle_step) -> list[Path]:
                "pick": advice.pick.label if advice.pick else None,
                "pick_value": advice.pick.value if advice.pick else None,
                "highest_inliers": advice.highest.label if advice.highest else None,
+               "verdict": verdict_json(advice),
                "settings": json.loads(advice.table.to_json(orient="records"))}
     if advice.overlap is not None:
         o = advice.overlap
@@ -294,7 +355,10 @@ def plot_advice(advice: Advice, stem: Path) -> list[Path]:
     fig = new_figure((COLUMN_WIDTH_IN, 2.6))
     ax = fig.subplots()
     ax.plot(x, t["pct_matched"], "o-", label="% matched")
-    ax.plot(x, t["pct_inliers"], "^-", label="% inliers")
+    low = (t["pct_inliers"] - t["pct_inliers_low"]).clip(lower=0).fillna(0)
+    high = (t["pct_inliers_high"] - t["pct_inliers"]).clip(lower=0).fillna(0)
+    ax.errorbar(x, t["pct_inliers"], yerr=[low, high], fmt="^-", capsize=2, elinewidth=0.6,
+                label=f"% inliers (bars: range over the {advice.n_first - 1} pairs)")
     ax.set_ylabel(f"First {advice.n_first} images (%)")
     ax2 = ax.twinx()
     ax2.plot(x, t["features"], "s--", color="tab:green", label="mean features")
@@ -318,18 +382,36 @@ def plot_advice(advice: Advice, stem: Path) -> list[Path]:
     return files
 
 
+def verdict_json(advice: Advice) -> dict | None:
+    v = advice.verdict
+    if v is None or advice.pick is None:
+        return None
+    labels = list(advice.table["setting"])
+    pick = labels.index(advice.pick.label)
+    return {"runner_up": labels[v.runner_up] if v.runner_up is not None else None, "margin_pp": v.margin_pp,
+            "spread_pp": v.spread_pp, "clear_winner": v.clear, "text": v.text(labels, pick)}
+
+
 def format_advice(advice: Advice, angle_step=None) -> str:
     """The table and the verdicts as the command prints them."""
     t = advice.table
-    lines = [f"{'setting':40s} {'features':>9s} {'putative':>9s} {'inliers':>8s} {'%matched':>9s} {'%inliers':>9s}"]
+    lines = [f"{'setting':40s} {'features':>9s} {'putative':>9s} {'inliers':>8s} {'%matched':>9s} {'%inliers':>9s} "
+             f"{'pairs range':>13s}"]
     for _, r in t.iterrows():
         mark = " <- recommended" if advice.pick and r["setting"] == advice.pick.label else (
             " (peak)" if r["inlier_peak"] else "")
+        spread = (f"{r['pct_inliers_low']:.1f}-{r['pct_inliers_high']:.1f}"
+                  if math.isfinite(r.get("pct_inliers_low", math.nan)) else "-")
         lines.append(f"{r['setting'][:40]:40s} {r['features']:9.0f} {r['putative']:9.0f} {r['inliers']:8.0f} "
-                     f"{r['pct_matched']:9.1f} {r['pct_inliers']:9.1f}{mark}")
-    lines.append(f"recommended: {advice.pick.label if advice.pick else 'none (no setting matched)'}; "
+                     f"{r['pct_matched']:9.1f} {r['pct_inliers']:9.1f} {spread:>13s}{mark}")
+    none = ("none (no setting matched)" if not t["pct_inliers"].notna().any() else
+            "none (the rule found no peak: % inliers is the same at every setting)")
+    lines.append(f"recommended: {advice.pick.label if advice.pick else none}; "
                  f"highest % inliers: {advice.highest.label if advice.highest else '-'}; "
-                 f"{len(t)} settings on {advice.n_first} images in {advice.seconds:.1f} s")
+                 f"{len(t)} settings on {advice.n_first} images ({advice.n_first - 1} pairs) in {advice.seconds:.1f} s")
+    verdict = verdict_json(advice)
+    if verdict is not None:
+        lines.append(verdict["text"])
     o = advice.overlap
     if o is not None:
         unit = (lambda k: f"{k} x input step = {k * angle_step:g} deg") if angle_step else (lambda k: f"{k} x input step")

@@ -24,8 +24,11 @@ body { font-family: sans-serif; margin: 16px; background: #fafafa; color: #222; 
 #latest { max-width: 640px; border: 1px solid #999; }
 #status { font-size: 15px; line-height: 1.6; }
 #trace { border: 1px solid #999; background: #fff; }
+#trace text { font-size: 11px; fill: #333; }
 #keys img { height: 80px; margin: 2px; border: 1px solid #999; }
+#review div { color: #a40000; font-weight: bold; margin-bottom: 4px; }
 #warnings { color: #a40000; font-size: 13px; max-height: 160px; overflow-y: auto; }
+.none { color: #2a7 !important; font-weight: normal !important; }
 </style></head>
 <body>
 <h2>harness capture</h2>
@@ -34,33 +37,83 @@ body { font-family: sans-serif; margin: 16px; background: #fafafa; color: #222; 
   <div id="status">waiting for frames</div>
 </div>
 <h3>match ratio to the last keyframe</h3>
-<svg id="trace" width="900" height="160"></svg>
+<svg id="trace" width="900" height="220" role="img" aria-label="match ratio per frame"></svg>
 <h3>kept frames</h3><div id="keys"></div>
-<h3>warnings</h3><div id="warnings"></div>
+<h3>warnings</h3><div id="review"></div><div id="warnings"></div>
 <script>
 let shown = 0;
+const W = 900, H = 220, L = 48, R = 12, T = 22, B = 40;
+function el(tag, attrs, text) {
+  const e = document.createElementNS('http://www.w3.org/2000/svg', tag);
+  for (const k in attrs) e.setAttribute(k, attrs[k]);
+  if (text !== undefined) e.textContent = text;
+  return e;
+}
+function deg(s, f) { return s.degrees_per_frame ? ` (${(f * s.degrees_per_frame).toFixed(0)}°)` : ''; }
+function drawTrace(s) {
+  const svg = document.getElementById('trace');
+  svg.replaceChildren();
+  const n = Math.max(s.trace.length, 2), top = 1.2;
+  const x = i => L + i / (n - 1) * (W - L - R), y = v => T + (1 - Math.min(v, top) / top) * (H - T - B);
+  svg.appendChild(el('rect', {x: L, y: T, width: W - L - R, height: H - T - B, fill: 'none', stroke: '#999'}));
+  for (let v = 0; v <= top + 1e-9; v += 0.2) {
+    svg.appendChild(el('line', {x1: L - 4, x2: W - R, y1: y(v), y2: y(v), stroke: '#eee'}));
+    svg.appendChild(el('text', {x: L - 8, y: y(v) + 4, 'text-anchor': 'end'}, v.toFixed(1)));
+  }
+  const step = Math.max(1, Math.ceil((n - 1) / 8));
+  for (let i = 0; i < n; i += step) {
+    svg.appendChild(el('line', {x1: x(i), x2: x(i), y1: H - B, y2: H - B + 4, stroke: '#333'}));
+    svg.appendChild(el('text', {x: x(i), y: H - B + 16, 'text-anchor': 'middle'}, String(i) + deg(s, i)));
+  }
+  svg.appendChild(el('text', {x: (L + W - R) / 2, y: H - 4, 'text-anchor': 'middle'},
+    s.degrees_per_frame ? 'frame (degrees turned)' : 'frame'));
+  svg.appendChild(el('text', {x: 12, y: (T + H - B) / 2, transform: `rotate(-90 12 ${(T + H - B) / 2})`,
+    'text-anchor': 'middle'}, 'match ratio'));
+  s.kept.forEach((k, j) => {
+    svg.appendChild(el('line', {x1: x(k.frame), x2: x(k.frame), y1: T, y2: H - B, stroke: '#2a7'}));
+    svg.appendChild(el('text', {x: x(k.frame) + 2, y: T - 6, fill: '#2a7'}, 'k' + j));
+  });
+  svg.appendChild(el('line', {x1: L, x2: W - R, y1: y(s.threshold), y2: y(s.threshold), stroke: '#c00',
+    'stroke-dasharray': '4'}));
+  svg.appendChild(el('text', {x: W - R - 4, y: y(s.threshold) - 4, 'text-anchor': 'end', fill: '#c00'},
+    'threshold ' + s.threshold.toFixed(2) + ': a photograph is taken at or below it'));
+  const pts = s.trace.map((v, i) => v === null ? '' : `${x(i).toFixed(1)},${y(v).toFixed(1)}`).join(' ');
+  svg.appendChild(el('polyline', {fill: 'none', stroke: '#225', 'stroke-width': 1.5, points: pts}));
+  svg.appendChild(el('text', {x: L + 6, y: T + 14, fill: '#225'}, 'ratio of each frame (green: keyframes)'));
+}
+function line(label, value) {
+  const d = document.createElement('div');
+  d.append(label + ' ');
+  const b = document.createElement('b'); b.textContent = value; d.append(b);
+  return d;
+}
 async function tick() {
   const r = await fetch('state.json', {cache: 'no-store'});
   const s = await r.json();
-  document.getElementById('status').innerHTML =
-    `frames seen <b>${s.frames}</b><br>kept <b>${s.kept.length}</b><br>` +
-    `ratio <b>${s.ratio === null ? '-' : s.ratio.toFixed(2)}</b> / threshold ${s.threshold.toFixed(2)}<br>` +
-    `${s.stopped ? 'stopped: ' + s.stopped : 'capturing'}`;
+  const st = document.getElementById('status');
+  st.replaceChildren(line('frames seen', String(s.frames)), line('kept', String(s.kept.length)),
+    line('ratio', (s.ratio === null ? '-' : s.ratio.toFixed(2)) + ' / threshold ' + s.threshold.toFixed(2)),
+    line('degrees per frame', s.degrees_per_frame ? s.degrees_per_frame.toFixed(2) : 'unknown (--degrees-per-frame or --rpm)'),
+    line('implied step between keyframes', s.implied_step_deg ? s.implied_step_deg.toFixed(1) + '°' : '-'),
+    line("advisor's pick", s.advice_pick ? s.advice_pick + (s.advice_verdict ? ' (' + s.advice_verdict + ')' : '')
+                                         : 'after the first two keyframes'),
+    line('', s.stopped ? 'stopped: ' + s.stopped : 'capturing'));
   document.getElementById('latest').src = 'latest.jpg?f=' + s.frames;
-  const svg = document.getElementById('trace'), w = 900, h = 160, n = Math.max(s.trace.length, 2);
-  const y = v => h - 8 - Math.min(v, 1.2) / 1.2 * (h - 16);
-  let pts = s.trace.map((v, i) => v === null ? '' : `${(i / (n - 1) * w).toFixed(1)},${y(v).toFixed(1)}`).join(' ');
-  let kept = s.kept.map(k => `<line x1="${k.frame / (n - 1) * w}" x2="${k.frame / (n - 1) * w}" y1="0" y2="${h}" stroke="#2a7" stroke-width="1"/>`).join('');
-  svg.innerHTML = kept + `<line x1="0" x2="${w}" y1="${y(s.threshold)}" y2="${y(s.threshold)}" stroke="#c00" stroke-dasharray="4"/>` +
-    `<polyline fill="none" stroke="#225" stroke-width="1.5" points="${pts}"/>`;
+  drawTrace(s);
   const keys = document.getElementById('keys');
   for (; shown < s.kept.length; shown++) {
     const img = document.createElement('img');
     img.src = 'key/' + shown + '.jpg';
-    img.title = 'keyframe ' + shown + ', frame ' + s.kept[shown].frame;
+    img.title = 'keyframe ' + shown + ', frame ' + s.kept[shown].frame + deg(s, s.kept[shown].frame);
     keys.appendChild(img);
   }
-  document.getElementById('warnings').innerHTML = s.warnings.slice(-200).map(w => `<div>${w}</div>`).join('');
+  const review = document.getElementById('review');
+  review.replaceChildren(...s.capture_warnings.map(w => { const d = document.createElement('div'); d.textContent = w; return d; }));
+  const warn = document.getElementById('warnings');
+  warn.replaceChildren(...s.warnings.slice(-200).map(w => { const d = document.createElement('div'); d.textContent = w; return d; }));
+  if (!s.capture_warnings.length && !s.warnings.length) {
+    const d = document.createElement('div'); d.className = 'none'; d.textContent = 'no warnings'; review.appendChild(d);
+  }
 }
 setInterval(tick, 500); tick();
 </script></body></html>
@@ -86,7 +139,8 @@ class LiveView:
     def __init__(self, port: int, threshold: float):
         self.lock = threading.Lock()
         self.state = {"frames": 0, "ratio": None, "threshold": threshold, "trace": [], "kept": [],
-                      "warnings": [], "stopped": ""}
+                      "warnings": [], "stopped": "", "degrees_per_frame": None, "implied_step_deg": None,
+                      "capture_warnings": [], "advice_pick": None, "advice_verdict": None}
         self.latest = b""
         self.keys: list[bytes] = []
         view = self
@@ -137,9 +191,11 @@ class LiveView:
         self.thread.start()
         return self
 
-    def update(self, assistant, image: np.ndarray | None, matched: np.ndarray | None) -> None:
-        """The state after the assistant's latest frame; ``image`` is its live-size copy and
-        ``matched`` the pixel positions of its matches to the last keyframe."""
+    def update(self, assistant, image: np.ndarray | None, matched: np.ndarray | None,
+               review: dict | None = None) -> None:
+        """The state after the assistant's latest frame; ``image`` is its live-size copy,
+        ``matched`` the pixel positions of its matches to the last keyframe and ``review`` the
+        capture's degrees per frame, implied step, capture warnings and advisor's pick."""
         row = assistant.rows[-1]
         shown = None
         if image is not None:
@@ -156,6 +212,7 @@ class LiveView:
                               for r in assistant.rows[len(s["trace"]):])
             s["warnings"].extend(assistant.warnings[len(s["warnings"]):])
             s["stopped"] = assistant.done
+            s.update(review or {})
             while len(self.keys) < len(assistant.keyframes):
                 k = assistant.keyframes[len(self.keys)]
                 thumb = k.thumbnail if k.thumbnail is not None else np.zeros((8, 8, 3), np.uint8)

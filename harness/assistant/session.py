@@ -271,7 +271,7 @@ def run(source_spec: str, out: Path, opts: AssistantOptions = AssistantOptions()
         view.start()
         print(f"harness capture: live page at {view.url}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
-    advice = _capture(source, assistant, view, keys_dir, out, candidate_sweep, opts)
+    advice = _capture(source, assistant, view, keys_dir, out, candidate_sweep, opts, degrees_per_frame)
     seconds = time.perf_counter() - t0
     write_csv(out / "capture.csv", pd.DataFrame(assistant.rows))
     if opts.apply and advice and advice.get("pick_steps") is not None:
@@ -309,7 +309,7 @@ def _degrees_per_frame(opts: AssistantOptions, source: Source) -> float | None:
 
 
 def _capture(source: Source, assistant: Assistant, view, keys_dir: Path, out: Path, candidate_sweep,
-             opts: AssistantOptions) -> dict | None:
+             opts: AssistantOptions, degrees_per_frame: float | None = None) -> dict | None:
     """Feed every frame to the assistant until it is done; write each keyframe as it is kept and
     ask the advisor once the first pair exists. Returns the advice (None before a pair)."""
     import sys
@@ -324,7 +324,8 @@ def _capture(source: Source, assistant: Assistant, view, keys_dir: Path, out: Pa
                 break
             row = assistant.feed(frame)
             if view is not None:
-                view.update(assistant, assistant.last_live, assistant.last_matched)
+                view.update(assistant, assistant.last_live, assistant.last_matched,
+                            live_review(assistant, opts, advice, degrees_per_frame))
             while written < len(assistant.keyframes):
                 k = assistant.keyframes[written]
                 _write_keyframe(keys_dir, written, k)
@@ -344,12 +345,29 @@ def _capture(source: Source, assistant: Assistant, view, keys_dir: Path, out: Pa
     return advice
 
 
+def live_review(assistant: Assistant, opts: AssistantOptions, advice: dict | None,
+                degrees_per_frame: float | None) -> dict:
+    """What the live page shows of the capture so far: the degrees per frame and implied step,
+    the capture's warnings (:mod:`harness.assistant.review`) and the advisor's pick."""
+    from harness.assistant.review import capture_warnings, implied_step, trigger_ratios
+
+    kept = [k.row for k in assistant.keyframes]
+    dpf = degrees_per_frame
+    step = implied_step(kept, dpf)
+    return {"degrees_per_frame": dpf, "implied_step_deg": step,
+            "capture_warnings": capture_warnings(trigger_ratios(kept), opts.threshold, step),
+            "advice_pick": (advice or {}).get("pick"), "advice_verdict": (advice or {}).get("verdict")}
+
+
 def _summary(source_spec: str, source: Source, assistant: Assistant, advice: dict | None,
              degrees_per_frame: float | None, seconds: float, opts: AssistantOptions) -> dict:
     """capture.json: the source, the threshold, what was kept and why the capture stopped."""
+    from harness.assistant.review import capture_warnings, implied_step, trigger_ratios
+
     kept = [k.row for k in assistant.keyframes]
     gaps = np.diff([r["frame"] for r in kept]) if len(kept) > 1 else np.array([])
-    step = float(np.median(gaps)) * degrees_per_frame if degrees_per_frame and len(gaps) else None
+    step = implied_step(kept, degrees_per_frame)
+    ratios = trigger_ratios(kept)
     return {
         "source": {"spec": source_spec, "kind": source.kind, "fps": source.fps, "camera": source.settings},
         "threshold": opts.threshold,
@@ -363,6 +381,8 @@ def _summary(source_spec: str, source: Source, assistant: Assistant, advice: dic
         "stopped": assistant.done or "the source ended before a full revolution was seen",
         "revolution_complete": assistant.done.startswith("revolution"),
         "warnings": assistant.warnings,
+        "trigger_ratios": ratios,
+        "capture_warnings": capture_warnings(ratios, opts.threshold, step),
         "advice": {k: v for k, v in (advice or {}).items() if k != "pick_steps"} or None,
         "seconds": seconds, "frames_per_second": len(assistant.rows) / seconds if seconds > 0 else None,
     }
@@ -409,7 +429,7 @@ def _write_keyframe(folder: Path, k: int, seen: Seen) -> None:
 
 def _advise(out: Path, keys_dir: Path, sweep) -> dict | None:
     """The advisor's pick on the first two keyframes (the shipped CLAHE grid unless --candidates)."""
-    from harness.analysis.advise import advise, candidates
+    from harness.analysis.advise import advise, candidates, verdict_json
 
     images = sorted(keys_dir.glob("key_*.png"))[:2]
     try:
@@ -418,7 +438,10 @@ def _advise(out: Path, keys_dir: Path, sweep) -> dict | None:
     except ConfigError as exc:
         logger.warning("advisor on the first pair: %s", "; ".join(exc.problems))
         return {"error": "; ".join(exc.problems)}
+    verdict = verdict_json(a)
     return {"pick": a.pick.label if a.pick else None, "highest_inliers": a.highest.label if a.highest else None,
+            "verdict": (verdict or {}).get("text"),
+            "same_as": f"harness advise {keys_dir} --first 2 --overlap-views 0",
             "candidates": sweep.source,
             "on_keyframes": [p.name for p in images], "pick_steps": a.pick.steps if a.pick else None}
 

@@ -275,7 +275,8 @@ def cmd_advise(args) -> int:
     if args.images:
         images = list_images(args.images)
         angle_step = args.angle_step
-        out = claim(args.out or DEFAULT_RESULTS / sweep.name / f"advice-{args.images.resolve().name}", "advice",
+        # Beside the photographs (not under a grid's name): photos/ -> photos-advice/.
+        out = claim(args.out or args.images.resolve().parent / f"{args.images.resolve().name}-advice", "advice",
                     create=False)
     else:
         from harness.render.capture import make_capture
@@ -287,7 +288,10 @@ def cmd_advise(args) -> int:
         angle_step = args.angle_step or first.capture.angle_step
     advice = advise(images, candidates(sweep), first.reconstruction, out, n_first=args.first,
                     overlap_views=args.overlap_views, angle_step=angle_step, seed=seed, threads=args.threads)
-    print(format_advice(advice, angle_step))
+    if not args.quiet:
+        print(format_advice(advice, angle_step))
+    elif advice.pick is not None:
+        print(f"recommended: {advice.pick.label}")
     print(f"written: {out}")
     return 0
 
@@ -342,7 +346,10 @@ def cmd_capture(args) -> int:
           f"frames/s){step}; threshold {s['threshold']:g} ({s['threshold_source']})")
     print(f"stopped: {s['stopped']}")
     if s["advice"] and s["advice"].get("pick"):
-        print(f"advisor on the first pair: {s['advice']['pick']}")
+        print(f"advisor on the first pair: {s['advice']['pick']} ({s['advice'].get('verdict')}; the same rule as "
+              f"`{s['advice'].get('same_as')}`)")
+    for warning in s.get("capture_warnings", []):
+        print(f"WARNING: {warning}")
     if s["warnings"]:
         print(f"{len(s['warnings'])} warnings, e.g. {'; '.join(s['warnings'][:3])} (capture.json)")
     print(f"written: {args.out}/capture.csv, capture.json, contact_sheet.png, keyframes/")

@@ -127,7 +127,8 @@ def _add_advise(sub) -> None:
     p.add_argument("--seed", type=int, help="capture seed (default the sweep's first) and RANSAC seed")
     p.add_argument("--threads", type=int, help="SIFT extraction threads (default every core); matching runs on "
                     "one thread, so the advice is the same on every run")
-    p.add_argument("--out", type=Path, help="output folder (default results/<name>/advice)")
+    p.add_argument("--out", type=Path, help="output folder (default: beside the photographs, PHOTOS-advice/; "
+                    "for a rendered sweep results/<name>/advice)")
     p.add_argument("--cache", type=Path, help="stage cache for renders (sweep mode)")
     _set_option(p)
 

@@ -140,3 +140,56 @@ def test_the_capture_apps_rule_on_hand_worked_ratios():
     assert prompt_and_safe([(1, float("nan")), (2, 0.4)]) == (2, None)  # no reference pair: nothing safe
     assert prompt_and_safe([]) == (None, None)
     assert prompt_and_safe([(1, 0.45), (2, 0.35)], band=(0.4, 0.6)) == (1, 1)
+
+
+def test_winner_hand_worked():
+    from harness.analysis.advise import pair_pct_inliers, winner
+
+    assert pair_pct_inliers([(0, 1, 200, 180), (1, 2, 100, 80), (2, 3, 0, 0)])[:2] == [90.0, 80.0]
+    # Pick 0: pairs 90 and 80 (mean 85, range 10); runner-up 1: 84 and 82 (mean 83, range 2).
+    # The lead, 2 points, is within the larger range, 10: no clear winner.
+    v = winner([[90.0, 80.0], [84.0, 82.0], [70.0, 71.0]], 0)
+    assert (v.runner_up, v.margin_pp, v.spread_pp, v.clear) == (1, 2.0, 10.0, False)
+    # Pick 2 leads 1 by 10 with ranges 1 and 2: a clear winner.
+    v = winner([[60.0, 61.0], [84.0, 82.0], [94.0, 93.0]], 2)
+    assert (v.runner_up, v.margin_pp, v.spread_pp, v.clear) == (1, 10.5, 2.0, True)
+    assert winner([[90.0], [80.0]], 0).clear is None  # one pair: no spread to judge by
+    assert winner([[90.0, 91.0]], 0).runner_up is None and winner([[1.0]], None) is None
+
+
+def _textured_views(folder, n=3, shift=6):
+    import cv2
+    import numpy as np
+
+    rng = np.random.default_rng(3)
+    big = cv2.GaussianBlur(rng.standard_normal((300, 420)).astype(np.float32), (0, 0), 2.0)
+    big = 128 + 60 * big / big.std()
+    folder.mkdir()
+    for k in range(n):  # turned, moved and noisy views: not every match survives verification
+        m = cv2.getRotationMatrix2D((210, 150), 4.0 * k, 1.0 - 0.03 * k)
+        m[0, 2] += k * shift
+        view = cv2.warpAffine(big, m, (420, 300))[30:270, 50:370] + rng.normal(0, 25, (240, 320))
+        cv2.imwrite(str(folder / f"IMG_{k:04d}.png"), np.clip(view, 0, 255).astype(np.uint8))
+    return folder
+
+
+def test_two_settings_that_tie_give_no_clear_winner(tmp_path):
+    """Two candidates with the same effect (CLAHE off, and an identity resize) measure the same on
+    every pair: the advisor says it cannot separate them, with the spread it judged by."""
+    from harness.analysis.advise import Candidate, advise, format_advice
+    from harness.options import PreprocessStep, ReconstructionOptions
+
+    images = sorted(_textured_views(tmp_path / "photos", n=4).iterdir())
+    same = (PreprocessStep("resize", (("factor", 1.0),)),)
+    cands = [Candidate("identity", 0, ()), Candidate("resize 1.0", 1, same),
+             Candidate("blur", 2, (PreprocessStep("convolution", (("kernel", -9),)),))]
+    a = advise(images, cands, ReconstructionOptions(), tmp_path / "advice", n_first=4, overlap_views=0, threads=1)
+    t = a.table
+    tied = ["features", "putative", "inliers", "pct_inliers", "pct_inliers_pairs"]
+    assert t.loc[0, tied].tolist() == t.loc[1, tied].tolist()  # the tie is exact, pair by pair
+    assert a.pick is not None and a.verdict.clear is False
+    assert abs(a.verdict.margin_pp) <= a.verdict.spread_pp
+    text = format_advice(a)
+    assert "pairs range" in text and "no clear winner" in text and "3 pairs" in text
+    data = json.loads((tmp_path / "advice" / "advice.json").read_text())
+    assert data["verdict"]["text"] in text and {"pct_inliers_low", "pct_inliers_high"} <= set(t.columns)

@@ -218,6 +218,36 @@ def test_a_folder_of_frames_is_the_same_code_path(video, tmp_path):
     assert summary["advice"]["pick"] is not None
 
 
+def test_a_coarse_folder_is_warned_of_and_capture_and_advise_agree_on_its_first_pair(video, tmp_path, capsys):
+    """Every 8th frame of the 2-degree turn: 16 degrees between frames, so each step overshoots the
+    threshold (trigger ratios far under it) and the keyframes are farther apart than any step that
+    registered every view in the shipped angle study; both are said with their numbers. The
+    advisor on the capture's first pair picks what `harness advise KEYFRAMES --first 2` picks."""
+    root, _ = video
+    frames = tmp_path / "coarse"
+    frames.mkdir()
+    cap = cv2.VideoCapture(str(root / "turn.avi"))
+    for i in range(96):
+        ok, image = cap.read()
+        if ok and i % 8 == 0 and not (set(range(i, i + 1)) & (BLURRED | DARK)):
+            cv2.imwrite(str(frames / f"f{i:04d}.png"), image)
+    out = tmp_path / "out"
+    assert main(["capture", str(frames), "--out", str(out), "--degrees-per-frame", str(8 * STEP)]) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((out / "capture.json").read_text())
+    ratios = summary["trigger_ratios"]
+    assert ratios and float(np.median(ratios)) < 0.5 * summary["threshold"]
+    coarse, large = summary["capture_warnings"]
+    assert f"against a threshold of {summary['threshold']:.2f}" in coarse and f"{min(ratios):.2f}" in coarse
+    assert f"{summary['implied_angle_step_deg']:.1f} degrees, is larger than 15 degrees" in large
+    assert printed.count("WARNING: ") == 2
+    pick = summary["advice"]["pick"]
+    assert main(["advise", str(out / "keyframes"), "--first", "2", "--overlap-views", "0",
+                 "--out", str(tmp_path / "advice")]) == 0
+    assert json.loads((tmp_path / "advice" / "advice.json").read_text())["pick"] == pick
+    assert summary["advice"]["same_as"].endswith("--first 2 --overlap-views 0")
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["nowhere.avi"], "not a camera index, a video file or a folder of frames"),
     (["{tmp}", "--threshold", "1.5"], "--threshold 1.5: expected a fraction in (0, 1)"),
@@ -259,10 +289,12 @@ def test_the_live_page_renders_in_headless_chromium(video, tmp_path, capsys):
     try:
         assert view.server.server_address[0] == "127.0.0.1"
         cap = cv2.VideoCapture(str(root / "turn.avi"))
+        review = {"degrees_per_frame": STEP, "implied_step_deg": 24.0, "advice_pick": "clahe(clip_limit=2.0, tile_grid=8)",
+                  "advice_verdict": "no clear winner", "capture_warnings": ["the implied step between keyframes, 24.0 degrees"]}
         for i in range(40):
             ok, image = cap.read()
             assistant.feed(Frame(i, i / 10, image))
-            view.update(assistant, assistant.last_live, assistant.last_matched)
+            view.update(assistant, assistant.last_live, assistant.last_matched, review)
         kept = len(assistant.keyframes)
         with pytest.raises(urllib.error.HTTPError, match="404"):
             urllib.request.urlopen(view.url + "../etc/passwd")
@@ -278,8 +310,21 @@ def test_the_live_page_renders_in_headless_chromium(video, tmp_path, capsys):
         view.close()
     assert "frames seen <b>40</b>" in dom and f"kept <b>{kept}</b>" in dom
     assert dom.count('src="key/') == kept and "<polyline" in dom and "frame 30: blurred" in dom
+    # The trace explains itself: axes with ticks in frames and degrees, the threshold and keyframes named.
+    assert ">match ratio<" in dom and ">frame (degrees turned)<" in dom and ">10 (20°)<" in dom
+    assert "threshold 0.50: a photograph is taken at or below it" in dom and ">k1<" in dom
+    assert "implied step between keyframes <b>24.0°</b>" in dom
+    assert "advisor's pick <b>clahe(clip_limit=2.0, tile_grid=8) (no clear winner)</b>" in dom
+    assert "<div>the implied step between keyframes, 24.0 degrees</div>" in dom and 'class="none"' not in dom
     page = cv2.imread(str(shot))
     assert page is not None and page.shape[:2] == (1000, 1100) and page.std() > 20  # more than a blank page
+    quiet = LiveView(0, 0.5).start()  # nothing seen yet: the page says there is nothing to warn of
+    try:
+        dom = subprocess.run(common + ["--dump-dom", quiet.url], capture_output=True, text=True, timeout=120,
+                             check=True).stdout
+    finally:
+        quiet.close()
+    assert '<div class="none">no warnings</div>' in dom and "after the first two keyframes" in dom
     with capsys.disabled():
         print(f"\n  live page screenshot: {shot}")
 
