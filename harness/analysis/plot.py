@@ -16,20 +16,39 @@ Points are drawn where they are: a numeric axis places every mean at its value (
 series are offset by a fixed small fraction of the axis range, never by the gaps between
 values); a categorical axis (a zip group, a list of scenes) gets categorical ticks and markers
 without a trend line. Failed cells are drawn, not dropped, in a colour outside the series cycle.
-Where one point would squash the rest (a 27 % error among 0-2 %), the panel is cut at the rest
-and the point is marked at the edge with its value. :func:`caption` says what the bars are.
+Where a few far points would squash the rest (a 27 % error among 0-2 %), the error axis is
+linear near zero and logarithmic beyond (said on the panel), so no point is moved or clipped.
+:func:`caption` says what the bars are.
 """
 
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from harness.analysis.figstyle import (  # noqa: E402, F401 - the style's names, importable from here as before
+    COLUMN_WIDTH_IN,
+    DODGE_FRACTION,
+    FAILED_COLOR,
+    MIN_FONT_PT,
+    PAGE_WIDTH_IN,
+    ROW_HEIGHT_IN,
+    SEED_COLOR,
+    STYLE,
+    _short,
+    axis_label,
+    dodge_offsets,
+    new_figure,
+    styled,
+    symlog_axis,
+    symlog_threshold,
+    symlog_ticks,
+    t_interval,
+)
 from harness.analysis.findings import BARS
 from harness.analysis.load import (
     EARLY,
@@ -45,119 +64,6 @@ from harness.analysis.load import (
 from harness.analysis.significance import spearman
 from harness.errors import Status
 from harness.store.layout import figure_name
-
-COLUMN_WIDTH_IN = 3.5  # one column of a two-column paper
-PAGE_WIDTH_IN = 7.2  # both columns
-ROW_HEIGHT_IN = 1.45
-#: Failures: a colour no series takes (matplotlib's default cycle is tab10, which has no magenta).
-FAILED_COLOR = "#c800c8"
-SEED_COLOR = "0.55"
-#: Per-length series are offset sideways by this fraction of the axis range (never of the gaps between values).
-DODGE_FRACTION = 0.012
-MIN_FONT_PT = 6
-
-_LABELS = [
-    (r"capture_angle_step", "Angle between consecutive views (°)", "angle (°)"),
-    (r"capture_resolution", "Render resolution (px)", "resolution"),
-    (r"preprocess_\d+_factor", "Downsampling factor", "factor"),
-    (r"preprocess_\d+_kernel", "Kernel size (−k low pass, +k high pass)", "kernel"),
-    (r"preprocess_\d+_clip_limit", "CLAHE clip limit (0: none)", "clip limit"),
-    (r"preprocess_\d+_sigma", "Gaussian sigma (px)", "sigma"),
-    (r"preprocess_\d+_ksize", "Kernel size (px)", "ksize"),
-]
-
-
-def _short(column: str) -> str:
-    for pattern, _, short in _LABELS:
-        if re.fullmatch(pattern, column):
-            return short
-    return column.split("_")[-1] if "_" in column else column
-
-
-def axis_label(axis: AxisInfo) -> str:
-    """The x label: the paper's wording for a known parameter; a zip group's parts by their short
-    names ("kernel | factor | clip limit"), never raw key paths."""
-    if " | " in axis.column:
-        return " | ".join(_short(c) for c in axis.column.split(" | "))
-    for pattern, label, _ in _LABELS:
-        if re.fullmatch(pattern, axis.column):
-            return label
-    return axis.path
-
-
-#: The figures' style, applied inside each plotting call only (the caller's rcParams are left alone).
-STYLE = {"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": MIN_FONT_PT,
-         "xtick.labelsize": MIN_FONT_PT, "ytick.labelsize": MIN_FONT_PT, "lines.linewidth": 1.0,
-         "lines.markersize": 3, "savefig.dpi": 300, "pdf.fonttype": 42,
-         # Labels, titles and legends come from a table (someone else's, maybe):
-         # no '$' in them is read as mathtext, which can fail or draw formulas.
-         "text.parse_math": False}
-
-
-def styled(fn):
-    """Run a plotting function inside :data:`STYLE` (``matplotlib.rc_context``)."""
-    import functools
-
-    @functools.wraps(fn)
-    def run(*args, **kwargs):
-        import matplotlib
-
-        with matplotlib.rc_context(STYLE):
-            return fn(*args, **kwargs)
-
-    return run
-
-
-def new_figure(figsize):
-    """A figure that belongs to no backend and to no pyplot registry, so a notebook's backend,
-    its open figures and its style stay as they were."""
-    from matplotlib.figure import Figure
-
-    return Figure(figsize=figsize)
-
-
-# --------------------------------------------------------------------------------------------
-# Pure helpers (tested on hand-worked numbers)
-
-
-def t_interval(values) -> tuple[float, float, int]:
-    """``(mean, half-width of its 95 % t-interval, n)`` over the finite values; the half-width
-    is NaN below 2 values."""
-    from scipy.stats import t
-
-    v = np.asarray([x for x in values if x is not None and math.isfinite(float(x))], float)
-    n = len(v)
-    if n == 0:
-        return math.nan, math.nan, 0
-    if n == 1:
-        return float(v[0]), math.nan, 1
-    return float(v.mean()), float(t.ppf(0.975, n - 1) * v.std(ddof=1) / math.sqrt(n)), n
-
-
-def dodge_offsets(x, n_series: int, fraction: float = DODGE_FRACTION) -> np.ndarray:
-    """Sideways offsets of ``n_series`` series on x positions ``x``: a fixed ``fraction`` of the
-    axis range apart, centred on zero (a 15-degree point stays within a fraction of a degree of 15)."""
-    x = np.asarray(x, float)
-    span = float(np.ptp(x)) if len(x) > 1 else 1.0
-    span = span if span > 0 else 1.0
-    return fraction * span * (np.arange(n_series) - (n_series - 1) / 2)
-
-
-def clip_range(values, fence: float = 0.5, squash: float = 3.0) -> tuple[float, float] | None:
-    """The y range that shows the bulk of ``values`` when a few far points would squash it, or
-    None when every point fits. The bulk is the 10th to 90th percentile widened by ``fence`` of
-    its width either side; the panel is cut to it when some points lie outside and the whole
-    range is more than ``squash`` times the bulk's (27 among values of 0-2 is cut away, an even
-    spread of signed errors either side of zero is not). Needs 5 finite values."""
-    v = np.asarray([x for x in values if math.isfinite(x)], float)
-    if len(v) < 5:
-        return None
-    p10, p90 = np.percentile(v, [10, 90])
-    width = max(p90 - p10, 1e-12 * max(1.0, abs(p90)))
-    lo, hi = p10 - fence * width, p90 + fence * width
-    if (v.min() >= lo and v.max() <= hi) or np.ptp(v) <= squash * (hi - lo):
-        return None
-    return float(lo), float(hi)
 
 
 def shares_renders(table: pd.DataFrame) -> bool | None:
@@ -203,6 +109,8 @@ def _positions(axis: AxisInfo) -> tuple[np.ndarray, list[str] | None]:
 
 
 def _cells(table: pd.DataFrame, axis: AxisInfo, v, column: str, ok_only: bool) -> pd.DataFrame:
+    # Only the columns needed: a slice of a wide, fragmented table warns and costs when assigned to.
+    table = table[[c for c in dict.fromkeys((axis.column, "status", "seed", column)) if c in table]]
     sub = table[table[axis.column].map(value_key) == v] if axis.column in table else table.iloc[:0]
     if ok_only:
         sub = sub[sub["status"] == Status.OK]
@@ -236,29 +144,16 @@ class _Panel:
             (line,) = self.ax.plot(x[ok], y[ok], label=label, **kw)
         self.ys += [(xi, yi, line.get_color()) for xi, yi in zip(x[ok], y[ok])]
 
-    def cut(self) -> None:
-        """Cut the y range at the bulk where far points would squash it; mark those at the edge,
-        the values beyond it written beside the mark (several at one place in one label)."""
-        r = clip_range([y for _, y, _ in self.ys])
-        if r is None:
+    def rescale(self) -> None:
+        """A symmetric-log y axis where far points would squash the rest (:func:`symlog_threshold`)."""
+        t = symlog_threshold([y for _, y, _ in self.ys])
+        if t is None:
             return
-        lo, hi = r
-        self.ax.set_ylim(lo, hi)
-        beyond: dict = {}
-        for x, y, color in self.ys:  # grouped by the setting they belong to (a dodged series too)
-            if not lo <= y <= hi:
-                at = float(self.positions[np.argmin(np.abs(self.positions - x))])
-                beyond.setdefault((at, bool(y > hi)), []).append((x, y, color))
-        for (at, above), points in beyond.items():
-            edge, va, marker = (hi, "top", "^") if above else (lo, "bottom", "v")
-            for x, _, color in points:
-                self.ax.plot([x], [edge], marker=marker, color=color, markersize=4, clip_on=False, linestyle="none")
-            colors = {c for _, _, c in points}
-            text = ", ".join(f"{y:.3g}" for y in sorted({y for _, y, _ in points}, reverse=above))
-            self.ax.annotate(text, (at, edge), xytext=(5, -1 if above else 1), textcoords="offset points",
-                             fontsize=MIN_FONT_PT, color=colors.pop() if len(colors) == 1 else "0.2", va=va)
-        if beyond:
-            self.ax.plot([], [], "^", color="0.3", markersize=4, linestyle="none", label="beyond the axis (value beside)")
+        ys = [y for _, y, _ in self.ys]
+        symlog_axis(self.ax, t, min(ys), max(ys))
+        self.ax.axhspan(-t, t, color="0.93", zorder=0, linewidth=0)
+        self.ax.annotate(f"linear within ±{t:g}, logarithmic beyond", (0.01, 0.02), xycoords="axes fraction",
+                         fontsize=MIN_FONT_PT, color="0.35", va="bottom")
 
 
 def _mark_failures(ax, col: _Column, axis: AxisInfo) -> None:
@@ -269,11 +164,11 @@ def _mark_failures(ax, col: _Column, axis: AxisInfo) -> None:
         sub = col.table[col.table[axis.column].map(value_key) == v] if axis.column in col.table else col.table.iloc[:0]
         n, failed = len(sub), int((sub["status"] != Status.OK).sum())
         if n and failed == n:
-            ax.plot([xi], [0.92], "x", color=FAILED_COLOR, markersize=5, transform=trans, clip_on=False,
+            ax.plot([xi], [1.05], "x", color=FAILED_COLOR, markersize=5, transform=trans, clip_on=False,
                     label="failed (every seed)")
         elif failed:
-            ax.annotate(f"{failed}/{n} failed", (xi, 0.97), xycoords=trans, color=FAILED_COLOR, fontsize=MIN_FONT_PT,
-                        ha="center", va="top")
+            ax.annotate(f"{failed}/{n} failed", (xi, 1.02), xycoords=trans, color=FAILED_COLOR, fontsize=MIN_FONT_PT,
+                        ha="center", va="bottom", annotation_clip=False)
 
 
 def _errors(panel: _Panel, col: _Column, axis: AxisInfo, results: Results) -> None:
@@ -368,10 +263,10 @@ def paper_figure(results: Results, axis: AxisInfo):
             panel = _Panel(ax, ticks is not None, col.x)
             draw(panel, col, axis, results)
             if i == 0:
-                panel.cut()
-                _mark_failures(ax, col, axis)
+                panel.rescale()
+                _mark_failures(ax, col, axis)  # above the panel, never on a point
                 if col.group:
-                    ax.set_title(_title(col.group))
+                    ax.set_title(_title(col.group), pad=12)
             if j == 0:
                 ax.set_ylabel(ylabel + (" (dense)" if i == 0 and results.points == "dense" else ""))
             ax.grid(True, linewidth=0.3, alpha=0.5)
@@ -408,7 +303,7 @@ def early_figure(results: Results, axis: AxisInfo):
     cmap = matplotlib.colormaps["viridis"]
     colors = {v: cmap(k / max(1, len(axis.values) - 1)) for k, v in enumerate(axis.values)}
     err = pd.to_numeric(ok[ERROR], errors="coerce")
-    cut = clip_range(err.to_numpy(float))
+    linthresh = symlog_threshold(err.to_numpy(float))
     from matplotlib.ticker import MaxNLocator
 
     for ax, stat in zip(axes, stats):
@@ -417,11 +312,8 @@ def early_figure(results: Results, axis: AxisInfo):
         for v in axis.values:
             m = (keys == v).to_numpy()
             ax.plot(x[m], err[m], "o", markersize=2.2, color=colors[v], label=axis.label(v))
-        if cut is not None:  # one far error would squash the rest: cut, and mark it at the edge
-            ax.set_ylim(*cut)
-            far = (err > cut[1]).to_numpy()
-            ax.plot(x[far], np.full(int(far.sum()), cut[1]), "^", color="0.2",
-                    markersize=3, clip_on=False, linestyle="none")
+        if linthresh is not None:  # one far error would squash the rest: logarithmic beyond
+            symlog_axis(ax, linthresh, 0.0, float(err.max()))
         ax.xaxis.set_major_locator(MaxNLocator(3))
         rho, p, n = spearman(x, err)
         ax.set_title(f"rho {rho:+.2f}, p {p:.2g}" if math.isfinite(rho) else f"rho – (n {n})", fontsize=MIN_FONT_PT)
@@ -435,9 +327,9 @@ def early_figure(results: Results, axis: AxisInfo):
     handles, labels = axes[0].get_legend_handles_labels()
     if last is not None and handles:
         title = axis_label(axis) if len(axis_label(axis)) <= 24 else " | ".join(_short(c) for c in axis.column.split(" | "))
-        if cut is not None and (err > cut[1]).any():
-            handles.append(last.plot([], [], "^", color="0.2", markersize=3, linestyle="none")[0])
-            labels.append(f"beyond the axis (up to {err.max():.3g})")
+        if linthresh is not None:
+            handles.append(last.plot([], [], linestyle="none")[0])
+            labels.append(f"y linear within ±{linthresh:g} %, log beyond")
         last.legend(handles, labels, title=title, loc="center", frameon=False, fontsize=MIN_FONT_PT,
                     title_fontsize=MIN_FONT_PT)
     fig.tight_layout(h_pad=0.5, w_pad=0.3)

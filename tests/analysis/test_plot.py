@@ -15,10 +15,10 @@ from harness.analysis.plot import (
     FAILED_COLOR,
     MIN_FONT_PT,
     caption,
-    clip_range,
     dodge_offsets,
     early_figure,
     paper_figure,
+    symlog_threshold,
     t_interval,
 )
 from harness.analysis.significance import spearman
@@ -39,13 +39,13 @@ def test_dodge_is_a_fraction_of_the_axis_range_not_of_the_gaps():
     assert dodge_offsets([0.3, 0.5, 1.0], 1) == pytest.approx([0.0])
 
 
-def test_clip_range_cuts_one_far_point_and_keeps_an_even_spread():
-    # 0, 0.25, ..., 2 and 27: p10 = 0.225, p90 = 2 + 0.1 x 25 = 4.5 (numpy's linear percentiles);
-    # width 4.275, widened by half of it either side: -1.9125 to 6.6375; 27 spans more than 3 x that.
+def test_a_far_point_gets_a_symmetric_log_axis_and_an_even_spread_does_not():
+    # 0, 0.25, ..., 2 and 27: the 75th percentile of |value| is 1.5 + 0.75 x 0.25 = 1.6875 (numpy's
+    # linear percentiles); 27 > 8 x 1.6875, so linear within 1.5 x 1.6875 = 2.53, to one digit: 3.
     values = [0.25 * k for k in range(9)] + [27.0]
-    assert clip_range(values) == pytest.approx((-1.9125, 6.6375))
-    assert clip_range([-2, -1, 0, 1, 2, 1.5]) is None  # signed errors either side of zero
-    assert clip_range([0.1, 27]) is None  # too short to have a bulk
+    assert symlog_threshold(values) == 3.0
+    assert symlog_threshold([-2, -1, 0, 1, 2, 1.5]) is None  # signed errors either side of zero
+    assert symlog_threshold([0.1, 27]) is None  # too short to have a bulk
 
 
 def _folder(tmp_path, sweep: str, rows: list[dict]):
@@ -139,7 +139,7 @@ def test_each_subject_has_its_own_scale(tmp_path):
     assert left.get_ylim()[1] < 0.1 < 2.0 < right.get_ylim()[1]
 
 
-def test_one_far_point_is_cut_away_and_marked_with_its_value(tmp_path):
+def test_one_far_point_leaves_the_rest_readable_and_stays_where_it_is(tmp_path):
     rows = []
     for step in (3.0, 6.0, 9.0, 12.0, 15.0):
         for seed in (0, 1, 2):
@@ -152,10 +152,11 @@ def test_one_far_point_is_cut_away_and_marked_with_its_value(tmp_path):
         seeds: [0, 1, 2]
     """, rows)
     top = paper_figure(r, r.axes[0]).axes[0]
-    assert top.get_ylim()[1] < 5  # the 0.5-1.1 % story is readable
-    texts = [t.get_text() for t in top.texts]
-    assert any("27" in t for t in texts)
-    assert "beyond the axis (value beside)" in [line.get_label() for line in top.get_lines()]
+    assert top.get_yscale() == "symlog"
+    seeds = [y for line in top.get_lines() if line.get_label() == "mean |%E|, each seed" for y in line.get_ydata()]
+    assert 27.0 in seeds  # drawn at its value, not clipped or moved
+    assert top.get_ylim()[1] >= 27.0
+    assert any("linear within" in t.get_text() for t in top.texts)
 
 
 def test_zipped_conditions_get_their_labels_categorical_ticks_and_no_trend_line(tmp_path):
@@ -194,3 +195,10 @@ def test_the_caption_says_what_the_bars_are_and_that_seeds_share_renders(tmp_pat
     text = caption(_angles(tmp_path))
     assert "95 % t-interval" in text and "n = 3" in text and "share" not in text.split("(")[0]
     assert "one render set shared by every seed" in text and "not independent trials" in text
+
+
+def test_symlog_ticks_are_plain_numbers_linear_inside_and_1_2_5_beyond():
+    from harness.analysis.plot import symlog_ticks
+
+    assert symlog_ticks(2.0, -5.0, 27.0) == [-5.0, -2.0, -1.0, 0.0, 1.0, 2.0, 5.0, 10.0, 20.0]
+    assert symlog_ticks(0.5, 0.0, 3.0) == [-0.5, -0.25, 0.0, 0.25, 0.5, 1.0, 2.0]
