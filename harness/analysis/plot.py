@@ -190,7 +190,8 @@ def _errors(panel: _Panel, col: _Column, axis: AxisInfo, results: Results) -> No
                           label="mean |%E|, each seed")
             panel.ys += [(xi, s, SEED_COLOR) for s in seeds]
     y, half = _stat(col, axis, ERROR, True)
-    panel.series(x, y, half, label="mean |%E| (95 % interval)", color="black", linewidth=1.3, marker="s", markersize=3,
+    label = "mean |%E| (95 % interval)" if np.isfinite(half).any() else "mean |%E|"
+    panel.series(x, y, half, label=label, color="black", linewidth=1.3, marker="s", markersize=3,
                  zorder=4)
     panel.ax.axhline(0, color="0.6", linewidth=0.4)
 

@@ -176,7 +176,7 @@ def test_zipped_conditions_get_their_labels_categorical_ticks_and_no_trend_line(
     bottom = fig.axes[-1]
     assert [t.get_text() for t in bottom.get_xticklabels()] == ["unfiltered", "sharpen", "sharpen + resize"]
     assert bottom.get_xlabel() == "kernel | factor"
-    assert _line(fig.axes[0], "mean |%E| (95 % interval)").get_linestyle() == "None"
+    assert _line(fig.axes[0], "mean |%E|").get_linestyle() == "None"  # one seed: no interval, none claimed
 
 
 def test_no_text_is_smaller_than_6_pt_and_the_early_figure_reports_spearman(tmp_path):
