@@ -5,6 +5,7 @@ import json
 import math
 import textwrap
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -114,3 +115,12 @@ def test_analyze_and_plot_a_real_sweep(sweep_run):
     assert axis["lowest_error_value"] == 15.0  # the 90-degree cell failed
     assert summary["failed"] == 1
     assert (out / "analysis" / "figures" / "paper_capture_angle_step.pdf").exists()
+    # The page draws the real cell in the truth's frame: its cameras on their true centres and the
+    # render's true surface beside its points.
+    page = (out / "analysis" / "report.html").read_text()
+    views = json.loads(page.split('<script type="application/json" id="views">')[1].split("</script>")[0])
+    (view,) = views  # the failed cell has no model
+    assert view["scan_name"] == "true surface (render)" and len(view["scan"][0]) > 100
+    apexes = np.array(view["frusta"], dtype=float).T[::18][: view["cameras"]]
+    nearest = np.linalg.norm(apexes[:, None] - np.array(view["truth_centres"], float).T[None], axis=2).min(axis=1)
+    assert np.median(nearest) < 2.0  # mm: a registered camera sits on its true centre

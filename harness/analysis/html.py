@@ -83,7 +83,7 @@ function traces(v) {
   if (v.dense) t.push(pts(v.dense.xyz, 'dense points (' + v.dense.xyz[0].length + ' drawn)', 1.2, v.dense.rgb));
   if (v.truth_centres) t.push(Object.assign(pts(v.truth_centres, 'true camera centres', 3, '#d62728'),
                                             {marker: {size: 3, color: '#d62728', symbol: 'diamond-open'}}));
-  if (v.scan) t.push(pts(v.scan, 'scan (truth)', 1, '#999'));
+  if (v.scan) t.push(pts(v.scan, v.scan_name || 'truth', 1, '#e0a000'));
   return t;
 }
 function show(i) {

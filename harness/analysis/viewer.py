@@ -13,6 +13,7 @@ its resolved configuration names), with the readers the measurement uses; nothin
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -137,7 +138,7 @@ def cell_view(row: dict, config: dict, base: Path, page_dir: Path, most: int = M
     render_dir = _resolve(str(row.get("render_dir", "")), base)
     truth, names, truth_cfg = _truth(render_dir, config)
     view = {"cell_id": row["cell_id"], "frame": "the model's own frame (no truth known)", "points": len(ids),
-            "truth_centres": None, "scan": None, "dense": None}
+            "truth_centres": None, "scan": None, "scan_name": None, "dense": None}
     sim = _alignment(images, Cs, truth, names)
     mm = 1.0
     if sim is not None:
@@ -145,7 +146,9 @@ def cell_view(row: dict, config: dict, base: Path, page_dir: Path, most: int = M
         view["frame"] = "the truth's frame, in mm (the model aligned by a similarity of camera centres)"
         view["truth_centres"] = _round(truth.centres * mm)
         if isinstance(truth_cfg.get("cloud"), str):
-            view["scan"] = _scan(Path(truth_cfg["cloud"]), mm, most)
+            view["scan"], view["scan_name"] = _scan(Path(truth_cfg["cloud"]), mm, most), "scan (truth)"
+        elif (render_dir / "ground_truth.json").is_file():
+            view["scan"], view["scan_name"] = _render_surface(str(render_dir), most), "true surface (render)"
 
     def to_frame(X):
         X = np.asarray(X, float).reshape(-1, 3)
@@ -182,6 +185,20 @@ def _scan(path: Path, mm: float, most: int) -> list | None:
     except Exception:  # noqa: BLE001 - an unreadable scan is left out of the view
         return None
     return _round(cloud.xyz[subsample(len(cloud.xyz), most)] * mm)
+
+
+@functools.lru_cache(maxsize=8)
+def _render_surface(render_dir: str, most: int) -> list | None:
+    """The subject's true visible surface in a render (its per-pixel positions, one point per
+    millimetre cube; :func:`harness.render.capture.scan_points`), once per capture."""
+    from harness.render.capture import scan_points
+    from harness.render.folder import load_truth
+
+    try:
+        points = scan_points(Path(render_dir), load_truth(Path(render_dir), verify=False), voxel_mm=1.0)
+    except Exception:  # noqa: BLE001 - a render folder that cannot be read is drawn without its surface
+        return None
+    return _round(points[subsample(len(points), most)]) if len(points) else None
 
 
 def _dense(path: Path, to_frame, most: int) -> dict | None:

@@ -64,6 +64,12 @@ def results(tmp_path):
     out = tmp_path / "results" / "tiny"
     cell = "0000-angle45-s0-aaaa"
     _model(out / "cells" / cell / "sparse" / "0", R, C * S + T, points * S + T)
+    from harness.store.ply import DenseCloud, write_ply
+
+    dense = np.random.default_rng(1).uniform(-10, 10, (40, 3))
+    write_ply(out / "cells" / cell / "dense.ply", DenseCloud(dense * S + T, np.full((40, 3), 128, np.uint8),
+                                                             np.zeros(40, np.int32), np.zeros((40, 2), np.float32),
+                                                             ("view_000.png",), (64, 48)))
     (out / "sweep.yaml").write_text(textwrap.dedent("""
         name: tiny
         scene: {type: cuboid}
@@ -79,7 +85,7 @@ def results(tmp_path):
          "mean_abs_pct_error": float("nan"), "first3_pct_inliers": 80.0, "first3_pct_matched": 20.0,
          "first3_features": 900.0, "registered": 0, "n_views": 4, "model_dir": "", "render_dir": str(render)},
     ]).to_csv(out / "results.csv", index=False)
-    return out, C, points
+    return out, C, points, dense
 
 
 def test_subsample_and_frustum_hand_worked():
@@ -94,7 +100,7 @@ def test_subsample_and_frustum_hand_worked():
 
 
 def test_an_exact_model_is_drawn_on_its_truth(results):
-    out, C, points = results
+    out, C, points, dense = results
     page = analyze(out).page
     data = page.read_text()
     views = json.loads(data.split('<script type="application/json" id="views">')[1].split("</script>")[0])
@@ -107,10 +113,12 @@ def test_an_exact_model_is_drawn_on_its_truth(results):
     drawn = np.array(view["xyz"], float).T
     assert len(drawn) == 300 and np.abs(np.sort(drawn, 0) - np.sort(points, 0)).max() < 1e-3
     assert view["images"][0] == ["view_000.png", "../../../cache/captures/abc/images/view_000.png"]
+    drawn_dense = np.array(view["dense"]["xyz"], float).T  # the dense cloud in the same frame
+    assert np.abs(np.sort(drawn_dense, 0) - np.sort(dense, 0)).max() < 1e-3
 
 
 def test_the_page_is_one_file_and_a_table_value_never_becomes_markup(results):
-    out, _, _ = results
+    out, *_ = results
     text = analyze(out).page.read_text()
     assert "<img src=x onerror" not in text and "&lt;img src=x onerror=alert(1)&gt;" in text
     assert 'src="figures/' not in text and "data:image/png;base64," in text  # figures embedded
@@ -125,7 +133,7 @@ def test_the_page_in_headless_chromium_loads_draws_and_sorts(results, tmp_path):
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         pytest.skip("no chromium (scripts/setup installs Debian's as root)")
-    out, _, _ = results
+    out, *_ = results
     url = analyze(out).page.resolve().as_uri()
     common = [chromium, "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
               "--hide-scrollbars", "--window-size=1200,8000", "--virtual-time-budget=8000"]
