@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from harness.analysis.conclude import conclude
 from harness.analysis.load import EARLY, ERROR, AxisInfo, Results, error_columns, groups, summarise, value_key
 from harness.analysis.rules import compromise, highest_inliers, lowest_error
 from harness.analysis.significance import SettingEffect, friedman_permutation, spearman, wilson_interval
@@ -40,6 +41,8 @@ class AxisFinding:
     effect: SettingEffect | None = None
     #: Settings the test left out because some seed's cell failed there.
     effect_left_out: list = field(default_factory=list)
+    #: What the trials can conclude (:func:`harness.analysis.conclude.conclude`); None where they cannot.
+    conclusion: dict | None = None
 
     @property
     def seed_agreement(self) -> tuple[int, int]:
@@ -63,6 +66,7 @@ class AxisFinding:
             "seed_agreement": dict(zip(("agree", "compared"), self.seed_agreement)),
             "setting_effect": vars(self.effect) if self.effect else None,
             "setting_effect_left_out": self.effect_left_out,
+            "conclusion": self.conclusion,
             "settings": self.summary.drop(columns=["label"]).to_dict(orient="records"),
         })
 
@@ -158,15 +162,18 @@ def findings(results: Results) -> list[AxisFinding]:
                 f.per_seed.append(SeedVerdict(json_safe(seed), g.lowest_error_value, g.compromise_value,
                                               g.agrees, int(np.isfinite(choices).sum())))
             f.effect, f.effect_left_out = setting_effect(sub, axis)
+            f.conclusion = conclude(*error_matrix(sub, axis)[:2], axis.numeric,
+                                    {v.seed: v.compromise_value for v in f.per_seed})
             out.append(f)
     return out
 
 
-def setting_effect(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tuple[SettingEffect | None, list]:
-    """Friedman's test (:func:`friedman_permutation`) of ``metric`` along ``axis`` over the
-    settings measured on every seed of ``sub``, and the settings left out for a failed cell."""
+def error_matrix(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tuple[list, np.ndarray, list, list]:
+    """The trials x settings matrix of ``metric`` along ``axis`` over the settings measured on
+    every seed of ``sub`` (rows: the seeds in order; columns: those settings in axis order), the
+    settings, the settings left out for a failed cell, and the seeds."""
     if metric not in sub.columns or axis.column not in sub.columns:
-        return None, []
+        return [], np.zeros((0, 0)), [], []
     # Only the three columns it needs: a copy of a wide, fragmented table warns and costs.
     ok = sub.loc[sub["status"] == Status.OK, ["seed", axis.column, metric]]
     ok = ok.assign(_v=ok[axis.column].map(value_key), _e=pd.to_numeric(ok[metric], errors="coerce"))
@@ -179,8 +186,16 @@ def setting_effect(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tu
             continue  # not in this group (or not run)
         col = [grid.get((s, v), math.nan) for s in seeds]
         (cols if all(math.isfinite(e) for e in col) else left_out).append((v, col))
-    effect = friedman_permutation(np.array([c for _, c in cols]).T) if cols else None
-    return effect, [v for v, _ in left_out]
+    matrix = np.array([c for _, c in cols]).T if cols else np.zeros((len(seeds), 0))
+    return [v for v, _ in cols], matrix, [v for v, _ in left_out], seeds
+
+
+def setting_effect(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tuple[SettingEffect | None, list]:
+    """Friedman's test (:func:`friedman_permutation`) of ``metric`` along ``axis`` over the
+    settings measured on every seed of ``sub``, and the settings left out for a failed cell."""
+    values, matrix, left_out, _ = error_matrix(sub, axis, metric)
+    effect = friedman_permutation(matrix) if values else None
+    return effect, left_out
 
 
 def correlations(table: pd.DataFrame) -> list[dict]:

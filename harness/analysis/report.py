@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from harness.analysis.conclude import conclusion_lines
 from harness.analysis.findings import BARS, SUBJECT_AXIS, correlations, findings, pooled_agreement
 from harness.analysis.load import ERROR, load_results, value_label
 from harness.analysis.plot import caption, plot_results
@@ -183,7 +184,9 @@ def short_summary(summary_file: Path) -> list[str]:
                      f"{f' ({err:.3f} %)' if isinstance(err, (int, float)) and math.isfinite(err) else ''}; "
                      f"the rule picks {value_label(rule) if rule is not None else '-'} ({verdict})"
                      + (f"; settings differ beyond the seeds' scatter: {'yes' if p < 0.05 else 'not shown'} "
-                        f"(Friedman p = {p:.2g})" if isinstance(p, (int, float)) else ""))
+                        f"(Friedman p = {p:.2g})" if isinstance(p, (int, float)) else "")
+                     + (f"; not shown worse than the best: {len(c['equivalent'])} of {len(c['adjusted_p']) + 1}"
+                        if (c := a.get("conclusion")) else ""))
     return lines
 
 
@@ -275,7 +278,7 @@ def _axis_section(f, out: Path, figures: list[Path], before: list[str], captions
               f"- Compromise rule picks {_label(f.compromise_value) if f.compromise_value is not None else '–'}"
               f" (mean |%E| {_fmt(f.error_at_compromise, digits=3)} %): the rule and the lowest error {verdict}"
               + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
-              *_seed_lines(f), *_effect_lines(f), ""]
+              *_seed_lines(f), *_effect_lines(f), *conclusion_lines(f.conclusion, _label), ""]
     shown = "\n".join(before)
     for kind, what in (("paper", "the paper's comparison"), ("early", "early statistics against the error")):
         fig = out / "figures" / f"{figure_name(kind, f.column)}.png"
