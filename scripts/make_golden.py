@@ -20,8 +20,11 @@ sys.path.insert(0, str(ROOT))
 
 GOLDEN = ROOT / "tests" / "golden"
 #: What decides the numbers beyond the sweep file: equal on a machine means equal numbers.
-CODE_PATHS = ("cpu_level", "mitsuba_variant", "drjit_llvm_target", "blas_coretype", "pycolmap_version", "mitsuba_version",
-              "numpy_version", "opencv_version")
+#: What decides the bits. The CPU's model is among them: an AMD EPYC and an Intel Xeon at the same
+#: x86-64 level, Dr.Jit target and OpenBLAS kernels still give the golden sweep different features
+#: (1815.3 against 1815.7 a view, measured 2026-12-20), so only the same model is held to the bit.
+CODE_PATHS = ("cpu_model", "cpu_level", "mitsuba_variant", "drjit_llvm_target", "blas_coretype", "pycolmap_version",
+              "mitsuba_version", "numpy_version", "opencv_version")
 #: Columns compared, and the tolerance of each where the code paths differ (absolute for the
 #: errors in percentage points, relative for counts; registered views exactly).
 TOLERANCES = {"status": None, "registered": 0, "first3_features": 0.15, "first3_putative": 0.15,
