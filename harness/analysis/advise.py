@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from harness.analysis.figstyle import COLUMN_WIDTH_IN, new_figure, save_figure, styled
 from harness.analysis.load import value_label
-from harness.analysis.plot import COLUMN_WIDTH_IN, new_figure, styled
 from harness.analysis.rules import compromise, highest_inliers
 from harness.errors import ConfigError
 from harness.machine import redirect_native_stderr
@@ -196,7 +196,7 @@ class Verdict:
     spread_pp: float
     clear: bool | None
 
-    def text(self, labels: list[str], pick: int) -> str:
+    def text(self, labels: list[str]) -> str:
         if self.runner_up is None:
             return "only one setting measured: nothing to compare the pick with"
         what = (f"the pick's % inliers leads the runner-up {labels[self.runner_up]} by {self.margin_pp:+.1f} "
@@ -371,15 +371,11 @@ def plot_advice(advice: Advice, stem: Path) -> list[Path]:
     ax.set_xlabel("Setting")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="best", frameon=False)
     ax.grid(True, linewidth=0.3, alpha=0.5)
     fig.tight_layout()
-    files = []
-    for ext in (".png", ".pdf"):
-        p = stem.with_suffix(ext)
-        fig.savefig(p, bbox_inches="tight")
-        files.append(p)
-    return files
+    # Below the axes: "best" sees only one of the twin axes and lands on the other's curve.
+    fig.legend(h1 + h2, l1 + l2, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=2, frameon=False)
+    return save_figure(fig, stem)
 
 
 def verdict_json(advice: Advice) -> dict | None:
@@ -387,9 +383,8 @@ def verdict_json(advice: Advice) -> dict | None:
     if v is None or advice.pick is None:
         return None
     labels = list(advice.table["setting"])
-    pick = labels.index(advice.pick.label)
     return {"runner_up": labels[v.runner_up] if v.runner_up is not None else None, "margin_pp": v.margin_pp,
-            "spread_pp": v.spread_pp, "clear_winner": v.clear, "text": v.text(labels, pick)}
+            "spread_pp": v.spread_pp, "clear_winner": v.clear, "text": v.text(labels)}
 
 
 def format_advice(advice: Advice, angle_step=None) -> str:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 
@@ -83,6 +84,17 @@ def new_figure(figsize):
 
 # --------------------------------------------------------------------------------------------
 # Pure helpers (tested on hand-worked numbers)
+
+
+def save_figure(fig, stem: Path) -> list[Path]:
+    """``fig`` as ``stem.png`` (300 dpi) and ``stem.pdf`` (vector); returns both paths."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    out = []
+    for ext in (".png", ".pdf"):
+        p = stem.with_suffix(ext)
+        fig.savefig(p, bbox_inches="tight")
+        out.append(p)
+    return out
 
 
 def t_interval(values) -> tuple[float, float, int]:

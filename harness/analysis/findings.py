@@ -37,7 +37,7 @@ class AxisFinding:
     #: seed's own lowest error (see :func:`findings`).
     per_seed: list = field(default_factory=list)
     #: Friedman's test of the error across the settings measured on every seed
-    #: (:func:`setting_effect`); None where it cannot be run.
+    #: (over :func:`error_matrix`); None where it cannot be run.
     effect: SettingEffect | None = None
     #: Settings the test left out because some seed's cell failed there.
     effect_left_out: list = field(default_factory=list)
@@ -161,9 +161,9 @@ def findings(results: Results) -> list[AxisFinding]:
                 choices = one.get("first3_pct_inliers", pd.Series(dtype=float)).astype(float)
                 f.per_seed.append(SeedVerdict(json_safe(seed), g.lowest_error_value, g.compromise_value,
                                               g.agrees, int(np.isfinite(choices).sum())))
-            f.effect, f.effect_left_out = setting_effect(sub, axis)
-            f.conclusion = conclude(*error_matrix(sub, axis)[:2], axis.numeric,
-                                    {v.seed: v.compromise_value for v in f.per_seed})
+            values, matrix, f.effect_left_out, _ = error_matrix(sub, axis)
+            f.effect = friedman_permutation(matrix) if values else None
+            f.conclusion = conclude(values, matrix, axis.numeric, {v.seed: v.compromise_value for v in f.per_seed})
             out.append(f)
     return out
 
@@ -188,14 +188,6 @@ def error_matrix(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tupl
         (cols if all(math.isfinite(e) for e in col) else left_out).append((v, col))
     matrix = np.array([c for _, c in cols]).T if cols else np.zeros((len(seeds), 0))
     return [v for v, _ in cols], matrix, [v for v, _ in left_out], seeds
-
-
-def setting_effect(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tuple[SettingEffect | None, list]:
-    """Friedman's test (:func:`friedman_permutation`) of ``metric`` along ``axis`` over the
-    settings measured on every seed of ``sub``, and the settings left out for a failed cell."""
-    values, matrix, left_out, _ = error_matrix(sub, axis, metric)
-    effect = friedman_permutation(matrix) if values else None
-    return effect, left_out
 
 
 def correlations(table: pd.DataFrame) -> list[dict]:

@@ -43,6 +43,7 @@ from harness.analysis.figstyle import (  # noqa: E402, F401 - the style's names,
     axis_label,
     dodge_offsets,
     new_figure,
+    save_figure,
     styled,
     symlog_axis,
     symlog_threshold,
@@ -64,13 +65,6 @@ from harness.analysis.load import (
 from harness.analysis.significance import spearman
 from harness.errors import Status
 from harness.store.layout import figure_name
-
-
-def shares_renders(table: pd.DataFrame) -> bool | None:
-    """Whether the table's seeds share their images (renders are keyed without the seed, and a
-    folder of photographs is the same for every seed): True for every table harness writes today
-    with more than one seed; None with a single seed."""
-    return None if table["seed"].nunique() < 2 else True
 
 
 def caption(results: Results) -> str:
@@ -125,11 +119,10 @@ def _stat(col: _Column, axis: AxisInfo, column: str, ok_only: bool):
 
 
 class _Panel:
-    """One panel, remembering what it drew so a far point can be cut and marked."""
+    """One panel, remembering the values it drew so far points can rescale its axis."""
 
-    def __init__(self, ax, categorical: bool, positions):
+    def __init__(self, ax, categorical: bool):
         self.ax, self.categorical, self.ys = ax, categorical, []
-        self.positions = np.asarray(positions, float)
 
     def series(self, x, y, half=None, label=None, **kw):
         if self.categorical:
@@ -225,16 +218,6 @@ def _legend(fig, axes) -> None:
                    ncol=min(3, len(seen)), frameon=False)
 
 
-def _save(fig, stem: Path) -> list[Path]:
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    out = []
-    for ext in (".png", ".pdf"):
-        p = stem.with_suffix(ext)
-        fig.savefig(p, bbox_inches="tight")
-        out.append(p)
-    return out
-
-
 def _title(group: dict) -> str:
     return ", ".join(f"{k.split('.')[-1]} = {value_label(v)}" for k, v in group.items())
 
@@ -247,7 +230,7 @@ def _columns(results: Results, axis: AxisInfo) -> list[_Column]:
 @styled
 def plot_paper(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
     """The paper's comparison along one axis in one figure; returns the files written."""
-    return _save(paper_figure(results, axis), out_dir / figure_name("paper", axis.column))
+    return save_figure(paper_figure(results, axis), out_dir / figure_name("paper", axis.column))
 
 
 @styled
@@ -261,7 +244,7 @@ def paper_figure(results: Results, axis: AxisInfo):
     for j, col in enumerate(cols):
         for i, (draw, ylabel) in enumerate(ROWS):
             ax = axes[i][j]
-            panel = _Panel(ax, ticks is not None, col.x)
+            panel = _Panel(ax, ticks is not None)
             draw(panel, col, axis, results)
             if i == 0:
                 panel.rescale()
@@ -286,7 +269,7 @@ def paper_figure(results: Results, axis: AxisInfo):
 def plot_early(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:
     """Each early statistic against mean |%E| over the successful cells, with Spearman's rho."""
     fig = early_figure(results, axis)
-    return [] if fig is None else _save(fig, out_dir / figure_name("early", axis.column))
+    return [] if fig is None else save_figure(fig, out_dir / figure_name("early", axis.column))
 
 
 @styled
@@ -363,7 +346,7 @@ def plot_heatmap(results: Results, a: AxisInfo, b: AxisInfo, out_dir: Path) -> l
     ax.set_ylabel(axis_label(b))
     fig.colorbar(im, ax=ax, label="mean |%E| (%)")
     fig.tight_layout()
-    return _save(fig, out_dir / figure_name("heatmap", a.column, b.column))
+    return save_figure(fig, out_dir / figure_name("heatmap", a.column, b.column))
 
 
 def plot_axis(results: Results, axis: AxisInfo, out_dir: Path) -> list[Path]:

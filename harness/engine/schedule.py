@@ -132,8 +132,9 @@ def run_task(task: Task, sweep: Sweep, layout: Layout, cache: bool = True) -> di
         from harness.engine.estimate import render_record
 
         out.update(render_record(c, len(task.angles)))
-        (layout.results / "logs").mkdir(parents=True, exist_ok=True)
-        atomic_write_text(layout.results / "logs" / f"{task.name}.json", json.dumps(out))
+    # The task's log, in a worker process or this one: a worker's parent reads its seconds back.
+    (layout.results / "logs").mkdir(parents=True, exist_ok=True)
+    atomic_write_text(layout.results / "logs" / f"{task.name}.json", json.dumps(out))
     return out
 
 

@@ -8,7 +8,6 @@ It reads the sweep saved in RESULTS, does the one task, and writes its result (a
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from pathlib import Path
@@ -23,7 +22,7 @@ pin_blas()
 def main(argv: list[str]) -> int:
     from harness.engine.schedule import Task, run_task
     from harness.errors import is_environment_error
-    from harness.store.layout import Layout, atomic_write_text
+    from harness.store.layout import Layout
     from harness.sweep.parser import load_sweep
 
     results, cache, kind, index, *angles = argv
@@ -31,9 +30,7 @@ def main(argv: list[str]) -> int:
     try:
         sweep = load_sweep(layout.sweep_file)
         task = Task(kind, int(index), tuple(float(a) for a in angles))
-        result = run_task(task, sweep, layout, cache=os.environ.get("HARNESS_NO_STAGE_CACHE") != "1")
-        if kind != "cell":
-            atomic_write_text(layout.results / "logs" / f"{task.name}.json", json.dumps(result))
+        run_task(task, sweep, layout, cache=os.environ.get("HARNESS_NO_STAGE_CACHE") != "1")  # logs itself
     except Exception as exc:
         if not is_environment_error(exc, layout.results, layout.cache):
             raise
