@@ -214,11 +214,14 @@ def _dense(path: Path, to_frame, most: int) -> dict | None:
 
 def cell_views(table, resolved: Path, base: Path, page_dir: Path) -> list[dict]:
     """Every drawable cell's view, in table order."""
+    from harness.errors import ConfigError
+    from harness.userfiles import read_bounded
+
     configs = {}
     try:
-        data = json.loads(resolved.read_text()) if resolved.is_file() else {}
+        data = json.loads(read_bounded(resolved, what="a sweep's resolved configuration")) if resolved.exists() else {}
         configs = {c["cell_id"]: c.get("config", {}) for c in data.get("cells", []) if isinstance(c, dict)}
-    except (OSError, ValueError, KeyError, TypeError):
+    except (ConfigError, ValueError, KeyError, TypeError, AttributeError):
         configs = {}
     out = []
     for row in table.to_dict(orient="records"):

@@ -27,6 +27,8 @@ REFERENCE_RENDER_S_PER_MP = {("clean", "cuboid"): 5.1 / 3.146, ("clean", "dragon
 #: at a time on the reference machine, so the two processes' contention is in it).
 REFERENCE_CELL_S_PER_VIEW_MP = 3.9
 
+#: A results table read for its stage times is skipped beyond this size (read as bounded data).
+MAX_TABLE_BYTES = 64 * 2**20
 CELL_COLUMNS = ("status", "n_views", "image_width", "image_height", "seconds_cell")
 
 
@@ -101,7 +103,12 @@ def cell_rate(rows: list[dict], megapixels: float) -> Rate:
 def recorded(results_root: Path, most: int = 200) -> tuple[list[dict], list[dict]]:
     """Render logs and results-table rows found under ``results_root`` (its sweeps' folders),
     read as data; a file that is not what harness writes is skipped."""
+    import io
+
     import pandas as pd
+
+    from harness.errors import ConfigError
+    from harness.userfiles import read_bounded
 
     logs, rows = [], []
     root = Path(results_root)
@@ -109,16 +116,16 @@ def recorded(results_root: Path, most: int = 200) -> tuple[list[dict], list[dict
         return logs, rows
     for f in sorted(root.glob("*/logs/render-*.json"))[:5000]:
         try:
-            if f.stat().st_size < 4096:
-                data = json.loads(f.read_text())
-                if isinstance(data, dict) and isinstance(data.get("seconds"), (int, float)):
-                    logs.append(data)
-        except (OSError, ValueError):
+            data = json.loads(read_bounded(f, 4096, "a render task's log"))
+        except (ConfigError, ValueError):
             continue
+        if isinstance(data, dict) and isinstance(data.get("seconds"), (int, float)):
+            logs.append(data)
     for table in sorted(root.glob("*/results.csv"))[:most]:
         try:
-            rows += pd.read_csv(table, usecols=lambda c: c in CELL_COLUMNS).to_dict(orient="records")
-        except (OSError, ValueError, pd.errors.ParserError):
+            raw = read_bounded(table, MAX_TABLE_BYTES, "a results table")
+            rows += pd.read_csv(io.BytesIO(raw), usecols=lambda c: c in CELL_COLUMNS).to_dict(orient="records")
+        except (ConfigError, ValueError, pd.errors.ParserError):
             continue
     return logs, rows
 

@@ -2,6 +2,7 @@
 records where alike, the reference's otherwise, cached renders not counted, and the sources named."""
 
 import json
+import os
 
 import pandas as pd
 import pytest
@@ -62,6 +63,9 @@ def test_dry_run_prints_the_estimate_and_where_it_came_from(tmp_path, capsys, mo
         {"kind": "render", "seconds": 4.608, "views": 12, "megapixels": 0.0768, "rig": "clean", "subject": "cuboid",
          "spp": 2}))
     (logs / "render-0001-cd.json").write_text("not json")  # someone else's file: skipped
+    os.mkfifo(logs / "render-0002-ef.json")  # a FIFO is skipped, never read (a read would hang)
+    (tmp_path / "results" / "piped").mkdir()
+    os.mkfifo(tmp_path / "results" / "piped" / "results.csv")  # a table that is a FIFO: skipped too
     pd.DataFrame([{"status": "ok", "n_views": 24, "image_width": 320, "image_height": 240, "seconds_cell": 18.432,
                    "cell_id": "x", "seed": 0}]).to_csv(tmp_path / "results" / "older" / "results.csv", index=False)
     assert len(recorded(tmp_path / "results")[0]) == 1
