@@ -1,6 +1,7 @@
 """Stage profile of one cell at the paper's size (issue 12): where the time, memory and disk go.
 
-For each subject (default: the cuboid and the dragonfly of ``scenes/``), one cell at
+For each subject (default: the cuboid and the dragonfly of ``scenes/``) and rig (default: the
+clean rig, then the paper rig, ``rigs/``), one cell at
 ``--resolution`` (default the paper's 2048 x 1536), ``--angle`` degrees (default 9: 40 views) and
 16 spp is run from cold, alone, in its own child process with its own empty cache, and timed
 stage by stage:
@@ -16,7 +17,8 @@ the child's peak resident memory (its own VmHWM), and the bytes its cache holds 
 does not reconstruct). Timings depend on the machine; run it on an idle one:
 
     .venv/bin/python benchmarks/paper_cell.py [--subjects cuboid dragonfly] [--resolution 2048 1536]
-                                              [--angle 9] [--views N] [--keep DIR]
+                                              [--angle 9] [--views N] [--rigs clean paper] [--dense]
+                                              [--keep DIR]
 """
 
 from __future__ import annotations
@@ -141,17 +143,20 @@ print("BENCH " + json.dumps(out, default=float))
 """
 
 
-def sweep_doc(subject: str, width: int, height: int, angle: float, views: int = 0) -> dict:
-    """One cell of ``subject``; with ``views``, as many views evenly around the ring instead."""
+def sweep_doc(subject: str, width: int, height: int, angle: float, views: int = 0, rig: str = "clean",
+              dense: bool = False) -> dict:
+    """One cell of ``subject`` on ``rig``; with ``views``, as many views evenly around the ring
+    instead."""
     angle = 360.0 / views if views else angle
-    return {"name": f"bench-{subject}", "scene": SCENES[subject],
+    return {"name": f"bench-{subject}", "scene": SCENES[subject], "rig": rig,
             "capture": {"angle_step": angle, "resolution": [width, height], "spp": 16, "noise": 0.01},
-            "reconstruction": {"matcher": "sequential", "overlap": 3}, "seeds": [0]}
+            "reconstruction": {"matcher": "sequential", "overlap": 3}, "seeds": [0],
+            **({"dense": True} if dense else {})}
 
 
-def profile(subject: str, args, root: Path) -> dict | None:
-    doc = sweep_doc(subject, *args.resolution, args.angle, args.views)
-    work = root / subject
+def profile(subject: str, args, root: Path, rig: str = "clean") -> dict | None:
+    doc = sweep_doc(subject, *args.resolution, args.angle, args.views, rig, args.dense)
+    work = root / f"{rig}-{subject}"
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     proc = subprocess.run([sys.executable, "-c", CHILD, json.dumps(doc), str(work), str(args.views or 0)],
@@ -163,12 +168,12 @@ def profile(subject: str, args, root: Path) -> dict | None:
     return json.loads(lines[-1][6:])
 
 
-def report(subject: str, r: dict, args) -> None:
+def report(subject: str, r: dict, args, rig: str = "clean") -> None:
     row, s = r["row"], r["seconds"]
     n = views_rendered = int(row.get("n_views") or 0)
     w, h = args.resolution
     angle = 360.0 / args.views if args.views else args.angle
-    print(f"\n{subject}: {n} views at {angle:g} degrees, {w} x {h}, 16 spp; {row.get('status')}"
+    print(f"\n{subject} on the {rig} rig: {n} views at {angle:g} degrees, {w} x {h}, 16 spp; {row.get('status')}"
           + (f", {row.get('registered')} registered, mean |%E| {row.get('mean_abs_pct_error')}"
              if not args.views else "")
           + f"; {r['wall']:.0f} s from cold; Mitsuba {row.get('mitsuba_variant', '?')} "
@@ -193,7 +198,7 @@ def report(subject: str, r: dict, args) -> None:
     per = sensor_total / max(1, views_rendered)
     line("capture: all (sensor model, reading and writing)", sensor_total,
          f"<= {SENSOR_GOAL:g}: {'met' if per <= SENSOR_GOAL else 'NOT met'}")
-    for stage in ("preprocess", "extract", "match", "map", "measure"):
+    for stage in ("preprocess", "extract", "match", "map", "dense", "measure"):
         if f"seconds_{stage}" in row:
             line({"extract": "SIFT extraction (1 thread)", "match": "matching and verification",
                   "map": "incremental mapping"}.get(stage, stage), float(row[f"seconds_{stage}"]))
@@ -215,6 +220,9 @@ def main() -> int:
     ap.add_argument("--resolution", type=int, nargs=2, default=(2048, 1536))
     ap.add_argument("--angle", type=float, default=9.0)
     ap.add_argument("--views", type=int, default=0, help="render and capture only this many views (no SfM)")
+    ap.add_argument("--rigs", nargs="+", default=["clean", "paper"], choices=["clean", "paper"],
+                    help="each subject is profiled on each rig, one after the other (default both)")
+    ap.add_argument("--dense", action="store_true", help="run the dense stage too (as the calibration sweep does)")
     ap.add_argument("--keep", type=Path, help="work folder to keep (default: a temporary one, deleted)")
     args = ap.parse_args()
     root = args.keep or Path(tempfile.mkdtemp(prefix="harness-paper-cell-"))
@@ -223,12 +231,13 @@ def main() -> int:
     failed = 0
     try:
         for subject in args.subjects:
-            r = profile(subject, args, root)
-            if r is None:
-                failed += 1
-                continue
-            report(subject, r, args)
-            (root / f"{subject}.json").write_text(json.dumps(r, indent=1))
+            for rig in args.rigs:
+                r = profile(subject, args, root, rig)
+                if r is None:
+                    failed += 1
+                    continue
+                report(subject, r, args, rig)
+                (root / f"{rig}-{subject}.json").write_text(json.dumps(r, indent=1))
     finally:
         if args.keep is None:
             shutil.rmtree(root, ignore_errors=True)

@@ -40,6 +40,12 @@ capture:
   # little from the camera's side.
   softboxes: 0.6
   lamp: 0.35
+  # Each soft box sampled twice a pixel sample (stratified; the lamp once, exactly), all lights
+  # in one render: on the backdrop at 512 x 384, 16 spp, a grain of 0.41 % of full scale rms
+  # against the sensor's 1.13 % there (read 1 %, shot at the backdrop's 30 %): the two together
+  # are 6 % noisier than the sensor alone (4 samples: 0.28 %, +3 %, at 1.5 times the render's
+  # cost). benchmarks/rig.py measures it (issue 31).
+  light_samples: 2
 scene:
   # Every subject's surface under a satin coat: PLA's sheen on the cuboid, the dragonfly's
   # cuticle.

@@ -102,7 +102,7 @@ def test_mitsuba_compiles_for_the_pinned_target():
 
 
 def test_sample_chunks_are_powers_of_two_that_fit_a_block(monkeypatch):
-    from harness.render import rig
+    from harness.render import variant as rig
 
     monkeypatch.setattr(machine, "llvm_block_size", lambda: 16384)
     assert rig.sample_chunks(16, "llvm_ad_rgb") == [16]

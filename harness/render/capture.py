@@ -78,6 +78,8 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
     optics = {f.name: getattr(capture, f.name) for f in dataclasses.fields(capture)
               if f.name not in SENSOR_ONLY
               and not (f.metadata.get("omit_default") and getattr(capture, f.name) == f.default)}
+    if capture.softboxes > 0:  # a rig with area lights: how they are rendered
+        optics["area_lights"] = keys.AREA_LIGHTS_VERSION
     # A scene without targets or files is keyed as it always was (stable_hash takes a dataclass
     # inside a dict by its repr, in which targets does not appear), so old renders stay valid;
     # one whose later options (a material) are set, by its JSON form, which names them.

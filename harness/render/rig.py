@@ -25,6 +25,7 @@ import numpy as np
 
 from harness.geometry import Camera, look_at, rotation_z
 from harness.options import CaptureOptions
+from harness.render.variant import sample_chunks
 from harness.subjects.base import Subject
 from harness.subjects.textures import albedo_map, pattern
 from harness.targets.markers import cells, marker_bitmap, marker_frame, quiet_side_mm
@@ -167,6 +168,7 @@ class Renderer:
         self._disc_path = Path(self._tmp.name) / "disc.obj"
         _disc_obj(self._disc_path, self._radius)
         self._target_parts = self._add_targets()
+        self._scenes: dict[tuple, Any] = {}  # posable rigs: (omit, labels) -> the loaded scene
 
     def _add_targets(self) -> dict[str, str]:
         """The subject's printed targets as rectangles just above the surface each sits on, with
@@ -194,6 +196,7 @@ class Renderer:
         return parts
 
     def close(self) -> None:
+        self._scenes.clear()
         self._tmp.cleanup()
 
     def _bitmap(self, data: np.ndarray) -> dict:
@@ -209,21 +212,82 @@ class Renderer:
         """
         return self.subject.render(View(self, angle_deg))
 
-    def light_groups(self) -> list[tuple[str, ...]]:
-        """The rig's lights, in the groups rendered apart (see :meth:`radiance`)."""
+    def _posed(self, angle_deg: float) -> dict[str, np.ndarray]:
+        """Everything in the scene that moves when the table turns ``angle_deg``, by its Mitsuba
+        parameter name: the camera (both sensors), the table top and backdrop walls, the lamp
+        and the soft boxes (the subject and the disc stay put: the rig turns by -angle)."""
         c = self.capture
-        return ([("lamp",)] if c.lamp > 0 else []) + ([("softbox_left",), ("softbox_right",)] if c.softboxes > 0 else [])
+        R, t = camera_pose(self.subject, c, angle_deg)
+        world_from_cam = np.eye(4)
+        world_from_cam[:3, :3] = R.T @ np.diag([-1.0, -1.0, 1.0])  # Mitsuba: x left, y up
+        world_from_cam[:3, 3] = -R.T @ t
+        wall = 2.5 * self._radius
+        # The table top and walls fill the view behind the subject with margin at any field of view.
+        big = max(BACKDROP_MM + 2.0 * c.distance_mm,
+                  2.0 * math.tan(math.radians(c.fov_x_deg) / 2) * (c.distance_mm + 2 * wall))
+        X, Y, Z = np.eye(3)
+        out = {"sensor.to_world": world_from_cam, "aov_sensor.to_world": world_from_cam,
+               "table.to_world": _rect([0, 0, -TABLE_DEPTH_MM], X * big, Y * big, Z),
+               "back.to_world": _rect([0, wall, big / 2 - TABLE_DEPTH_MM], X * big, Z * big / 2, -Y),
+               "left.to_world": _rect([-wall, 0, big / 2 - TABLE_DEPTH_MM], Y * big, Z * big / 2, X),
+               "right.to_world": _rect([wall, 0, big / 2 - TABLE_DEPTH_MM], -Y * big, Z * big / 2, -X)}
+        for name in ("table", "back", "left", "right"):
+            out[f"{name}.to_world"] = np.array(_rig_matrix(angle_deg, out[f"{name}.to_world"]))
+        if c.lamp > 0:
+            out["lamp.position"] = -R.T @ t + np.array([0.0, 0.0, 0.08 * c.distance_mm])
+        if c.softboxes > 0:
+            for name, box in softboxes(self.subject.look_at_mm(), wall, c.softboxes).items():
+                out[f"{name}.to_world"] = np.array(_rig_matrix(angle_deg, box["matrix"]))
+        return out
+
+    @property
+    def posable(self) -> bool:
+        """Whether this rig's scenes are loaded once and posed for each angle (see :meth:`scene`):
+        a rig with area lights, whose printed textures made a scene load and its first render
+        cost 0.7-1 s a view (issue 31). A lamp-only rig (the clean one) loads each view's scene
+        as it always did, so its renders keep their bits and keys."""
+        return self.capture.softboxes > 0
+
+    def scene(self, angle_deg: float, omit: tuple[str, ...] = (), labels: bool = False):
+        """The loaded scene of ``angle_deg`` without the subject's shapes ``omit`` names (or its
+        part-coded copy, ``labels``). On a posable rig each kind is loaded once, at angle 0
+        without merging the rig's shapes (so each keeps its own transform), and re-posed for
+        every angle by setting :meth:`_posed`'s parameters: a scene's state then depends on the
+        angle alone, never on the angles rendered before, and processes that split a capture's
+        views render each as one process would (tested)."""
+        mi = self.mi
+        if not self.posable:
+            d = self.scene_dict(angle_deg, omit)
+            return mi.load_dict(self._label_scene(d) if labels else d)
+        key = (tuple(omit), labels)
+        if key not in self._scenes:
+            d = self.scene_dict(0.0, omit)
+            self._scenes[key] = mi.load_dict(self._label_scene(d) if labels else d, optimize=False)
+        scene = self._scenes[key]
+        self.pose(scene, angle_deg)
+        return scene
+
+    def pose(self, scene, angle_deg: float) -> None:
+        """Set every angle-dependent parameter of a scene from :meth:`scene` to ``angle_deg``."""
+        mi = self.mi
+        params = mi.traverse(scene)
+        for key, value in self._posed(angle_deg).items():
+            params[key] = mi.Transform4f(value.astype(np.float32)) if value.shape == (4, 4) else mi.Point3f(*map(float, value))
+        params.update()
+
+    def lights(self) -> tuple[str, ...]:
+        """The rig's lights: the lamp where it is on, the two soft boxes where they are."""
+        c = self.capture
+        return (("lamp",) if c.lamp > 0 else ()) + (("softbox_left", "softbox_right") if c.softboxes > 0 else ())
 
     def scene_dict(self, angle_deg: float, omit: tuple[str, ...] = (), lights: tuple[str, ...] | None = None) -> dict:
         """The Mitsuba scene dict of one angle: the rig with its ``lights`` (all by default),
         then the subject's shapes but those whose ids start with one of ``omit``."""
         c = self.capture
         w, h = c.resolution
-        R, t = camera_pose(self.subject, c, angle_deg)
-        world_from_cam = np.eye(4)
-        world_from_cam[:3, :3] = R.T @ np.diag([-1.0, -1.0, 1.0])  # Mitsuba: x left, y up
-        world_from_cam[:3, 3] = -R.T @ t
-        to_world = self.mi.ScalarTransform4f(world_from_cam.tolist())
+        posed = self._posed(angle_deg)
+        T = self.mi.ScalarTransform4f
+        to_world = T(posed["sensor.to_world"].tolist())
         film = {"type": "hdrfilm", "width": w, "height": h, "pixel_format": "rgb",
                 # Box: each sample lands in one pixel only (see radiance on determinism).
                 "rfilter": {"type": "box"}}
@@ -236,7 +300,9 @@ class Renderer:
         sensor.update({"fov": c.fov_x_deg, "fov_axis": "x", "to_world": to_world,
                        "near_clip": 1.0, "far_clip": 1e5, "film": film,
                        # A different sampler seed per view: with one seed, the Monte Carlo noise on the
-                       # static backdrop repeats exactly and matches as a stationary watermark.
+                       # static backdrop repeats exactly and matches as a stationary watermark. (The
+                       # seed radiance passes to each render call differs per view too; a posed
+                       # scene keeps angle 0's here and relies on that.)
                        "sampler": {"type": "independent", "sample_count": c.spp,
                                    "seed": int(round(angle_deg * 1000)) % 2**31}})
         aov_sensor = {"type": "perspective", "fov": c.fov_x_deg, "fov_axis": "x",
@@ -245,12 +311,7 @@ class Renderer:
                                "rfilter": {"type": "box"}},
                       "sampler": {"type": "stratified", "sample_count": 1, "jitter": False}}
 
-        wall = 2.5 * self._radius
-        # The table top and walls fill the view behind the subject with margin at any field of view.
-        big = max(BACKDROP_MM + 2.0 * c.distance_mm,
-                  2.0 * math.tan(math.radians(c.fov_x_deg) / 2) * (c.distance_mm + 2 * wall))
         white = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.85, 0.85, 0.85]}}
-        X, Y, Z = np.eye(3)
         d = {
             "type": "scene",
             "integrator": {"type": "direct"},
@@ -261,41 +322,33 @@ class Renderer:
             "turntable_side": {"type": "cylinder", "p0": [0, 0, -TABLE_DEPTH_MM], "p1": [0, 0, 0],
                                "radius": self._radius,
                                "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.2, 0.2, 0.2]}}},
-            # Fixed on the rig: a white table top, the backdrop behind and on both sides.
-            "table": {"type": "rectangle", "bsdf": white, "to_world": self.mi.ScalarTransform4f(
-                _rig_matrix(angle_deg, _rect([0, 0, -TABLE_DEPTH_MM], X * big, Y * big, Z)))},
-            "back": {"type": "rectangle", "bsdf": white, "to_world": self.mi.ScalarTransform4f(
-                _rig_matrix(angle_deg, _rect([0, wall, big / 2 - TABLE_DEPTH_MM], X * big, Z * big / 2, -Y)))},
-            "left": {"type": "rectangle", "bsdf": white, "to_world": self.mi.ScalarTransform4f(
-                _rig_matrix(angle_deg, _rect([-wall, 0, big / 2 - TABLE_DEPTH_MM], Y * big, Z * big / 2, X)))},
-            "right": {"type": "rectangle", "bsdf": white, "to_world": self.mi.ScalarTransform4f(
-                _rig_matrix(angle_deg, _rect([wall, 0, big / 2 - TABLE_DEPTH_MM], -Y * big, Z * big / 2, -X)))},
         }
-        lights = tuple(k for g in self.light_groups() for k in g) if lights is None else lights
+        # Fixed on the rig: a white table top, the backdrop behind and on both sides.
+        for wall in ("table", "back", "left", "right"):
+            d[wall] = {"type": "rectangle", "bsdf": white, "to_world": T(posed[f"{wall}.to_world"].tolist())}
+        lights = self.lights() if lights is None else lights
         if "lamp" in lights:
             # One point lamp just above the lens, as a ring light on a macro rig. A single lamp
             # is sampled exactly, so its render carries no Monte Carlo noise (with several
             # lights Mitsuba picks one per sample, and partial shadowing turns into grain that
             # would swamp the sensor model: see radiance); and every face the camera sees is lit.
-            d["lamp"] = {"type": "point",
-                         "position": (-R.T @ t + np.array([0.0, 0.0, 0.08 * c.distance_mm])).tolist(),
+            d["lamp"] = {"type": "point", "position": posed["lamp.position"].tolist(),
                          "intensity": {"type": "rgb", "value": [c.lamp * LAMP_IRRADIANCE * c.distance_mm ** 2] * 3}}
         boxes = [k for k in lights if k.startswith("softbox")]
         if boxes:
-            for name, box in softboxes(self.subject.look_at_mm(), wall, c.softboxes).items():
+            for name, box in softboxes(self.subject.look_at_mm(), 2.5 * self._radius, c.softboxes).items():
                 if name in boxes:
-                    d[name] = {"type": "rectangle", "to_world": self.mi.ScalarTransform4f(_rig_matrix(angle_deg, box["matrix"])),
+                    d[name] = {"type": "rectangle", "to_world": T(posed[f"{name}.to_world"].tolist()),
                                "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [box["radiance"]] * 3}}}
-            # An area light is integrated by sampling points on it, several per camera sample,
-            # stratified across the pixel's samples (multi-jittered), without BSDF samples (a
-            # soft box is large against the plastic's lobe: they would add a ray a sample and
-            # little else). The grain, measured on the backdrop at 480 x 360, 16 spp, soft
-            # boxes 0.6, against a 512-spp reference: 0.30 % of full scale rms with 4 light
-            # samples (0.21 % with 8 and BSDF samples, at 1.6 times the cost), against the
-            # sensor's 1 % read noise. Both boxes in one render would pick one per sample:
-            # 0.70 %, so each has its own (see radiance). One box's render costs 2.6 times the
-            # lamp's (0.57 s against 0.22 s for the paper's cuboid at 512 x 384, 16 spp).
-            d["integrator"] = {"type": "direct", "emitter_samples": c.light_samples, "bsdf_samples": 0}
+            # Every light in one render, each with its own samples (harness.render.lights): the
+            # lamp once, exactly; each soft box light_samples times a camera sample, stratified
+            # over the box and across the pixel's samples (multi-jittered), without BSDF samples.
+            # The grain this leaves on the backdrop is measured by benchmarks/rig.py against the
+            # sensor's noise (the paper rig's file says what it chose and why).
+            from harness.render.lights import integrator, register
+
+            register(self.mi)
+            d["integrator"] = integrator(c.light_samples)
             d["sensor"]["sampler"] = dict(d["sensor"]["sampler"], type="multijitter")
         d.update({k: v for k, v in self._shapes.items() if not any(k.startswith(o) for o in omit)})
         return d
@@ -313,27 +366,31 @@ class Renderer:
         order; elsewhere (CUDA, an unknown block size) as one-sample passes (box filter: no two
         samples of a pass meet in a pixel).
 
-        With several lights (the lamp and the soft boxes) each is rendered apart and the
-        renders summed: light is additive, and one light per render is sampled without the
-        grain of picking a light per sample. With motion blur the exposure is split into
+        Every light is in the one scene (the soft boxes through :mod:`harness.render.lights`,
+        which gives each light its own samples). With motion blur the exposure is split into
         sub-frames at the angles the table passes (:meth:`exposure_frames`), the samples shared
-        between them. ``scene`` is the loaded scene of ``angle_deg`` without the shapes
-        ``omit`` names; it is rendered as it is where neither applies.
+        between them, each sub-frame's scene loaded once. ``scene`` is the loaded scene of
+        ``angle_deg`` without the shapes ``omit`` names.
         """
         mi = self.mi
         base = int(round(angle_deg * 1000)) % 2**20 * 1024
-        frames = self.exposure_frames(angle_deg)
-        groups = self.light_groups()
-        simple = len(frames) == 1 and len(groups) <= 1
         total, calls = None, 0
+        frames = self.exposure_frames(angle_deg)
         for frame_angle, samples in frames:
-            for group in ([None] if simple else groups):
-                loaded = scene if group is None else mi.load_dict(self.scene_dict(frame_angle, omit, group))
-                for n in sample_chunks(samples, mi.variant()):
-                    img = np.array(mi.render(loaded, sensor=loaded.sensors()[0], spp=n, seed=base + calls),
-                                   dtype=np.float64)[..., :3] * n
-                    total = img if total is None else total + img
-                    calls += 1
+            if frame_angle == angle_deg:
+                loaded = scene
+            elif self.posable:
+                loaded = scene
+                self.pose(scene, frame_angle)
+            else:
+                loaded = mi.load_dict(self.scene_dict(frame_angle, omit))
+            for n in sample_chunks(samples, mi.variant()):
+                img = np.array(mi.render(loaded, sensor=loaded.sensors()[0], spp=n, seed=base + calls),
+                               dtype=np.float64)[..., :3] * n
+                total = img if total is None else total + img
+                calls += 1
+        if self.posable and len(frames) > 1:
+            self.pose(scene, angle_deg)  # back at the nominal angle, where the ground truth is
         return (total / self.capture.spp).astype(np.float32)
 
     def exposure_frames(self, angle_deg: float) -> list[tuple[float, int]]:
@@ -360,7 +417,7 @@ class Renderer:
         wherever it is.
         """
         mi = self.mi
-        coded = mi.load_dict(self._label_scene(self.scene_dict(angle_deg)))
+        coded = self.scene(angle_deg, labels=True)
         aov = mi.load_dict({"type": "aov", "aovs": "pos:position,alb:albedo"})
         out = np.array(mi.render(coded, sensor=coded.sensors()[1], integrator=aov), dtype=np.float32)
         pos = out[..., :3]
@@ -397,25 +454,6 @@ class Renderer:
         return out
 
 
-def sample_chunks(spp: int, variant: str) -> list[int]:
-    """How a render of ``spp`` samples per pixel is split into calls that are each reproducible
-    to the bit (see :meth:`Renderer.radiance`): powers of two, largest first, on a CPU back end
-    whose thread blocks hold a whole number of any of them; one sample per call elsewhere."""
-    from harness.machine import llvm_block_size
-
-    if variant.startswith("cuda"):
-        return [1] * spp
-    if variant.startswith("llvm"):
-        block = llvm_block_size()
-        if not block or block & (block - 1):  # unknown, or not a power of two
-            return [1] * spp
-        cap = block
-    else:  # scalar: each thread renders whole pixels, all their samples in order
-        cap = spp
-    chunks = [1 << b for b in range(spp.bit_length() - 1, -1, -1) if spp >> b & 1]
-    return [c for chunk in chunks for c in ([chunk] if chunk <= cap else [cap] * (chunk // cap))]
-
-
 class View:
     """The rig with its subject at one turntable angle: what a subject's render() works with."""
 
@@ -430,7 +468,7 @@ class View:
 
     def load(self, omit: tuple[str, ...] = ()):
         """The loaded Mitsuba scene, without the subject's shapes whose ids start with ``omit``."""
-        scene = self.renderer.mi.load_dict(self.renderer.scene_dict(self.angle_deg, omit))
+        scene = self.renderer.scene(self.angle_deg, tuple(omit))
         self._omitted[id(scene)] = (scene, tuple(omit))  # the scene is held, so its id stays its own
         return scene
 

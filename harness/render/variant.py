@@ -128,3 +128,22 @@ def _pin_llvm() -> bool:
     from harness.machine import apply_llvm_target
 
     return apply_llvm_target()
+
+
+def sample_chunks(spp: int, variant: str) -> list[int]:
+    """How a render of ``spp`` samples per pixel is split into calls that are each reproducible
+    to the bit (see :meth:`harness.render.rig.Renderer.radiance`): powers of two, largest first, on a CPU back end
+    whose thread blocks hold a whole number of any of them; one sample per call elsewhere."""
+    from harness.machine import llvm_block_size
+
+    if variant.startswith("cuda"):
+        return [1] * spp
+    if variant.startswith("llvm"):
+        block = llvm_block_size()
+        if not block or block & (block - 1):  # unknown, or not a power of two
+            return [1] * spp
+        cap = block
+    else:  # scalar: each thread renders whole pixels, all their samples in order
+        cap = spp
+    chunks = [1 << b for b in range(spp.bit_length() - 1, -1, -1) if spp >> b & 1]
+    return [c for chunk in chunks for c in ([chunk] if chunk <= cap else [cap] * (chunk // cap))]

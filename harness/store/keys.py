@@ -15,6 +15,10 @@ from harness.options import stable_hash
 
 #: The Mitsuba scene the rig builds from a subject and the optics.
 RENDERER_VERSION = 5
+#: How a rig with area lights (soft boxes) is rendered: 2 = every light in one render with its
+#: own samples (harness.render.lights); 1, never keyed, was one render per light, summed. A
+#: lamp-only rig renders as it always did, and its keys do not name this.
+AREA_LIGHTS_VERSION = 2
 #: The sensor model applied to a render (distortion, noise, Bayer, JPEG, drift).
 SENSOR_MODEL_VERSION = 3
 #: How a folder of photographs becomes a capture.

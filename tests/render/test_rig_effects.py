@@ -177,7 +177,7 @@ def test_soft_boxes_light_their_sides_and_their_shading_turns_with_the_subject()
     lit = dataclasses.replace(TINY, lamp=0.0, softboxes=1.0)
     renderer = Renderer(subject_for(CuboidOptions()), lit)
     try:
-        assert renderer.light_groups() == [("softbox_left",), ("softbox_right",)]
+        assert renderer.lights() == ("softbox_left", "softbox_right")
         mi = renderer.mi
         only_left = np.array(mi.render(mi.load_dict(renderer.scene_dict(0.0, (), ("softbox_left",))), spp=4, seed=1))
         # The left box lights the backdrop on its side of the image more than the other side.
@@ -187,7 +187,7 @@ def test_soft_boxes_light_their_sides_and_their_shading_turns_with_the_subject()
         renderer.close()
     a0, _, _ = _render(lit, angle=20.0)
     a, _, _ = _render(lit, angle=20.0)
-    assert np.array_equal(a, a0)  # each light's render is reproducible
+    assert np.array_equal(a, a0)  # the render of every light together is reproducible
 
     # The face towards the camera (-y) at two angles, lit by the lamp at the lens and by the soft
     # boxes fixed on the rig: the ratio of the two changes as the face turns between the boxes.
