@@ -62,15 +62,50 @@ def test_paper_cell_benchmark_runs_at_tiny_size():
                  "| capture: all (sensor model, reading and writing) |", "cache per view: renders",
                  "peak resident memory"):
         assert line in proc.stdout, (line, proc.stdout)
-    assert proc.stdout.count("capture only") == 2  # the cuboid and the dragonfly
+    assert proc.stdout.count("capture only") == 4  # the cuboid and the dragonfly, each on both rigs
+    assert "cuboid on the paper rig" in proc.stdout and "dragonfly on the clean rig" in proc.stdout
 
 
 def test_rig_benchmark_runs_at_tiny_size():
     proc = subprocess.run([sys.executable, "benchmarks/rig.py", "--resolution", "96", "72", "--views", "1",
-                           "--subjects", "cuboid", "--reference-spp", "32"],
+                           "--subjects", "cuboid", "--reference-spp", "32", "--grain-resolution", "96", "72"],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "| cuboid |" in proc.stdout and "soft-box grain on the backdrop" in proc.stdout
+    assert "| cuboid |" in proc.stdout and "paper / clean" in proc.stdout
+    for row in ("| before: a render per light (4 samples a box) |", "| one render, 2 samples a box |"):
+        assert row in proc.stdout, (row, proc.stdout)
+
+
+def test_the_race_replays_a_committed_table(tmp_path):
+    """clahe-2048: 8 clip limits x 3 seeds all within the scatter: the race drops nothing and
+    measures every cell; its pick is in the full grid's equivalence set (all 8)."""
+    out = tmp_path / "replay.md"
+    proc = subprocess.run([sys.executable, "scripts/replay_search.py", "docs/results/clahe-2048", "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    import json
+
+    (row,) = json.loads(out.with_suffix(".json").read_text())
+    assert (row["cells"], row["grid_cells"], row["stop"]) == (24, 24, "trials spent")
+    assert row["pick_in_grid_set"] and row["survivors_are_grid_set"] and len(row["grid_equivalent"]) == 8
+    assert "| clahe-2048 (sparse) | preprocess[0].clip_limit |" in out.read_text()
+
+
+def test_the_early_rules_are_scored_out_of_sample_on_committed_tables(tmp_path):
+    out = tmp_path / "predictors.md"
+    proc = subprocess.run([sys.executable, "scripts/evaluate_predictors.py", "docs/results/clahe-2048",
+                           "docs/results/transfer-2048", "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    import json
+
+    data = json.loads(out.with_suffix(".json").read_text())
+    assert set(data["rules"]) >= {"paper", "max-inliers", "max-pct-inliers"}
+    folds = data["leave_one_out"]["sweep"]["folds"]
+    assert [f["fold"] for f in folds] == ["clahe-2048", "transfer-2048"]
+    text = out.read_text()
+    assert ": 6 trials (a seed of an axis of a sweep) from 2 sweeps and 1 subjects" in text
+    assert "Leave one sweep out" in text and "Leave one subject out" in text
 
 
 def test_calibration_table_joins_folders_and_says_what_is_unmeasurable(tmp_path):

@@ -1,0 +1,168 @@
+"""Early predictors of the lowest-error setting, judged out of sample (issue 32).
+
+A *rule* reads the first images' statistics of every setting of one trial (the first three
+images' features, putative matches, verified inliers and their percentages) and picks one
+setting. A *case* is one trial of one axis of one sweep: the rule's inputs per setting, the
+trial's error per setting (NaN where the cell failed) and the full grid's equivalence set. A
+pick is scored by its regret, the picked setting's error minus the trial's lowest (a pick that
+failed costs as much as the worst setting that did not: a researcher who followed it lost the
+reconstruction), normalised by the regret a pick at random would expect in that trial (0: the
+best; 1: no better than chance), and by whether it lies in the equivalence set.
+
+:func:`leave_one_out` then asks the question the paper's promise poses: choose the rule that did
+best on every other sweep (or subject), apply it to the one held out, and compare what it costs
+there with the paper's rule on the same trials. Pure functions of plain arrays, tested on
+hand-worked cases in tests/analysis/test_predictors.py; scripts/evaluate_predictors.py runs them
+over the committed tables.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from harness.analysis.rules import compromise, flat_line
+
+
+def _argmax(values) -> int | None:
+    y = np.asarray(values, float)
+    if not np.isfinite(y).any() or flat_line(y):
+        return None  # nothing to point at (a reconstruction option leaves the first images alone)
+    return int(np.nanargmax(y))
+
+
+def _ratio(a, b) -> np.ndarray:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(b > 0, a / b, math.nan)
+
+
+#: name -> (what it picks, the rule). Every rule reads a dict of first-three statistics, each an
+#: array over the settings in axis order.
+RULES: dict[str, tuple[str, Callable[[dict], int | None]]] = {
+    "paper": ("the paper's rule: the % inliers peak that best balances % matched and features",
+              lambda s: compromise(s["first3_pct_inliers"], s["first3_pct_matched"], s["first3_features"]).index),
+    "max-pct-inliers": ("the highest % inliers", lambda s: _argmax(s["first3_pct_inliers"])),
+    "max-inliers": ("the most verified inliers", lambda s: _argmax(s["first3_inliers"])),
+    "max-putative": ("the most putative matches", lambda s: _argmax(s["first3_putative"])),
+    "max-pct-matched": ("the highest % matched", lambda s: _argmax(s["first3_pct_matched"])),
+    "max-features": ("the most features", lambda s: _argmax(s["first3_features"])),
+    "max-inlier-share": ("the most verified inliers per feature (% matched x % inliers)",
+                         lambda s: _argmax(_ratio(s["first3_inliers"], s["first3_features"]))),
+    "max-inliers-x-pct": ("the most inliers weighted by their share (inliers x % inliers)",
+                          lambda s: _argmax(np.asarray(s["first3_inliers"], float) * np.asarray(s["first3_pct_inliers"], float))),
+}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One trial of one axis of one sweep."""
+
+    sweep: str
+    subject: str
+    axis: str
+    stats: dict  # statistic -> array over the settings
+    errors: np.ndarray  # over the settings, NaN where the cell failed
+    equivalent: tuple[int, ...]  # the full grid's equivalence set (setting indices)
+
+
+def score(case: Case, pick: int | None) -> tuple[float, float, bool] | None:
+    """``(regret, normalised regret, in the equivalence set)`` of ``pick`` in ``case``; None
+    where the rule made no pick or the trial has fewer than two settings that did not fail or
+    all of them tie (nothing to lose)."""
+    e = np.asarray(case.errors, float)
+    fin = e[np.isfinite(e)]
+    if pick is None or len(fin) < 2:
+        return None
+    random = float(np.mean(fin - fin.min()))
+    if random == 0:
+        return None
+    value = e[pick] if math.isfinite(e[pick]) else fin.max()
+    r = float(value - fin.min())
+    return r, r / random, pick in case.equivalent
+
+
+@dataclass(frozen=True)
+class RuleScore:
+    rule: str
+    cases: int  # cases the rule picked in
+    regret: float  # mean, percentage points
+    normalised: float  # mean normalised regret (1: a pick at random)
+    low: float  # 95 % t-interval of the mean normalised regret
+    high: float
+    in_equivalence: int
+
+
+def _interval(x) -> tuple[float, float, float]:
+    from scipy.stats import t
+
+    x = np.asarray(x, float)
+    m = float(x.mean())
+    if len(x) < 2:
+        return m, math.nan, math.nan
+    half = float(t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+    return m, m - half, m + half
+
+
+def evaluate(rule: str, cases: list[Case]) -> RuleScore | None:
+    """Mean regret of ``rule`` over the ``cases`` it picks in."""
+    scored = [s for c in cases if (s := score(c, RULES[rule][1](c.stats))) is not None]
+    if not scored:
+        return None
+    m, low, high = _interval([s[1] for s in scored])
+    return RuleScore(rule, len(scored), float(np.mean([s[0] for s in scored])), m, low, high,
+                     sum(s[2] for s in scored))
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """One fold: the rule chosen on the other folds and both rules' cost on this one."""
+
+    fold: str
+    chosen: str
+    chosen_score: RuleScore | None
+    paper_score: RuleScore | None
+
+
+@dataclass(frozen=True)
+class OutOfSample:
+    by: str  # "sweep" or "subject"
+    folds: tuple[HeldOut, ...]
+    #: Over every held-out case both rules picked in: the chosen rule's normalised regret minus
+    #: the paper's, mean and 95 % t-interval (below zero: the chosen rule costs less).
+    difference: float
+    low: float
+    high: float
+    cases: int
+
+    @property
+    def beats_paper(self) -> bool:
+        return math.isfinite(self.high) and self.high < 0
+
+
+def leave_one_out(cases: list[Case], by: str = "sweep", rules=None) -> OutOfSample:
+    """For each fold (a sweep, or a subject) held out: the rule with the lowest mean normalised
+    regret on the other folds (ties: the order of ``rules``), and both it and the paper's rule
+    scored on the held-out fold."""
+    rules = list(RULES) if rules is None else list(rules)
+    key = (lambda c: c.sweep) if by == "sweep" else (lambda c: c.subject)
+    folds = sorted({key(c) for c in cases})
+    held, diffs = [], []
+    for fold in folds:
+        train = [c for c in cases if key(c) != fold]
+        test = [c for c in cases if key(c) == fold]
+        scores = {r: evaluate(r, train) for r in rules}
+        ranked = [r for r in rules if scores[r] is not None]
+        if not ranked:
+            continue
+        chosen = min(ranked, key=lambda r: (scores[r].normalised, rules.index(r)))
+        held.append(HeldOut(fold, chosen, evaluate(chosen, test), evaluate("paper", test)))
+        for c in test:
+            a, b = score(c, RULES[chosen][1](c.stats)), score(c, RULES["paper"][1](c.stats))
+            if a is not None and b is not None:
+                diffs.append(a[1] - b[1])
+    m, low, high = _interval(diffs) if diffs else (math.nan, math.nan, math.nan)
+    return OutOfSample(by, tuple(held), m, low, high, len(diffs))

@@ -1,0 +1,142 @@
+"""Early predictors of the lowest-error setting, out of sample, over committed tables (issue 32).
+
+Every trial (seed) of every swept axis of each results folder is a case (harness.analysis.
+predictors): each rule picks a setting from that seed's first-three statistics, and the pick is
+scored by its regret against the trial's lowest error, normalised by a random pick's, and by the
+full grid's equivalence set. Then leave one sweep out, and leave one subject out: the rule that
+did best on the rest is applied to the one held out and compared with the paper's rule there.
+Writes Markdown (and the numbers as JSON beside it):
+
+    .venv/bin/python scripts/evaluate_predictors.py docs/results/angle-2048 ... [--out docs/results/predictors/predictors.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+
+from harness.analysis.findings import ERROR, SUBJECT_AXIS  # noqa: E402
+from harness.analysis.load import EARLY, groups, load_results, value_key  # noqa: E402
+from harness.analysis.predictors import RULES, Case, evaluate, leave_one_out  # noqa: E402
+from harness.analysis.resolve import equivalence_set  # noqa: E402
+from harness.errors import Status  # noqa: E402
+
+
+def points_of(folder: Path) -> str:
+    """The points the folder's committed report ranked by (as scripts/regenerate_reports.py)."""
+    report = folder / "report.md"
+    return "dense" if report.is_file() and "(the dense stage's cloud)" in report.read_text() else "sparse"
+
+
+def subject_of(folder: Path, sub) -> str:
+    """The subject of a group of cells: the scene's label where the sweep lists scenes (the
+    shipped paper scenes' "-paper" dropped: cuboid-paper is the cuboid), else its type."""
+    if "scene" in sub.columns and sub["scene"].nunique() == 1:
+        return str(sub["scene"].iloc[0]).removesuffix("-paper")
+    scene = yaml.safe_load((folder / "sweep.yaml").read_text()).get("scene", {})
+    return str(scene.get("type") or scene.get("label")) if isinstance(scene, dict) else str(scene)
+
+
+def _number(row: dict | None, name: str) -> float:
+    try:
+        return float(row[name]) if row is not None and name in row else math.nan
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _error(row: dict | None) -> float:
+    """A cell's mean |%E|, NaN where it failed (or was not run)."""
+    return _number(row, ERROR) if row is not None and row.get("status") == Status.OK else math.nan
+
+
+def cases_of(folder: Path) -> list[Case]:
+    """One case per seed of every axis (and group of cells differing only in it) of ``folder``."""
+    results = load_results(folder, points_of(folder))
+    out = []
+    for axis in results.axes:
+        if axis.path == SUBJECT_AXIS:
+            continue
+        for _, sub in groups(results, axis):
+            present = set(sub[axis.column].map(value_key))
+            values = [v for v in axis.values if v in present]
+            seeds = sorted(sub["seed"].unique())
+            cells = {(row["seed"], value_key(row[axis.column])): row for row in sub.to_dict("records")}
+            full = np.array([[_error(cells.get((s, v))) for v in values] for s in seeds])
+            usable = [j for j in range(len(values)) if np.isfinite(full[:, j]).all()]
+            eq = equivalence_set(full[:, usable]) if usable and len(seeds) >= 2 else None
+            members = tuple(usable[j] for j in eq.members) if eq is not None else ()
+            subject = subject_of(folder, sub)
+            for i, s in enumerate(seeds):
+                stats = {k: np.array([_number(cells.get((s, v)), k) for v in values]) for k in EARLY}
+                out.append(Case(folder.name, subject, axis.path, stats, full[i], members))
+    return out
+
+
+def _fmt(x, digits=2):
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def markdown(cases: list[Case], command: str) -> tuple[str, dict]:
+    lines = [f"Early rules scored on committed tables (`{command}`): {len(cases)} trials (a seed of an axis "
+             f"of a sweep) from {len({c.sweep for c in cases})} sweeps and {len({c.subject for c in cases})} subjects. "
+             "Regret: the pick's mean |%E| minus the trial's lowest (a pick that failed: the worst that did not); "
+             "normalised: over a random pick's expected regret in that trial (0 the best, 1 chance). "
+             "Equivalence set: the full grid's (one-sided paired t against the best over the seeds, Holm, 5 %).", "",
+             "| rule | what it picks | trials it picked in | mean regret (pp) | normalised regret, 95 % interval | pick in the equivalence set |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    data: dict = {"rules": {}, "leave_one_out": {}}
+    for name, (what, _) in RULES.items():
+        s = evaluate(name, cases)
+        data["rules"][name] = asdict(s) if s else None
+        if s is None:
+            lines.append(f"| {name} | {what} | 0 | - | - | - |")
+            continue
+        lines.append(f"| {name} | {what} | {s.cases} | {_fmt(s.regret, 3)} | {_fmt(s.normalised)} "
+                     f"[{_fmt(s.low)}, {_fmt(s.high)}] | {s.in_equivalence} of {s.cases} |")
+    for by in ("sweep", "subject"):
+        o = leave_one_out(cases, by)
+        data["leave_one_out"][by] = {"difference": o.difference, "low": o.low, "high": o.high, "cases": o.cases,
+                                     "beats_paper": o.beats_paper, "folds": [
+                                         {"fold": f.fold, "chosen": f.chosen, "chosen_normalised": f.chosen_score.normalised if f.chosen_score else None,
+                                          "paper_normalised": f.paper_score.normalised if f.paper_score else None}
+                                         for f in o.folds]}
+        lines += ["", f"Leave one {by} out: the rule with the lowest normalised regret on the others, applied to the "
+                  "one held out, beside the paper's rule on the same trials.", "",
+                  f"| {by} held out | rule chosen on the others | its normalised regret there | the paper's rule's |",
+                  "| --- | --- | --- | --- |"]
+        for f in o.folds:
+            lines.append(f"| {f.fold} | {f.chosen} | {_fmt(f.chosen_score.normalised if f.chosen_score else None)} | "
+                         f"{_fmt(f.paper_score.normalised if f.paper_score else None)} |")
+        verdict = "beats the paper's rule beyond its interval" if o.beats_paper else "does not beat the paper's rule beyond its interval"
+        lines += ["", f"Chosen rule minus the paper's, normalised regret over the {o.cases} held-out trials both picked in: "
+                  f"{_fmt(o.difference)} [{_fmt(o.low)}, {_fmt(o.high)}]: choosing a rule this way {verdict}."]
+    return "\n".join(lines) + "\n", data
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("folders", nargs="+", type=Path)
+    ap.add_argument("--out", type=Path, help="write the Markdown here (and the numbers as JSON beside it)")
+    args = ap.parse_args(argv)
+    cases = [c for folder in args.folders for c in cases_of(folder)]
+    command = "scripts/evaluate_predictors.py " + " ".join(str(f) for f in args.folders)
+    text, data = markdown(cases, command)
+    print(text, end="")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text)
+        args.out.with_suffix(".json").write_text(json.dumps(data, indent=1, default=float) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
