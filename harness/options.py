@@ -214,6 +214,19 @@ class CaptureOptions:
     #: Samples of the soft boxes per pixel sample (their penumbras and highlights are
     #: integrated by emitter sampling; more samples, less grain).
     light_samples: int = opt(4, Spec(int, lo=1, hi=64), omit_default=True)
+    #: The soft boxes' imbalance: the left one at (1 + this), the right at (1 - this) of their level.
+    softbox_balance: float = opt(0.0, Spec(float, lo=-0.5, hi=0.5), omit_default=True)
+    #: Where the subject stands on the turntable: its origin's offset from the turntable axis
+    #: (x, y in mm at the first view), and its turn about its own vertical axis (degrees). The
+    #: camera keeps looking at the turntable axis, as on a real rig. A sweep's ``trials:`` draws
+    #: them per seed (harness.sweep.trials).
+    placement_mm: tuple[float, float] = opt((0.0, 0.0), Spec(float, n=2, lo=-20.0, hi=20.0), omit_default=True)
+    #: The subject's turn on the turntable about its own vertical axis, degrees.
+    yaw_deg: float = opt(0.0, Spec(float, lo=-180.0, hi=180.0), omit_default=True)
+    #: The turntable's angle at the first view (degrees); view i is at start + i x angle_step.
+    start_angle_deg: float = opt(0.0, Spec(float, lo=0.0, hi=360.0, hi_open=True), omit_default=True)
+    #: The seed of the sensor's noise and drifts; -1: the cell's seed.
+    sensor_seed: int = opt(-1, Spec(int, lo=-1, hi=2**31 - 1), omit_default=True)
 
     @property
     def fov_x_deg(self) -> float:
@@ -370,6 +383,9 @@ class CellConfig:
     #: The rig preset the sweep named (``rigs/<name>.yaml``; its options are in ``capture`` and
     #: ``scene``); left out of the hash as ``clean``, today's rig, so older results keep their keys.
     rig: str = field(default="clean", metadata={"omit_default": True})
+    #: The factors the seed drew into the options (a sweep's ``trials: vary``, harness.sweep.trials);
+    #: left out of the hash as (), the sensor alone, so older results keep their keys.
+    trials: tuple[str, ...] = field(default=(), metadata={"omit_default": True})
 
     def to_dict(self) -> dict:
         return to_jsonable(self)

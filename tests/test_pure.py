@@ -81,17 +81,18 @@ def test_describe_steps():
 
 def test_render_key_ignores_sensor_only_options_and_capture_key_does_not():
     scene, base = CuboidOptions(), CaptureOptions()
-    assert set(SENSOR_ONLY) == {"angle_step", "noise", "full_well", "exposure", "k1", "k2", "p1", "p2", "cos4_falloff",
+    assert set(SENSOR_ONLY) == {"angle_step", "start_angle_deg", "sensor_seed", "noise", "full_well", "exposure", "k1", "k2", "p1", "p2", "cos4_falloff",
                                 "vignetting", "chromatic_aberration", "bayer", "jpeg_quality", "exposure_drift",
                                 "white_balance_drift"}  # the camera effects: tests/test_camera_effects.py
     for field, value in (("angle_step", 3.0), ("noise", 0.05), ("full_well", 1000.0), ("exposure", 2.0),
-                         ("k1", 0.1), ("k2", 0.05), ("p1", 0.001)):
+                         ("k1", 0.1), ("k2", 0.05), ("p1", 0.001), ("start_angle_deg", 4.5), ("sensor_seed", 0)):
         other = replace(base, **{field: value})
         assert render_key(scene, other) == render_key(scene, base), field
-        if field != "angle_step":
+        if field not in ("angle_step", "start_angle_deg"):  # which renders, not how: the views' angles
             assert capture_key(scene, other, 0) != capture_key(scene, base, 0), field
     for field, value in (("fov_deg", 40.0), ("spp", 4), ("resolution", (640, 480)), ("distance_mm", 300.0),
-                         ("focal_length_mm", 12.0), ("softboxes", 0.5), ("lamp", 0.5), ("shutter_s", 0.02)):
+                         ("focal_length_mm", 12.0), ("softboxes", 0.5), ("lamp", 0.5), ("shutter_s", 0.02),
+                         ("placement_mm", (2.0, -1.0)), ("yaw_deg", 30.0)):
         assert render_key(scene, replace(base, **{field: value})) != render_key(scene, base), field
     assert capture_key(scene, base, 0) != capture_key(scene, base, 1)
     assert render_key(replace(scene, albedo=0.5), base) != render_key(scene, base)

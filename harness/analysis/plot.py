@@ -75,12 +75,23 @@ def caption(results: Results) -> str:
         return ("One seed: each point is that seed's cell; there is no interval. Failed cells are marked "
                 "in magenta.")
     photos = "photos_given" in results.table and results.table["photos_given"].notna().all()
-    varies = ("the same photographs for every seed: the seeds differ only in RANSAC's random draws"
-              if photos else "one render set shared by every seed: the seeds differ in the sensor's noise, "
-              "exposure and white-balance drift and RANSAC, not in placement, light or print")
-    return (f"Lines: the mean over {n} seeds (successful cells); grey points: each seed; bars: 95 % "
-            f"t-interval of the mean over the seeds (n = {n}). The seeds are not independent trials "
-            f"({varies}), so the bars understate a lab's trial-to-trial scatter. Failures in magenta.")
+    head = (f"Lines: the mean over {n} seeds (successful cells); grey points: each seed; bars: 95 % "
+            f"t-interval of the mean over the seeds (n = {n}).")
+    drawn = set(" ".join(results.table["trial_vary"].dropna().astype(str)).split()) if "trial_vary" in results.table else set()
+    if not photos and {"placement", "start_angle", "lights", "texture"} <= drawn:
+        return (f"{head} Each seed is an independent trial: it draws the subject's placement and turn on the "
+                f"turntable, the start angle, the lights and the print{', and the sensor' if 'sensor' in drawn else ''} "
+                "(the sweep's trials:). Failures in magenta.")
+    if photos:
+        varies = "the same photographs for every seed: the seeds differ only in RANSAC's random draws"
+    elif drawn:
+        varies = (f"the seeds draw only {', '.join(sorted(drawn))} of a trial (the sweep's trials:); the rest of the "
+                  "set-up is shared")
+    else:
+        varies = ("one render set shared by every seed: the seeds differ in the sensor's noise, exposure and "
+                  "white-balance drift and RANSAC, not in placement, light or print")
+    return (f"{head} The seeds are not independent trials ({varies}), so the bars understate a lab's "
+            "trial-to-trial scatter. Failures in magenta.")
 
 
 # --------------------------------------------------------------------------------------------

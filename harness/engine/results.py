@@ -36,6 +36,14 @@ def base_row(cell: Cell) -> dict:
                 "preprocess": describe_steps(c.preprocess), "matcher": c.reconstruction.matcher,
                 "num_threads": c.reconstruction.num_threads,
                 "status": Status.OK, "failure_stage": "", "failure_reason": "", "failure_kind": FailureKind.NONE})
+    if c.trials:  # what the seed drew (harness.sweep.trials), beside the seed
+        cap = c.capture
+        row.update({"trial_vary": " ".join(c.trials), "trial_placement_x_mm": cap.placement_mm[0],
+                    "trial_placement_y_mm": cap.placement_mm[1], "trial_yaw_deg": cap.yaw_deg,
+                    "trial_start_angle_deg": cap.start_angle_deg, "trial_lamp": cap.lamp,
+                    "trial_softboxes": cap.softboxes, "trial_softbox_balance": cap.softbox_balance,
+                    "trial_texture_seed": getattr(c.scene, "texture_seed", None),
+                    "trial_sensor_seed": c.seed if cap.sensor_seed < 0 else cap.sensor_seed})
     return row
 
 

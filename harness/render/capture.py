@@ -64,7 +64,7 @@ from harness.targets.markers import true_corners
 logger = logging.getLogger(__name__)
 
 #: Options that only the sensor model uses; they do not change the Mitsuba render.
-SENSOR_ONLY = ("angle_step", "noise", "full_well", "exposure", "k1", "k2", "p1", "p2", "cos4_falloff", "vignetting",
+SENSOR_ONLY = ("angle_step", "start_angle_deg", "sensor_seed", "noise", "full_well", "exposure", "k1", "k2", "p1", "p2", "cos4_falloff", "vignetting",
                "chromatic_aberration", "bayer", "jpeg_quality", "exposure_drift", "white_balance_drift")
 
 
@@ -134,7 +134,8 @@ def preprocess_key(config) -> str:
 
 
 def view_angles(capture: CaptureOptions) -> list[float]:
-    return [round(i * capture.angle_step, 6) for i in range(capture.n_views)]
+    """The turntable angle of each view: from the start angle, one angle step apart."""
+    return [round(capture.start_angle_deg + i * capture.angle_step, 6) for i in range(capture.n_views)]
 
 
 @dataclass(frozen=True)
@@ -260,8 +261,9 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
         # Noise is seeded by the turntable angle, not the view's index, so a view at 6 degrees is
         # the same photograph in a 3-degree and a 6-degree set: coarser angle steps are subsets
         # of finer ones (as if one capture were subsampled) and share features and matches.
-        image = sensor(radiance, capture, np.random.default_rng([seed, round(angle * 1000)]), cam,
-                       np.random.default_rng([seed, round(angle * 1000), 1]))
+        noise = seed if capture.sensor_seed < 0 else capture.sensor_seed  # a trial may hold the sensor still
+        image = sensor(radiance, capture, np.random.default_rng([noise, round(angle * 1000)]), cam,
+                       np.random.default_rng([noise, round(angle * 1000), 1]))
         name = view_name(i)
         write_image(images_dir(folder) / name, image[..., ::-1])
         write_image(folder / "labels" / name, labels)
@@ -282,7 +284,7 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
         "parts": {str(i): name for name, i in subject.part_ids().items()},
         "lengths_mm": subject.known_lengths(),
         "diagonal_mm": subject.diagonal_mm(),
-        **({"targets_corners_mm": {str(k): c.tolist() for k, c in true_corners(scene.targets, subject.flat_faces()).items()}}
+        **({"targets_corners_mm": {str(k): c.tolist() for k, c in _true_corners(scene, capture, subject).items()}}
            if scene.targets is not None else {}),
         "mitsuba": {"version": mitsuba.__version__, "variant": choose_variant()},
         "capture_key": key,
@@ -294,6 +296,20 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
     write_manifest(folder, {"capture_key": key})
     logger.debug("capture %s: %d views (%d rendered)", folder.name, n, rendered)
     return CaptureResult(folder, n, rendered, seconds)
+
+
+def _true_corners(scene: SubjectOptions, capture: CaptureOptions, subject) -> dict:
+    """Every marker's true corners in the object frame: those printed on the disc where the disc
+    is (a subject placed off centre has the disc off its axis, harness.render.rig.placement)."""
+    from harness.render.rig import placement
+
+    corners = true_corners(scene.targets, subject.flat_faces())
+    p = placement(capture)
+    if p is not None:
+        for m in scene.targets.markers:
+            if m.on == "turntable":
+                corners[m.id] = corners[m.id] @ p[:3, :3].T + p[:3, 3]
+    return corners
 
 
 #: What a capture of photographs records beside its images: each view's source file and angle,

@@ -22,7 +22,10 @@ made for the variant set, as Mitsuba's Python plugins must be.
 
 from __future__ import annotations
 
+import math
 from typing import Any
+
+import numpy as np
 
 #: The integrator's plugin name in a scene dict.
 PLUGIN = "harness_direct"
@@ -77,3 +80,40 @@ def register(mi: Any) -> None:
 def integrator(area_samples: int) -> dict:
     """The scene dict entry of the integrator with ``area_samples`` samples per area light."""
     return {"type": PLUGIN, "area_samples": int(area_samples)}
+
+
+def rect_matrix(centre, u, v, normal) -> np.ndarray:
+    """Matrix of a Mitsuba rectangle: half-extent vectors ``u``, ``v``, normal, centre."""
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = u, v, normal, centre
+    return m
+
+
+#: Where the two soft boxes stand in the rig frame: azimuth either side of the camera, elevation
+#: above the subject's mid-height (degrees), their horizontal distance as a fraction of the way
+#: to the side walls, and their side as a fraction of their distance.
+SOFTBOX_AZIMUTH_DEG, SOFTBOX_ELEVATION_DEG, SOFTBOX_WALL_FRACTION, SOFTBOX_SIZE = 50.0, 35.0, 0.8, 0.6
+#: The lamp's irradiance on a face it lights head-on (its intensity / distance^2).
+LAMP_IRRADIANCE = 2.5
+
+
+def softboxes(target: np.ndarray, wall_mm: float, level: float, balance: float = 0.0) -> dict[str, dict]:
+    """The rig's two soft boxes (rig frame, angle 0): square area emitters left and right of the
+    camera, inside the backdrop's side walls, facing the subject; ``level`` 1 gives each about
+    the irradiance the lamp gives a face it lights head-on (radiance x solid angle); ``balance``
+    brightens the left one by that fraction and dims the right one as much."""
+    a, e = math.radians(SOFTBOX_AZIMUTH_DEG), math.radians(SOFTBOX_ELEVATION_DEG)
+    r_h = SOFTBOX_WALL_FRACTION * wall_mm / math.sin(a)
+    r = r_h / math.cos(e)
+    side = SOFTBOX_SIZE * r
+    radiance = level * LAMP_IRRADIANCE * r * r / (side * side)
+    out = {}
+    for name, sign in (("softbox_left", -1.0), ("softbox_right", 1.0)):
+        centre = target + np.array([sign * r_h * math.sin(a), -r_h * math.cos(a), r * math.sin(e)])
+        normal = (target - centre) / np.linalg.norm(target - centre)
+        u = np.cross([0.0, 0.0, 1.0], normal)
+        u /= np.linalg.norm(u)
+        v = np.cross(normal, u)
+        out[name] = {"matrix": rect_matrix(centre, u * side / 2, v * side / 2, normal),
+                     "radiance": radiance * (1.0 - sign * balance)}
+    return out

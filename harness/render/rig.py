@@ -25,6 +25,8 @@ import numpy as np
 
 from harness.geometry import Camera, look_at, rotation_z
 from harness.options import CaptureOptions
+from harness.render.lights import LAMP_IRRADIANCE, softboxes
+from harness.render.lights import rect_matrix as _rect
 from harness.render.variant import sample_chunks
 from harness.subjects.base import Subject
 from harness.subjects.textures import albedo_map, pattern
@@ -42,12 +44,45 @@ RIG_SHAPES = {"turntable": "turntable", "turntable_side": "turntable", "table": 
               "left": "backdrop", "right": "backdrop"}
 
 
+def placement(capture: CaptureOptions) -> np.ndarray | None:
+    """The object-from-turntable transform (4 x 4) of a subject standing ``placement_mm`` off the
+    turntable axis and turned ``yaw_deg`` (its pose on the disc at angle 0); None where it stands
+    centred and unturned (every transform then stays the identity, to the bit)."""
+    if capture.placement_mm == (0.0, 0.0) and capture.yaw_deg == 0.0:
+        return None
+    turn = rotation_z(capture.yaw_deg)  # turntable_from_object: X_tt = turn X + (x, y, 0)
+    out = np.eye(4)
+    out[:3, :3] = turn.T
+    out[:3, 3] = -turn.T @ np.array([*capture.placement_mm, 0.0])
+    return out
+
+
+def to_object(capture: CaptureOptions, m: np.ndarray) -> np.ndarray:
+    """A turntable-frame matrix (4 x 4) in the object frame."""
+    p = placement(capture)
+    return np.asarray(m, float) if p is None else p @ m
+
+
+def on_disc(capture: CaptureOptions, centre, *vectors):
+    """A point (``centre``) and directions given on the centred disc, where the disc is in the
+    object frame (:func:`placement`)."""
+    p = placement(capture)
+    if p is None:
+        return (centre, *vectors)
+    return (p[:3, :3] @ centre + p[:3, 3], *(p[:3, :3] @ v for v in vectors))
+
+
 def camera_pose(subject: Subject, capture: CaptureOptions, angle_deg: float):
-    """``(R, t)`` (cam_from_object) of the fixed camera after the table turned ``angle_deg``."""
+    """``(R, t)`` (cam_from_object) of the fixed camera after the table turned ``angle_deg``. The
+    camera looks at the turntable axis at the subject's look-at height, wherever the subject
+    stands on the disc (:func:`placement`)."""
     e = math.radians(capture.elevation_deg)
     target = subject.look_at_mm()
     eye0 = target + capture.distance_mm * np.array([0.0, -math.cos(e), math.sin(e)])
     eye = rotation_z(-angle_deg) @ eye0
+    p = placement(capture)
+    if p is not None:
+        eye, target = p[:3, :3] @ eye + p[:3, 3], p[:3, :3] @ target + p[:3, 3]
     return look_at(eye, target)
 
 
@@ -58,34 +93,6 @@ def intrinsics(capture: CaptureOptions) -> Camera:
 
 #: Motion blur: the most an image point moves between two sub-frames of an exposure, pixels.
 MOTION_STEP_PX = 0.5
-#: Where the two soft boxes stand in the rig frame: azimuth either side of the camera, elevation
-#: above the subject's mid-height (degrees), their horizontal distance as a fraction of the way
-#: to the side walls, and their side as a fraction of their distance.
-SOFTBOX_AZIMUTH_DEG, SOFTBOX_ELEVATION_DEG, SOFTBOX_WALL_FRACTION, SOFTBOX_SIZE = 50.0, 35.0, 0.8, 0.6
-#: The lamp's irradiance on a face it lights head-on (its intensity / distance^2).
-LAMP_IRRADIANCE = 2.5
-
-
-def softboxes(target: np.ndarray, wall_mm: float, level: float) -> dict[str, dict]:
-    """The rig's two soft boxes (rig frame, angle 0): square area emitters left and right of the
-    camera, inside the backdrop's side walls, facing the subject; ``level`` 1 gives each about
-    the irradiance the lamp gives a face it lights head-on (radiance x solid angle)."""
-    a, e = math.radians(SOFTBOX_AZIMUTH_DEG), math.radians(SOFTBOX_ELEVATION_DEG)
-    r_h = SOFTBOX_WALL_FRACTION * wall_mm / math.sin(a)
-    r = r_h / math.cos(e)
-    side = SOFTBOX_SIZE * r
-    radiance = level * LAMP_IRRADIANCE * r * r / (side * side)
-    out = {}
-    for name, sign in (("softbox_left", -1.0), ("softbox_right", 1.0)):
-        centre = target + np.array([sign * r_h * math.sin(a), -r_h * math.cos(a), r * math.sin(e)])
-        normal = (target - centre) / np.linalg.norm(target - centre)
-        u = np.cross([0.0, 0.0, 1.0], normal)
-        u /= np.linalg.norm(u)
-        v = np.cross(normal, u)
-        out[name] = {"matrix": _rect(centre, u * side / 2, v * side / 2, normal), "radiance": radiance}
-    return out
-
-
 def plastic(bsdf: dict, roughness: float) -> dict:
     """``bsdf`` with every diffuse in it (inside two-sided and normal-map wrappers too) made a
     rough plastic of the same diffuse albedo: a dielectric coat (GGX, ``roughness`` its alpha,
@@ -112,18 +119,12 @@ def _disc_obj(path: Path, radius: float, segments: int = 96) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def _rig_matrix(angle_deg: float, local: np.ndarray) -> list[list[float]]:
+def _rig_matrix(angle_deg: float, local: np.ndarray, capture: CaptureOptions | None = None) -> list[list[float]]:
     """Object-frame matrix of something fixed on the rig, given in the rig frame (angle 0)."""
     m = np.eye(4)
     m[:3, :3] = rotation_z(-angle_deg)
-    return (m @ local).tolist()
-
-
-def _rect(centre, u, v, normal) -> np.ndarray:
-    """Matrix of a Mitsuba rectangle: half-extent vectors ``u``, ``v``, normal, centre."""
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = u, v, normal, centre
-    return m
+    m = m @ local
+    return (m if capture is None else to_object(capture, m)).tolist()
 
 
 # --------------------------------------------------------------------------------------------
@@ -181,6 +182,8 @@ class Renderer:
         parts = {}
         for m in targets.markers:
             centre, u, v, normal = marker_frame(m, faces)
+            if m.on == "turntable":  # printed on the disc: where the disc is
+                centre, u, v, normal = on_disc(self.capture, centre, u, v, normal)
             half = quiet_side_mm(m, n) / 2
             # Mitsuba's rectangle maps its local +y to the texture's last row: flip the image so
             # its top is along the marker's up.
@@ -232,12 +235,12 @@ class Renderer:
                "left.to_world": _rect([-wall, 0, big / 2 - TABLE_DEPTH_MM], Y * big, Z * big / 2, X),
                "right.to_world": _rect([wall, 0, big / 2 - TABLE_DEPTH_MM], -Y * big, Z * big / 2, -X)}
         for name in ("table", "back", "left", "right"):
-            out[f"{name}.to_world"] = np.array(_rig_matrix(angle_deg, out[f"{name}.to_world"]))
+            out[f"{name}.to_world"] = np.array(_rig_matrix(angle_deg, out[f"{name}.to_world"], c))
         if c.lamp > 0:
             out["lamp.position"] = -R.T @ t + np.array([0.0, 0.0, 0.08 * c.distance_mm])
         if c.softboxes > 0:
-            for name, box in softboxes(self.subject.look_at_mm(), wall, c.softboxes).items():
-                out[f"{name}.to_world"] = np.array(_rig_matrix(angle_deg, box["matrix"]))
+            for name, box in softboxes(self.subject.look_at_mm(), wall, c.softboxes, c.softbox_balance).items():
+                out[f"{name}.to_world"] = np.array(_rig_matrix(angle_deg, box["matrix"], c))
         return out
 
     @property
@@ -323,6 +326,11 @@ class Renderer:
                                "radius": self._radius,
                                "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.2, 0.2, 0.2]}}},
         }
+        disc = placement(c)  # the disc turns with the subject; off centre, it sits off the object's axis
+        if disc is not None:
+            d["turntable"]["to_world"] = T(disc.tolist())
+            axis = disc[:3, 3].tolist()  # the rim is round: only where its axis is matters
+            d["turntable_side"].update(p0=[axis[0], axis[1], -TABLE_DEPTH_MM], p1=[axis[0], axis[1], 0.0])
         # Fixed on the rig: a white table top, the backdrop behind and on both sides.
         for wall in ("table", "back", "left", "right"):
             d[wall] = {"type": "rectangle", "bsdf": white, "to_world": T(posed[f"{wall}.to_world"].tolist())}
@@ -336,7 +344,7 @@ class Renderer:
                          "intensity": {"type": "rgb", "value": [c.lamp * LAMP_IRRADIANCE * c.distance_mm ** 2] * 3}}
         boxes = [k for k in lights if k.startswith("softbox")]
         if boxes:
-            for name, box in softboxes(self.subject.look_at_mm(), 2.5 * self._radius, c.softboxes).items():
+            for name, box in softboxes(self.subject.look_at_mm(), 2.5 * self._radius, c.softboxes, c.softbox_balance).items():
                 if name in boxes:
                     d[name] = {"type": "rectangle", "to_world": T(posed[f"{name}.to_world"].tolist()),
                                "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [box["radiance"]] * 3}}}

@@ -288,7 +288,12 @@ def _build(name: str, tree: dict, seed: int, scenes: dict | None = None) -> Cell
 
 
 def expand_grid(name: str, tree: dict, axes: tuple[Axis, ...], groups: list[list[str]],
-            seeds: list[int], scenes: dict | None = None) -> tuple[Cell, ...]:
+            seeds: list[int], scenes: dict | None = None, trials=None) -> tuple[Cell, ...]:
+    """The grid's cells, seeds varying fastest; ``trials`` (a TrialSpec): what each seed draws
+    into its cell's options besides the sensor (harness.sweep.trials)."""
+    from harness.sweep.trials import TrialSpec, apply
+
+    trials = trials or TrialSpec()
     by_path = {a.path: a for a in axes}
     grouped = {q for g in groups for q in g}
     # Each factor is a list of assignments {path: value}; the grid is their product, in the
@@ -315,5 +320,5 @@ def expand_grid(name: str, tree: dict, axes: tuple[Axis, ...], groups: list[list
         for path, value in assignment.items():
             _set_path(concrete, path, value)
         cells.append(Cell(index=index, axis_values=tuple(assignment.items()),
-                          config=_build(name, concrete, seed, scenes)))
+                          config=apply(_build(name, concrete, seed, scenes), trials)))
     return tuple(cells)

@@ -40,6 +40,7 @@ from harness.sweep.checks import (
 from harness.sweep.grid import Axis, Limits, Sweep, axis_labels, axis_values, expand_grid, grid_size, zip_groups
 from harness.sweep.overrides import apply_overrides
 from harness.sweep.scenes import SceneSections, scene_list
+from harness.sweep.trials import parse_trials
 from harness.userfiles import check_size, read_yaml_file, show_value
 
 __all__ = ["ConfigError", "load_sweep", "parse_sweep", "Limits"]
@@ -49,7 +50,8 @@ __all__ = ["ConfigError", "load_sweep", "parse_sweep", "Limits"]
 # Parsing
 
 
-_TOP_KEYS = ("name", "rig", "scene", "capture", "preprocess", "reconstruction", "dense", "measurement", "seeds", "zip", "labels")
+_TOP_KEYS = ("name", "rig", "scene", "capture", "preprocess", "reconstruction", "dense", "measurement", "seeds", "zip",
+             "labels", "trials")
 #: What a rig file holds (see :meth:`_Parser.rig`).
 
 
@@ -258,6 +260,7 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
                                                "truth: has none (use estimate)")
 
     seeds = _seeds(p, document.get("seeds", [0]))
+    trials = parse_trials(document.get("trials"), p.problem)
     groups = zip_groups(p, document.get("zip"))
     axis_labels(p, document.get("labels"), groups)
     check_work(p, tree, limits)
@@ -271,14 +274,23 @@ def parse_sweep(document: Any, source: str = "<sweep>", limits: Limits | None = 
                            f"raise the limit with --max-cells {n_cells}"])
 
     tree["rig"] = p.rig_name
-    cells = expand_grid(name, tree, tuple(p.axes), groups, seeds, p.scenes)
-    _check_cells(p, cells)
+    cells = _expand(p, name, tree, groups, seeds, trials)
     if p.problems:
         raise ConfigError(sorted(set(p.problems), key=p.problems.index))
     if expanded is not None and isinstance(document.get("scene"), (str, dict, list)):
         document = {**document, "scene": expanded}
     return Sweep(name=name, source=source, document=document, axes=tuple(p.axes),
                  seeds=tuple(seeds), cells=cells)
+
+
+def _expand(p: _Parser, name: str, tree: dict, groups, seeds, trials) -> tuple:
+    """The grid's cells, each seed's trial drawn in (harness.sweep.trials), and their checks."""
+    cells = expand_grid(name, tree, tuple(p.axes), groups, seeds, p.scenes, trials)
+    _check_cells(p, cells)
+    if set(trials.vary) - {"sensor"} and any(c.config.scene.type == "photos" for c in cells):
+        p.problem("trials.vary", "photographs were taken once: their trials vary only what comes after the camera "
+                                 "(RANSAC); placement, start_angle, lights and texture need a rendered scene")
+    return cells
 
 
 def _check_top(p: _Parser, document: dict) -> Any:

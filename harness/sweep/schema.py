@@ -145,6 +145,7 @@ def sweep_schema() -> dict:
             "zip": {"type": "array", "items": {"type": "array", "items": {"type": "string",
                                                                            "pattern": f"^{KEY_PATH.pattern}$"}},
                     "description": "groups of swept key paths that vary together"},
+            "trials": trials_schema(),
             "labels": {"type": "object", "propertyNames": {"pattern": f"^{KEY_PATH.pattern}$"},
                        "additionalProperties": {"type": "array", "items": {"type": "string", "minLength": 1,
                                                                            "maxLength": 40}},
@@ -153,6 +154,16 @@ def sweep_schema() -> dict:
         },
         "$defs": defs,
     }
+
+
+def trials_schema() -> dict:
+    """``trials:``: what each seed draws besides the sensor, and the bounds (harness.sweep.trials)."""
+    from harness.sweep.trials import BOUNDS, FACTORS
+
+    return {"type": "object", "additionalProperties": False,
+            "description": "independent trials: what each seed draws into its cells' options (default vary: [sensor])",
+            "properties": {"vary": {"type": "array", "items": {"enum": list(FACTORS)}, "uniqueItems": True},
+                           **{k: {"type": "number", "minimum": lo, "maximum": hi} for k, (lo, hi) in BOUNDS.items()}}}
 
 
 def rig_schema() -> dict:

@@ -197,6 +197,17 @@ def test_the_caption_says_what_the_bars_are_and_that_seeds_share_renders(tmp_pat
     assert "one render set shared by every seed" in text and "not independent trials" in text
 
 
+def test_the_caption_says_when_the_seeds_are_independent_trials(tmp_path):
+    import dataclasses
+
+    results = _angles(tmp_path)
+    table = results.table.assign(trial_vary="placement start_angle lights texture sensor")
+    text = caption(dataclasses.replace(results, table=table))
+    assert "independent trial" in text and "not independent" not in text and "and the sensor" in text
+    some = caption(dataclasses.replace(results, table=results.table.assign(trial_vary="lights")))
+    assert "not independent trials" in some and "draw only lights" in some
+
+
 def test_symlog_ticks_are_plain_numbers_linear_inside_and_1_2_5_beyond():
     from harness.analysis.plot import symlog_ticks
 
