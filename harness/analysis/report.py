@@ -247,11 +247,32 @@ def _overview(results, points: str, n_ok: int) -> list[str]:
              f"measured on the {points} points"
              + (" (the dense stage's cloud)" if points == "dense" else " (the SfM model)")
              + ". Early statistics are those of the first three images.", ""]
+    lines += _search_note(results.directory)
     if len(t) - n_ok:
         fails = t[t["status"] != Status.OK].groupby(["failure_stage", "failure_reason"]).size()
         lines += ["Failures:", ""] + [f"- {n} × {markdown_text(stage)}: {markdown_text(reason)}"
                                       for (stage, reason), n in fails.items()] + [""]
     return lines
+
+
+def _search_note(directory: Path) -> list[str]:
+    """What a race left out, where the table was made by ``harness sweep --search race``."""
+    from harness.analysis.search import SEARCH_FILE
+    from harness.errors import ConfigError
+    from harness.userfiles import read_bounded
+
+    if not (Path(directory) / SEARCH_FILE).exists():
+        return []
+    try:
+        doc = json.loads(read_bounded(Path(directory) / SEARCH_FILE, 1 << 20))
+        cells, grid, stop = int(doc["cells"]), int(doc["grid_cells"]), str(doc["stop_reason"])
+        survivors = [str(x) for x in doc["survivors"]]
+    except (ConfigError, OSError, ValueError, KeyError, TypeError):
+        return []
+    return [f"This table was made by a race (`{SEARCH_FILE}`): {cells} of the grid's {grid} cells; it stopped "
+            f"({markdown_text(stop)}) with {len(survivors)} setting(s) not shown worse than the best: "
+            f"{markdown_text('; '.join(survivors))}. The settings it dropped ran fewer seeds, so the equivalence set "
+            "below leaves them out (as shown worse or failed), and their rows are fewer.", ""]
 
 
 def _axis_section(f, out: Path, figures: list[Path], before: list[str], captions: dict) -> list[str]:

@@ -95,6 +95,8 @@ def cmd_sweep(args) -> int:
             print(f"  {line}")
         print(f"results would go to {layout.results}")
         return 0
+    if args.search:
+        return _search(args, sweep, layout, opts)
     outcome = run_sweep(sweep, layout, opts)
     df = outcome.table
     if args.quiet:
@@ -105,6 +107,19 @@ def cmd_sweep(args) -> int:
                         "first3_pct_inliers", "mean_abs_pct_error") if c in df.columns]
     axes = [axis_column(a.path) for a in sweep.axes if axis_column(a.path) in df.columns]
     print(df[["seed"] + axes + cols[1:]].to_string(index=False))
+    return 0
+
+
+def _search(args, sweep, layout, opts) -> int:
+    from harness.analysis.search import SEARCH_FILE, run_search
+
+    race = run_search(sweep, layout, opts, first=args.search_first, budget=args.search_budget)
+    if args.quiet:
+        print(layout.table)
+        return 0
+    print(f"{sweep.name}: race {race.stop_reason} after {race.trial} of {len(sweep.seeds)} seeds, "
+          f"{race.cells} of {len(sweep.cells)} cells; {len(race.alive)} setting(s) not shown worse than the best; "
+          f"table: {layout.table}; rounds: {layout.results / SEARCH_FILE}")
     return 0
 
 

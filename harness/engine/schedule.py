@@ -382,8 +382,9 @@ def _clear(sweep: Sweep, layout: Layout, failed_only: bool) -> None:
         layout.table.unlink(missing_ok=True)
 
 
-def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -> Outcome:
-    """Run (or resume) every cell of ``sweep``; return and save the results table.
+def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, only=None, **kw) -> Outcome:
+    """Run (or resume) every cell of ``sweep`` (or only those whose indices are in ``only``: a
+    search's next batch; the table holds every cell run so far); return and save the table.
 
     Raises :class:`ConfigError` for a different configuration already in the folder (unless
     ``overwrite``) and :class:`SweepBusy` while another sweep writes into it.
@@ -406,6 +407,8 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
             if opts.overwrite or opts.retry_failed:
                 _clear(sweep, layout, failed_only=not opts.overwrite)
             todo, done = pending(sweep, layout)
+            if only is not None:
+                todo = [i for i in todo if i in only]
             outcome = Outcome(table=pd.DataFrame(), reused=len(done))
             rows = dict(done)
             runner = _Runner(sweep, layout, opts)
@@ -417,7 +420,8 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, **kw) -
 
                 runner.run(renders, timed)
                 runner.run(captures, timed)
-                bar = tqdm(total=len(sweep.cells), initial=len(done), desc=sweep.name, unit="cell",
+                bar = tqdm(total=len(sweep.cells) if only is None else len(done) + len(todo), initial=len(done),
+                           desc=sweep.name, unit="cell",
                            disable=not opts.progress)
 
                 def landed(task, row):
