@@ -130,11 +130,15 @@ parts = [k for k in seconds if k.startswith("capture: ") and k != "capture: all"
 seconds["capture: encoding and writing"] = seconds["capture: all"] - sum(seconds[k] for k in parts)
 from harness.render.variant import choose_variant
 row.setdefault("mitsuba_variant", choose_variant())
-try:  # what the code paths actually were (older versions of harness have no machine module)
-    from harness.machine import llvm_target
-    row.setdefault("drjit_llvm_target", llvm_target())
+try:  # what the code paths actually were (older versions of harness name it differently)
+    from harness.machine import render_code
+    row.setdefault("drjit_llvm_target", render_code(row["mitsuba_variant"]).partition(":")[2])
 except ImportError:
-    row.setdefault("drjit_llvm_target", "host (not pinned)")
+    try:
+        from harness.machine import llvm_target
+        row.setdefault("drjit_llvm_target", llvm_target())
+    except ImportError:
+        row.setdefault("drjit_llvm_target", "host (not pinned)")
 out = {"wall": wall, "seconds": seconds, "calls": calls, "cache_bytes": cache,
        "peak_rss_mb": int(hwm[0].split()[1]) / 1024 if hwm else None,
        "row": {k: (v if isinstance(v, (int, float, str)) or v is None else str(v)) for k, v in row.items()
