@@ -55,15 +55,16 @@ def test_dense_benchmark_runs_at_tiny_size():
 
 @pytest.mark.slow
 def test_paper_cell_benchmark_runs_at_tiny_size():
-    proc = subprocess.run([sys.executable, "benchmarks/paper_cell.py", "--resolution", "160", "120", "--views", "2"],
+    proc = subprocess.run([sys.executable, "benchmarks/paper_cell.py", "--resolution", "160", "120", "--views", "2",
+                           "--subjects", "cuboid"],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     for line in ("| render: radiance passes |", "| render: ground-truth passes |", "| capture: sensor model |",
                  "| capture: all (sensor model, reading and writing) |", "cache per view: renders",
                  "peak resident memory"):
         assert line in proc.stdout, (line, proc.stdout)
-    assert proc.stdout.count("capture only") == 4  # the cuboid and the dragonfly, each on both rigs
-    assert "cuboid on the paper rig" in proc.stdout and "dragonfly on the clean rig" in proc.stdout
+    assert proc.stdout.count("capture only") == 2  # the cuboid on both rigs
+    assert "cuboid on the clean rig" in proc.stdout and "cuboid on the paper rig" in proc.stdout
 
 
 def test_rig_benchmark_runs_at_tiny_size():

@@ -407,8 +407,7 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, only=No
             if opts.overwrite or opts.retry_failed:
                 _clear(sweep, layout, failed_only=not opts.overwrite)
             todo, done = pending(sweep, layout)
-            if only is not None:
-                todo = [i for i in todo if i in only]
+            todo = [i for i in todo if only is None or i in only]  # a search's batch
             outcome = Outcome(table=pd.DataFrame(), reused=len(done))
             rows = dict(done)
             runner = _Runner(sweep, layout, opts)
@@ -421,8 +420,7 @@ def run_sweep(sweep: Sweep, layout: Layout, opts: Options | None = None, only=No
                 runner.run(renders, timed)
                 runner.run(captures, timed)
                 bar = tqdm(total=len(sweep.cells) if only is None else len(done) + len(todo), initial=len(done),
-                           desc=sweep.name, unit="cell",
-                           disable=not opts.progress)
+                           desc=sweep.name, unit="cell", disable=not opts.progress)
 
                 def landed(task, row):
                     rows[task.index] = row

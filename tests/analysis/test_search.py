@@ -13,7 +13,8 @@ from harness.cli import main
 def test_a_race_drops_a_failing_setting_and_resolves_in_fewer_cells(tmp_path, capsys):
     """failure-demo over 3 seeds: 90 degrees fails on both first seeds and is dropped; 15
     degrees alone survives, resolved, so the third seed is never run: 4 of 6 cells."""
-    args = ["sweep", "failure-demo", "--set", "seeds=[0, 1, 2]", "--search", "race", "--out", str(tmp_path / "out"),
+    args = ["sweep", "failure-demo", "--set", "seeds=[0, 1, 2]", "--set", "capture.resolution=[320, 240]",
+            "--set", "capture.spp=4", "--search", "race", "--out", str(tmp_path / "out"),
             "--cache", str(tmp_path / "cache"), "--no-progress"]
     assert main(args) == 0
     assert "race resolved after 2 of 3 seeds, 4 of 6 cells" in capsys.readouterr().out
