@@ -25,16 +25,10 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 from harness.analysis.findings import ERROR, SUBJECT_AXIS  # noqa: E402
-from harness.analysis.load import EARLY, groups, load_results, value_key  # noqa: E402
+from harness.analysis.load import EARLY, committed_points, groups, load_results, value_key  # noqa: E402
 from harness.analysis.predictors import RULES, Case, evaluate, leave_one_out  # noqa: E402
 from harness.analysis.resolve import equivalence_set  # noqa: E402
 from harness.errors import Status  # noqa: E402
-
-
-def points_of(folder: Path) -> str:
-    """The points the folder's committed report ranked by (as scripts/regenerate_reports.py)."""
-    report = folder / "report.md"
-    return "dense" if report.is_file() and "(the dense stage's cloud)" in report.read_text() else "sparse"
 
 
 def subject_of(folder: Path, sub) -> str:
@@ -60,7 +54,7 @@ def _error(row: dict | None) -> float:
 
 def cases_of(folder: Path) -> list[Case]:
     """One case per seed of every axis (and group of cells differing only in it) of ``folder``."""
-    results = load_results(folder, points_of(folder))
+    results = load_results(folder, committed_points(folder))
     out = []
     for axis in results.axes:
         if axis.path == SUBJECT_AXIS:

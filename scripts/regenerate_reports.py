@@ -25,9 +25,10 @@ RESULTS = ROOT / "docs" / "results"
 MADE = re.compile(r"(paper|early|errors|matching|features|heatmap)_.*\.(png|pdf)")
 
 
-def points_of(folder: Path) -> str:
-    report = folder / "report.md"
-    return "dense" if report.is_file() and "(the dense stage's cloud)" in report.read_text() else "sparse"
+def committed_points(folder: Path) -> str:
+    from harness.analysis.load import committed_points as points
+
+    return points(folder)
 
 
 def regenerate(folder: Path, points: str, into: Path) -> list[str]:
@@ -55,8 +56,8 @@ def main(argv: list[str]) -> int:
         if not (folder / "report.md").is_file():
             print(f"{folder}: no report committed; left alone")
             continue
-        made = regenerate(folder, points_of(folder), folder)
-        print(f"{folder}: {points_of(folder)} points, {len(made)} figures")
+        made = regenerate(folder, committed_points(folder), folder)
+        print(f"{folder}: {committed_points(folder)} points, {len(made)} figures")
         if folder.name == "dense-1024" and (folder / "dense" / "report.md").is_file():
             made = regenerate(folder, "dense", folder / "dense")
             print(f"{folder / 'dense'}: dense points, {len(made)} figures")

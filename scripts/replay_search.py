@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from harness.analysis.findings import ERROR, SUBJECT_AXIS  # noqa: E402
-from harness.analysis.load import groups, load_results, value_key  # noqa: E402
+from harness.analysis.load import committed_points, groups, load_results, value_key  # noqa: E402
 from harness.analysis.race import replay  # noqa: E402
 from harness.errors import Status  # noqa: E402
 
@@ -40,14 +40,8 @@ def full_matrix(sub, axis) -> tuple[list, np.ndarray]:
     return values, m
 
 
-def points_of(folder: Path) -> str:
-    """The points the folder's committed report ranked by (as scripts/regenerate_reports.py)."""
-    report = folder / "report.md"
-    return "dense" if report.is_file() and "(the dense stage's cloud)" in report.read_text() else "sparse"
-
-
 def rows_of(folder: Path, first: int) -> list[dict]:
-    points = points_of(folder)
+    points = committed_points(folder)
     results = load_results(folder, points)
     out = []
     for axis in results.axes:

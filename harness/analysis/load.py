@@ -101,6 +101,13 @@ def value_label(v) -> str:
 TABLE_COLUMNS = ("cell_id", "seed", "status", "failure_stage", "failure_reason")
 
 
+def committed_points(folder: Path) -> str:
+    """The points a folder's report ranked by ("dense" where its report.md says it measured on
+    the dense stage's cloud, else "sparse"): how the committed results are analysed again."""
+    report = Path(folder) / "report.md"
+    return "dense" if report.is_file() and "(the dense stage's cloud)" in report.read_text() else "sparse"
+
+
 def read_table(table_file: Path) -> pd.DataFrame:
     """``results.csv`` as a DataFrame; ConfigError when it is empty, not a table, lacks the
     harness's columns or repeats a cell (a table harness wrote has one row per cell)."""

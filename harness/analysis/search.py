@@ -54,6 +54,10 @@ def run_search(sweep, layout: Layout, opts=None, first: int = 2, budget: int | N
     finished race (also written to ``search.json`` in the results folder)."""
     from harness.engine.schedule import run_sweep
 
+    problems = ([f"--search-first {first}: expected an integer >= 2 (a race tests on paired seeds)"] if first < 2 else []) + \
+        ([f"--search-budget {budget}: expected a number of cells >= 1"] if budget is not None and budget < 1 else [])
+    if problems:
+        raise ConfigError(problems)
     if len(sweep.seeds) < first:
         raise ConfigError([f"--search race: the sweep has {len(sweep.seeds)} seed(s); a race needs at least "
                            f"{first} (its first trials) and gains from many more (seeds: [0, 1, ..., 9])"])

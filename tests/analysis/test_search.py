@@ -37,3 +37,8 @@ def test_a_race_needs_seeds_and_settings(tmp_path, capsys):
     base = ["sweep", "quick", "--search", "race", "--out", str(tmp_path / "o"), "--cache", str(tmp_path / "c")]
     assert main([*base, "--set", "seeds=[0]"]) == 2
     assert "a race needs at least 2" in capsys.readouterr().err
+    for bad, said in ((["--search-first", "1"], "--search-first 1"), (["--search-budget", "0"], "--search-budget 0")):
+        assert main([*base, *bad]) == 2
+        err = capsys.readouterr().err
+        assert said in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()  # nothing written
