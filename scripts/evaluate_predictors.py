@@ -13,6 +13,7 @@ Writes Markdown (and the numbers as JSON beside it):
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -22,13 +23,17 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 import yaml  # noqa: E402
 
 from harness.analysis.findings import ERROR, SUBJECT_AXIS  # noqa: E402
-from harness.analysis.load import EARLY, committed_points, groups, load_results, value_key  # noqa: E402
-from harness.analysis.predictors import RULES, Case, evaluate, leave_one_out  # noqa: E402
+from harness.analysis.load import committed_points, groups, load_results, value_key  # noqa: E402
+from harness.analysis.predictors import RULES, STATISTICS, Case, evaluate, leave_one_out  # noqa: E402
 from harness.analysis.resolve import equivalence_set  # noqa: E402
 from harness.errors import Status  # noqa: E402
+from harness.pipeline.early_geometry import COLUMNS as GEOMETRY  # noqa: E402
+
+GEOMETRY_FILE = "early_geometry.csv"  # scripts/early_geometry.py's output
 
 
 def subject_of(folder: Path, sub) -> str:
@@ -52,9 +57,20 @@ def _error(row: dict | None) -> float:
     return _number(row, ERROR) if row is not None and row.get("status") == Status.OK else math.nan
 
 
+def with_geometry(results):
+    """The table with the first images' geometry from scripts/early_geometry.py's file joined in
+    by cell, where the table (made before the cell recorded it) lacks those columns."""
+    extra = results.directory / GEOMETRY_FILE
+    missing = [c for c in GEOMETRY if c not in results.table.columns]
+    if not missing or not extra.exists():
+        return results
+    geometry = pd.read_csv(extra)[["cell_id", *missing]]
+    return dataclasses.replace(results, table=results.table.merge(geometry, on="cell_id", how="left"))
+
+
 def cases_of(folder: Path) -> list[Case]:
     """One case per seed of every axis (and group of cells differing only in it) of ``folder``."""
-    results = load_results(folder, committed_points(folder))
+    results = with_geometry(load_results(folder, committed_points(folder)))
     out = []
     for axis in results.axes:
         if axis.path == SUBJECT_AXIS:
@@ -70,7 +86,7 @@ def cases_of(folder: Path) -> list[Case]:
             members = tuple(usable[j] for j in eq.members) if eq is not None else ()
             subject = subject_of(folder, sub)
             for i, s in enumerate(seeds):
-                stats = {k: np.array([_number(cells.get((s, v)), k) for v in values]) for k in EARLY}
+                stats = {k: np.array([_number(cells.get((s, v)), k) for v in values]) for k in STATISTICS}
                 out.append(Case(folder.name, subject, axis.path, stats, full[i], members))
     return out
 

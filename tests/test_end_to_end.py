@@ -55,6 +55,12 @@ def test_clean_capture_registers_every_view_and_measures_within_a_few_percent(sw
         assert abs(ok[f"pct_error_{name}"]) < 3.0, name
     assert ok["first3_features"] > ok["first3_putative"] > ok["first3_inliers"] > 50
     assert 0 < ok["first3_pct_inliers"] <= 100
+    # the first three views mapped alone: all three, their outer pair 30 degrees apart on the turntable
+    # (a track may hold two keypoints of one image, so its length can pass 3)
+    assert ok["first3_mini_registered"] == 3 and ok["first3_mini_points"] > 50
+    assert 2.0 < ok["first3_mini_track_length"] < 3.1 and ok["first3_mini_reproj_px"] < 1.5
+    assert 25.0 < ok["first3_tri_angle_deg"] < 35.0
+    assert 0 < ok["first3_coverage_pct"] <= 100
     assert ok["mean_reproj_error_px"] < 1.5
     assert ok["median_point_error_pct_diag"] < 2.0
     cell = out / "cells" / ok["cell_id"]
@@ -69,6 +75,7 @@ def test_ninety_degree_step_is_a_failed_row_not_a_crash(sweep_run):
     assert bad["failure_stage"] == "mapping"
     assert isinstance(bad["failure_reason"], str) and bad["failure_reason"]
     assert bad["n_views"] == 4
+    assert bad["first3_coverage_pct"] >= 0  # the early figures are recorded where the mapping failed
 
 
 def test_rerun_reuses_records_and_gives_the_same_table(sweep_run):

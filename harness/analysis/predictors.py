@@ -1,8 +1,9 @@
 """Early predictors of the lowest-error setting, judged out of sample (issue 32).
 
 A *rule* reads the first images' statistics of every setting of one trial (the first three
-images' features, putative matches, verified inliers and their percentages) and picks one
-setting. A *case* is one trial of one axis of one sweep: the rule's inputs per setting, the
+images' features, putative matches, verified inliers and their percentages, and their geometry:
+the verified matches' coverage and a three-view mini-reconstruction, see
+:mod:`harness.pipeline.early_geometry`) and picks one setting. A *case* is one trial of one axis of one sweep: the rule's inputs per setting, the
 trial's error per setting (NaN where the cell failed) and the full grid's equivalence set. A
 pick is scored by its regret, the picked setting's error minus the trial's lowest (a pick that
 failed costs as much as the worst setting that did not: a researcher who followed it lost the
@@ -34,6 +35,23 @@ def _argmax(values) -> int | None:
     return int(np.nanargmax(y))
 
 
+def _argmin(values) -> int | None:
+    return _argmax(-np.asarray(values, float))
+
+
+def _col(s: dict, name: str) -> np.ndarray:
+    """A statistic over the settings; NaN throughout where the table lacks it (a table made before
+    the cell recorded the first images' geometry)."""
+    if name in s:
+        return np.asarray(s[name], float)
+    return np.full(len(np.asarray(next(iter(s.values())))), math.nan)
+
+
+def _mapped(s: dict, name: str) -> np.ndarray:
+    """A mini-reconstruction figure, NaN for the settings whose three images did not all map."""
+    return np.where(_col(s, "first3_mini_registered") >= 3, _col(s, name), math.nan)
+
+
 def _ratio(a, b) -> np.ndarray:
     a, b = np.asarray(a, float), np.asarray(b, float)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -54,7 +72,23 @@ RULES: dict[str, tuple[str, Callable[[dict], int | None]]] = {
                          lambda s: _argmax(_ratio(s["first3_inliers"], s["first3_features"]))),
     "max-inliers-x-pct": ("the most inliers weighted by their share (inliers x % inliers)",
                           lambda s: _argmax(np.asarray(s["first3_inliers"], float) * np.asarray(s["first3_pct_inliers"], float))),
+    # the first images' geometry (harness.pipeline.early_geometry); no pick on tables without it
+    "max-coverage": ("the verified matches covering most of the first images",
+                     lambda s: _argmax(_col(s, "first3_coverage_pct"))),
+    "max-inliers-x-coverage": ("the most verified inliers weighted by their coverage",
+                               lambda s: _argmax(_col(s, "first3_inliers") * _col(s, "first3_coverage_pct"))),
+    "max-tri-angle": ("the widest triangulation angle of the three-view mini-reconstruction",
+                      lambda s: _argmax(_mapped(s, "first3_tri_angle_deg"))),
+    "min-mini-reproj": ("the lowest reprojection error of the mini-reconstruction",
+                        lambda s: _argmin(_mapped(s, "first3_mini_reproj_px"))),
+    "max-mini-points": ("the most points in the mini-reconstruction", lambda s: _argmax(_mapped(s, "first3_mini_points"))),
+    "max-mini-track": ("the longest mean track of the mini-reconstruction",
+                       lambda s: _argmax(_mapped(s, "first3_mini_track_length"))),
 }
+#: The statistics the rules read: the paper's counts and the first images' geometry.
+STATISTICS = ("first3_features", "first3_putative", "first3_inliers", "first3_pct_matched", "first3_pct_inliers",
+              "first3_coverage_pct", "first3_mini_registered", "first3_mini_points", "first3_mini_reproj_px",
+              "first3_mini_track_length", "first3_tri_angle_deg")
 
 
 @dataclass(frozen=True)

@@ -36,9 +36,10 @@ from harness.options import (
     ReconstructionOptions,
     config_hash,
 )
+from harness.pipeline.early_geometry import first_images_geometry
 from harness.pipeline.measure import Truth, measure_with_targets
 from harness.pipeline.preprocess import preprocess_folder
-from harness.pipeline.reconstruct import StageError
+from harness.pipeline.reconstruct import StageError, mapping_options
 from harness.pipeline.reconstruct import main as reconstruct
 from harness.pipeline.sfm_stats import database_statistics, model_statistics
 from harness.render.capture import (
@@ -143,13 +144,15 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
     import pycolmap
 
     row, folder = state.row, state.folder
+    camera = known_camera(state) if options.intrinsics == "known" else None
     try:
         result = reconstruct(images_dir(state.preprocessed), folder, options, state.cell.config.seed,
-                             cache=state.cache, focal_ratio=camera_prior(state.capture.path),
-                             camera=known_camera(state) if options.intrinsics == "known" else None)
-    finally:
+                             cache=state.cache, focal_ratio=camera_prior(state.capture.path), camera=camera)
+    finally:  # the first images' figures are the early predictors: recorded where the mapping failed too
         if (folder / "database.db").exists():
             row.update(database_statistics(folder / "database.db"))
+            row.update(first_images_geometry(folder / "database.db", mapping_options(
+                options, state.cell.config.seed, fixed_camera=camera is not None)))
     for k, v in result.seconds.items():
         row[f"seconds_{k}"] = v
     note = camera_prior_note(state.capture.path)

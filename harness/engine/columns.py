@@ -31,6 +31,13 @@ COLUMNS: tuple[tuple[tuple[str, ...], str, str], ...] = (
     (("first3_features", "first3_putative", "first3_inliers"), "count",
      "mean SIFT features of the first three images; mean putative and verified matches of pairs 0-1 and 1-2"),
     (("first3_pct_matched", "first3_pct_inliers"), "%", "100 putative / features; 100 inliers / putative"),
+    (("first3_coverage_pct",), "%", "the share of an 8 x 6 grid's cells over each of the first three images holding a "
+                                    "verified inlier of pair 0-1 or 1-2, averaged over the three"),
+    (("first3_mini_registered", "first3_mini_points", "first3_mini_reproj_px", "first3_mini_track_length"), "",
+     "the first three images mapped alone (the cell's mapping options): registered of 3, points, mean "
+     "reprojection error (px), mean track length"),
+    (("first3_tri_angle_deg",), "deg", "median over that mini-reconstruction's points of the widest angle between "
+                                       "the rays to the cameras that see it"),
     (("all_features", "all_putative", "all_inliers", "all_pct_matched", "all_pct_inliers"), "",
      "the same over every consecutive pair around the ring"),
     (("pose_rotation_error_median_deg", "pose_rotation_error_max_deg"), "deg",

@@ -33,6 +33,20 @@ def test_the_rules_pick_what_they_say():
     assert RULES["max-inliers"][1](flat) is None and RULES["paper"][1](flat) is None  # nothing to point at
 
 
+def test_the_geometry_rules_pick_what_they_say_and_nothing_without_it():
+    geo = dict(STATS, first3_coverage_pct=np.array([20.0, 60.0, 90.0]),  # inliers x coverage: 10000, 24000, 9000
+               first3_mini_registered=np.array([3, 3, 2]), first3_mini_points=np.array([300, 200, 900]),
+               first3_mini_reproj_px=np.array([0.6, 0.4, 0.1]), first3_mini_track_length=np.array([2.9, 3.0, 2.0]),
+               first3_tri_angle_deg=np.array([16.0, 15.0, 30.0]))
+    assert RULES["max-coverage"][1](geo) == 2 and RULES["max-inliers-x-coverage"][1](geo) == 1
+    # setting 2 mapped only two of its three images: the mini-reconstruction rules pass it over
+    assert RULES["max-mini-points"][1](geo) == 0 and RULES["min-mini-reproj"][1](geo) == 1
+    assert RULES["max-mini-track"][1](geo) == 1 and RULES["max-tri-angle"][1](geo) == 0
+    for name in ("max-coverage", "max-inliers-x-coverage", "max-tri-angle", "min-mini-reproj", "max-mini-points",
+                 "max-mini-track"):
+        assert RULES[name][1](STATS) is None, name  # a table without the geometry: no pick
+
+
 def test_regret_is_the_picks_error_over_the_trials_best_against_a_random_pick():
     case = _case([1.0, 2.0, 4.0])
     # a random pick expects (0 + 1 + 3) / 3 = 4/3 over the best
