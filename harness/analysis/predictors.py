@@ -79,7 +79,7 @@ RULES: dict[str, tuple[str, Callable[[dict], int | None]]] = {
                                lambda s: _argmax(_col(s, "first3_inliers") * _col(s, "first3_coverage_pct"))),
     "max-tri-angle": ("the widest triangulation angle of the three-view mini-reconstruction",
                       lambda s: _argmax(_mapped(s, "first3_tri_angle_deg"))),
-    "min-mini-reproj": ("the lowest reprojection error of the mini-reconstruction",
+    "min-mini-reproj": ("the lowest reprojection error of the mini-reconstruction (pixels of the preprocessed image: a resize lowers it)",
                         lambda s: _argmin(_mapped(s, "first3_mini_reproj_px"))),
     "max-mini-points": ("the most points in the mini-reconstruction", lambda s: _argmax(_mapped(s, "first3_mini_points"))),
     "max-mini-track": ("the longest mean track of the mini-reconstruction",

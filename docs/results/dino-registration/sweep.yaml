@@ -1,9 +1,9 @@
 name: dino-registration
 scene:
   type: photos
-  images: /work/main/scenes/photos/dinoSparseRing
+  images: /tmp/snap2/scenes/photos/dinoSparseRing
   truth:
-    model: /work/main/scenes/photos/dinoSparseRing/truth
+    model: /tmp/snap2/scenes/photos/dinoSparseRing/truth
     units: m
     cloud: ''
 reconstruction:

@@ -1,9 +1,9 @@
 name: dino
 scene:
   type: photos
-  images: /work/main/scenes/photos/dinoSparseRing
+  images: /tmp/snap2/scenes/photos/dinoSparseRing
   truth:
-    model: /work/main/scenes/photos/dinoSparseRing/truth
+    model: /tmp/snap2/scenes/photos/dinoSparseRing/truth
     units: m
     cloud: ''
 preprocess:

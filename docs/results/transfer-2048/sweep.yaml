@@ -40,6 +40,7 @@ capture:
   shutter_s: 0.02
   softboxes: 0.6
   lamp: 0.35
+  light_samples: 2
   angle_step: 9
 preprocess:
 - op: convolution
@@ -62,6 +63,11 @@ zip:
 - - preprocess[0].kernel
   - preprocess[1].factor
   - preprocess[2].clip_limit
+labels:
+  preprocess[0].kernel:
+  - unfiltered
+  - sharpen + resize 0.7
+  - all filters
 reconstruction:
   matcher: sequential
   overlap: 3
