@@ -5,6 +5,9 @@ predictors): each rule picks a setting from that seed's first-three statistics, 
 scored by its regret against the trial's lowest error, normalised by a random pick's, and by the
 full grid's equivalence set. Then leave one sweep out, and leave one subject out: the rule that
 did best on the rest is applied to the one held out and compared with the paper's rule there.
+Twice: over every trial with the rules that read the paper's counts, and over the trials whose
+tables hold the first images' geometry (recorded, or joined from early_geometry.csv) with every
+rule.
 Writes Markdown (and the numbers as JSON beside it):
 
     .venv/bin/python scripts/evaluate_predictors.py docs/results/angle-2048 ... [--out docs/results/predictors/predictors.md]
@@ -28,7 +31,7 @@ import yaml  # noqa: E402
 
 from harness.analysis.findings import ERROR, SUBJECT_AXIS  # noqa: E402
 from harness.analysis.load import committed_points, groups, load_results, value_key  # noqa: E402
-from harness.analysis.predictors import RULES, STATISTICS, Case, evaluate, leave_one_out  # noqa: E402
+from harness.analysis.predictors import COUNT_RULES, RULES, STATISTICS, Case, evaluate, has_geometry, leave_one_out  # noqa: E402
 from harness.analysis.resolve import equivalence_set  # noqa: E402
 from harness.errors import Status  # noqa: E402
 from harness.pipeline.early_geometry import COLUMNS as GEOMETRY  # noqa: E402
@@ -95,30 +98,31 @@ def _fmt(x, digits=2):
     return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
 
 
-def markdown(cases: list[Case], command: str) -> tuple[str, dict]:
-    lines = [f"Early rules scored on committed tables (`{command}`): {len(cases)} trials (a seed of an axis "
-             f"of a sweep) from {len({c.sweep for c in cases})} sweeps and {len({c.subject for c in cases})} subjects. "
-             "Regret: the pick's mean |%E| minus the trial's lowest (a pick that failed: the worst that did not); "
-             "normalised: over a random pick's expected regret in that trial (0 the best, 1 chance). "
-             "Equivalence set: the full grid's (one-sided paired t against the best over the seeds, Holm, 5 %).", "",
-             "| rule | what it picks | trials it picked in | mean regret (pp) | normalised regret, 95 % interval | pick in the equivalence set |",
+def _rule_table(cases: list[Case], rules) -> tuple[list[str], dict]:
+    lines = ["| rule | what it picks | trials it picked in | mean regret (pp) | normalised regret, 95 % interval | pick in the equivalence set |",
              "| --- | --- | --- | --- | --- | --- |"]
-    data: dict = {"rules": {}, "leave_one_out": {}}
-    for name, (what, _) in RULES.items():
+    data = {}
+    for name in rules:
+        what = RULES[name][0]
         s = evaluate(name, cases)
-        data["rules"][name] = asdict(s) if s else None
+        data[name] = asdict(s) if s else None
         if s is None:
             lines.append(f"| {name} | {what} | 0 | - | - | - |")
             continue
         lines.append(f"| {name} | {what} | {s.cases} | {_fmt(s.regret, 3)} | {_fmt(s.normalised)} "
                      f"[{_fmt(s.low)}, {_fmt(s.high)}] | {s.in_equivalence} of {s.cases} |")
+    return lines, data
+
+
+def _held_out(cases: list[Case], rules) -> tuple[list[str], dict]:
+    lines, data = [], {}
     for by in ("sweep", "subject"):
-        o = leave_one_out(cases, by)
-        data["leave_one_out"][by] = {"difference": o.difference, "low": o.low, "high": o.high, "cases": o.cases,
-                                     "beats_paper": o.beats_paper, "folds": [
-                                         {"fold": f.fold, "chosen": f.chosen, "chosen_normalised": f.chosen_score.normalised if f.chosen_score else None,
-                                          "paper_normalised": f.paper_score.normalised if f.paper_score else None}
-                                         for f in o.folds]}
+        o = leave_one_out(cases, by, rules)
+        data[by] = {"difference": o.difference, "low": o.low, "high": o.high, "cases": o.cases,
+                    "beats_paper": o.beats_paper, "folds": [
+                        {"fold": f.fold, "chosen": f.chosen, "chosen_normalised": f.chosen_score.normalised if f.chosen_score else None,
+                         "paper_normalised": f.paper_score.normalised if f.paper_score else None}
+                        for f in o.folds]}
         lines += ["", f"Leave one {by} out: the rule with the lowest normalised regret on the others, applied to the "
                   "one held out, beside the paper's rule on the same trials.", "",
                   f"| {by} held out | rule chosen on the others | its normalised regret there | the paper's rule's |",
@@ -129,6 +133,36 @@ def markdown(cases: list[Case], command: str) -> tuple[str, dict]:
         verdict = "beats the paper's rule beyond its interval" if o.beats_paper else "does not beat the paper's rule beyond its interval"
         lines += ["", f"Chosen rule minus the paper's, normalised regret over the {o.cases} held-out trials both picked in: "
                   f"{_fmt(o.difference)} [{_fmt(o.low)}, {_fmt(o.high)}]: choosing a rule this way {verdict}."]
+    return lines, data
+
+
+def markdown(cases: list[Case], command: str) -> tuple[str, dict]:
+    """Two analyses: every trial with the rules every table can feed (the paper's counts), and
+    the trials whose tables hold the first images' geometry with every rule, so that rules are
+    always compared on the same trials."""
+    geo = [c for c in cases if has_geometry(c)]
+    lines = [f"Early rules scored on committed tables (`{command}`): {len(cases)} trials (a seed of an axis "
+             f"of a sweep) from {len({c.sweep for c in cases})} sweeps and {len({c.subject for c in cases})} subjects. "
+             "Regret: the pick's mean |%E| minus the trial's lowest (a pick that failed: the worst that did not); "
+             "normalised: over a random pick's expected regret in that trial (0 the best, 1 chance). "
+             "Equivalence set: the full grid's (one-sided paired t against the best over the seeds, Holm, 5 %).", "",
+             f"## Every trial: the rules that read the paper's counts ({len(COUNT_RULES)})", ""]
+    table, rules_all = _rule_table(cases, COUNT_RULES)
+    held, held_all = _held_out(cases, COUNT_RULES)
+    lines += table + held
+    data: dict = {"rules": rules_all, "leave_one_out": held_all}
+    folders = sorted({c.sweep for c in geo})
+    lines += ["", f"## The trials with the first images' geometry: every rule ({len(RULES)})", "",
+              f"{len(geo)} trials from {len(folders)} sweeps ({', '.join(folders) or 'none'}): the tables that recorded "
+              "the geometry or whose cells' databases gave it (scripts/early_geometry.py).", ""]
+    if geo:
+        table, rules_geo = _rule_table(geo, RULES)
+        lines += table
+        data["geometry"] = {"sweeps": folders, "rules": rules_geo}
+        if len(folders) >= 2:
+            held, held_geo = _held_out(geo, RULES)
+            lines += held
+            data["geometry"]["leave_one_out"] = held_geo
     return "\n".join(lines) + "\n", data
 
 

@@ -100,6 +100,8 @@ def test_the_early_rules_are_scored_out_of_sample_on_committed_tables(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     import json
 
+    from harness.analysis.predictors import COUNT_RULES, RULES
+
     data = json.loads(out.with_suffix(".json").read_text())
     assert set(data["rules"]) >= {"paper", "max-inliers", "max-pct-inliers"}
     folds = data["leave_one_out"]["sweep"]["folds"]
@@ -107,6 +109,13 @@ def test_the_early_rules_are_scored_out_of_sample_on_committed_tables(tmp_path):
     text = out.read_text()
     assert ": 6 trials (a seed of an axis of a sweep) from 2 sweeps and 1 subjects" in text
     assert "Leave one sweep out" in text and "Leave one subject out" in text
+    # both folders' cells gave the first images' geometry (early_geometry.csv beside each table):
+    # every rule is compared on the same six trials there, the count rules alone on every trial
+    assert set(data["rules"]) == set(COUNT_RULES)
+    geometry = data["geometry"]
+    assert geometry["sweeps"] == ["clahe-2048", "transfer-2048"] and set(geometry["rules"]) == set(RULES)
+    assert geometry["rules"]["max-mini-track"]["cases"] == 6
+    assert [f["fold"] for f in geometry["leave_one_out"]["sweep"]["folds"]] == ["clahe-2048", "transfer-2048"]
 
 
 def test_calibration_table_joins_folders_and_says_what_is_unmeasurable(tmp_path):

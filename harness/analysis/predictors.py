@@ -12,7 +12,10 @@ best; 1: no better than chance), and by whether it lies in the equivalence set.
 
 :func:`leave_one_out` then asks the question the paper's promise poses: choose the rule that did
 best on every other sweep (or subject), apply it to the one held out, and compare what it costs
-there with the paper's rule on the same trials. Pure functions of plain arrays, tested on
+there with the paper's rule on the same trials. Rules must be compared on the same trials: the
+geometry rules (:data:`GEOMETRY_RULES`) can pick only where a table recorded the geometry
+(:func:`has_geometry`), so they are chosen among only over those trials, and the count rules
+(:data:`COUNT_RULES`) over every trial. Pure functions of plain arrays, tested on
 hand-worked cases in tests/analysis/test_predictors.py; scripts/evaluate_predictors.py runs them
 over the committed tables.
 """
@@ -85,6 +88,11 @@ RULES: dict[str, tuple[str, Callable[[dict], int | None]]] = {
     "max-mini-track": ("the longest mean track of the mini-reconstruction",
                        lambda s: _argmax(_mapped(s, "first3_mini_track_length"))),
 }
+#: The rules that read the first images' geometry, which tables made before the cell recorded it
+#: lack; the others read only the paper's counts, which every table has.
+GEOMETRY_RULES = ("max-coverage", "max-inliers-x-coverage", "max-tri-angle", "min-mini-reproj", "max-mini-points",
+                  "max-mini-track")
+COUNT_RULES = tuple(r for r in RULES if r not in GEOMETRY_RULES)
 #: The statistics the rules read: the paper's counts and the first images' geometry.
 STATISTICS = ("first3_features", "first3_putative", "first3_inliers", "first3_pct_matched", "first3_pct_inliers",
               "first3_coverage_pct", "first3_mini_registered", "first3_mini_points", "first3_mini_reproj_px",
@@ -101,6 +109,11 @@ class Case:
     stats: dict  # statistic -> array over the settings
     errors: np.ndarray  # over the settings, NaN where the cell failed
     equivalent: tuple[int, ...]  # the full grid's equivalence set (setting indices)
+
+
+def has_geometry(case: Case) -> bool:
+    """Whether the case's table recorded the first images' geometry (every rule can read it)."""
+    return bool(np.isfinite(_col(case.stats, "first3_mini_registered")).any())
 
 
 def score(case: Case, pick: int | None) -> tuple[float, float, bool] | None:

@@ -6,7 +6,16 @@ import math
 import numpy as np
 import pytest
 
-from harness.analysis.predictors import RULES, Case, evaluate, leave_one_out, score
+from harness.analysis.predictors import (
+    COUNT_RULES,
+    GEOMETRY_RULES,
+    RULES,
+    Case,
+    evaluate,
+    has_geometry,
+    leave_one_out,
+    score,
+)
 
 
 def _stats(pct_inliers, inliers, features=(1000, 1000, 1000), putative=(600, 600, 600), pct_matched=(30, 30, 30)):
@@ -45,6 +54,14 @@ def test_the_geometry_rules_pick_what_they_say_and_nothing_without_it():
     for name in ("max-coverage", "max-inliers-x-coverage", "max-tri-angle", "min-mini-reproj", "max-mini-points",
                  "max-mini-track"):
         assert RULES[name][1](STATS) is None, name  # a table without the geometry: no pick
+
+
+def test_the_rules_split_by_what_a_table_must_hold():
+    assert set(COUNT_RULES) | set(GEOMETRY_RULES) == set(RULES) and not set(COUNT_RULES) & set(GEOMETRY_RULES)
+    assert "paper" in COUNT_RULES
+    assert not has_geometry(_case([1.0, 2.0, 4.0]))
+    geo = dict(STATS, first3_mini_registered=np.array([3, math.nan, 0]))
+    assert has_geometry(Case("a", "cuboid", "x", geo, np.array([1.0, 2.0, 4.0]), (0,)))
 
 
 def test_regret_is_the_picks_error_over_the_trials_best_against_a_random_pick():
