@@ -1,4 +1,5 @@
 name: subjects
+rig: clean
 scene:
 - label: cuboid-paper
   type: cuboid
@@ -94,7 +95,7 @@ scene:
   turntable_texture: speckle
 - label: stepped-block
   type: mesh
-  mesh: /work/main/scenes/meshes/stepped-block.ply
+  mesh: /tmp/snap2/scenes/meshes/stepped-block.ply
   surface: procedural
   texture: speckle
   texture_contrast: 0.8
@@ -169,7 +170,7 @@ scene:
     reference: a0-3
 - label: cylinder
   type: mesh
-  mesh: /work/main/scenes/meshes/cylinder.ply
+  mesh: /tmp/snap2/scenes/meshes/cylinder.ply
   surface: procedural
   texture: speckle
   texture_contrast: 0.8
