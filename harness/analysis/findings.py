@@ -41,6 +41,9 @@ class AxisFinding:
     effect: SettingEffect | None = None
     #: Settings the test left out because some seed's cell failed there.
     effect_left_out: list = field(default_factory=list)
+    #: Settings the test left out because some seed has no cell there (a race dropped them, or
+    #: the table is not the whole grid).
+    effect_not_run: list = field(default_factory=list)
     #: What the trials can conclude (:func:`harness.analysis.conclude.conclude`); None where they cannot.
     conclusion: dict | None = None
 
@@ -66,6 +69,7 @@ class AxisFinding:
             "seed_agreement": dict(zip(("agree", "compared"), self.seed_agreement)),
             "setting_effect": vars(self.effect) if self.effect else None,
             "setting_effect_left_out": self.effect_left_out,
+            "setting_effect_not_run": self.effect_not_run,
             "conclusion": self.conclusion,
             "settings": self.summary.drop(columns=["label"]).to_dict(orient="records"),
         })
@@ -161,7 +165,9 @@ def findings(results: Results) -> list[AxisFinding]:
                 choices = one.get("first3_pct_inliers", pd.Series(dtype=float)).astype(float)
                 f.per_seed.append(SeedVerdict(json_safe(seed), g.lowest_error_value, g.compromise_value,
                                               g.agrees, int(np.isfinite(choices).sum())))
-            values, matrix, f.effect_left_out, _ = error_matrix(sub, axis)
+            values, matrix, left_out, seeds = error_matrix(sub, axis)
+            f.effect_not_run = not_run(sub, axis, left_out, seeds)
+            f.effect_left_out = [v for v in left_out if v not in f.effect_not_run]
             f.effect = friedman_permutation(matrix) if values else None
             f.conclusion = conclude(values, matrix, axis.numeric, {v.seed: v.compromise_value for v in f.per_seed})
             out.append(f)
@@ -188,6 +194,16 @@ def error_matrix(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tupl
         (cols if all(math.isfinite(e) for e in col) else left_out).append((v, col))
     matrix = np.array([c for _, c in cols]).T if cols else np.zeros((len(seeds), 0))
     return [v for v, _ in cols], matrix, [v for v, _ in left_out], seeds
+
+
+def not_run(sub: pd.DataFrame, axis: AxisInfo, values: list, seeds: list) -> list:
+    """Those of ``values`` that some seed of ``sub`` has no row for and that failed on no seed
+    (a setting that failed and was then dropped counts as failed): what a race dropped as worse,
+    in axis order."""
+    keys = sub[axis.column].map(value_key)
+    have = set(zip(sub["seed"], keys))
+    failed = set(keys[sub["status"] != Status.OK])
+    return [v for v in values if v not in failed and any((s, v) not in have for s in seeds)]
 
 
 def correlations(table: pd.DataFrame) -> list[dict]:

@@ -154,6 +154,8 @@ def _effect_lines(f) -> list[str]:
     e = f.effect
     left = (f"; left out, a seed failed there: {', '.join(_label(v) for v in f.effect_left_out)}"
             if f.effect_left_out else "")
+    left += (f"; left out, not run on every seed: {', '.join(_label(v) for v in f.effect_not_run)}"
+             if f.effect_not_run else "")
     if e is None:
         return [f"- Does the setting change the error beyond the seeds' scatter? Not testable here (it needs "
                 f"2 seeds measured at 3 settings or more{left})."]

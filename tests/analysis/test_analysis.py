@@ -255,6 +255,15 @@ def test_the_rule_is_judged_seed_by_seed(results_dir):
                                str(out)], cwd=ROOT, capture_output=True, text=True, timeout=60)
         assert proc.returncode == 2 and "bad.json" in proc.stderr and "Traceback" not in proc.stderr
         assert not out.exists()
+    # A setting without a row on some seed (what a race dropped) was not run there, not failed:
+    # the test leaves it out and says which.
+    t = t[~((t["seed"] == 1) & (t["preprocess_0_clip_limit"] == 3.0))]
+    t.to_csv(results_dir / "results.csv", index=False)
+    a = analyze(results_dir)
+    (axis,) = json.loads(a.summary.read_text())["axes"]
+    assert axis["setting_effect_left_out"] == [4.0] and axis["setting_effect_not_run"] == [3.0]
+    assert axis["setting_effect"]["n_settings"] == 3
+    assert "(seeds as blocks; left out, a seed failed there: 4; left out, not run on every seed: 3)" in a.report.read_text()
 
 
 def test_load_results_reads_axes(results_dir):
