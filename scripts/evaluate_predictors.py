@@ -141,7 +141,8 @@ def markdown(cases: list[Case], command: str) -> tuple[str, dict]:
     the trials whose tables hold the first images' geometry with every rule, so that rules are
     always compared on the same trials."""
     geo = [c for c in cases if has_geometry(c)]
-    lines = [f"Early rules scored on committed tables (`{command}`): {len(cases)} trials (a seed of an axis "
+    lines = ["# Early rules, out of sample", "",
+             f"Early rules scored on committed tables (`{command}`): {len(cases)} trials (a seed of an axis "
              f"of a sweep) from {len({c.sweep for c in cases})} sweeps and {len({c.subject for c in cases})} subjects. "
              "Regret: the pick's mean |%E| minus the trial's lowest (a pick that failed: the worst that did not); "
              "normalised: over a random pick's expected regret in that trial (0 the best, 1 chance). "
