@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import io
 import json
 import math
 import sys
@@ -33,8 +34,9 @@ from harness.analysis.findings import ERROR, SUBJECT_AXIS  # noqa: E402
 from harness.analysis.load import committed_points, groups, load_results, value_key  # noqa: E402
 from harness.analysis.predictors import COUNT_RULES, RULES, STATISTICS, Case, evaluate, has_geometry, leave_one_out  # noqa: E402
 from harness.analysis.resolve import equivalence_set  # noqa: E402
-from harness.errors import Status  # noqa: E402
+from harness.errors import ConfigError, Status  # noqa: E402
 from harness.pipeline.early_geometry import COLUMNS as GEOMETRY  # noqa: E402
+from harness.userfiles import read_bounded  # noqa: E402
 
 GEOMETRY_FILE = "early_geometry.csv"  # scripts/early_geometry.py's output
 
@@ -44,7 +46,8 @@ def subject_of(folder: Path, sub) -> str:
     shipped paper scenes' "-paper" dropped: cuboid-paper is the cuboid), else its type."""
     if "scene" in sub.columns and sub["scene"].nunique() == 1:
         return str(sub["scene"].iloc[0]).removesuffix("-paper")
-    scene = yaml.safe_load((folder / "sweep.yaml").read_text()).get("scene", {})
+    scene = yaml.safe_load(read_bounded(folder / "sweep.yaml", what="a sweep file"))
+    scene = scene.get("scene", {}) if isinstance(scene, dict) else {}
     return str(scene.get("type") or scene.get("label")) if isinstance(scene, dict) else str(scene)
 
 
@@ -67,7 +70,14 @@ def with_geometry(results):
     missing = [c for c in GEOMETRY if c not in results.table.columns]
     if not missing or not extra.exists():
         return results
-    geometry = pd.read_csv(extra)[["cell_id", *missing]]
+    try:
+        geometry = pd.read_csv(io.BytesIO(read_bounded(extra, 16 << 20, "early_geometry.csv")))[["cell_id", *missing]]
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError, KeyError) as exc:
+        raise ConfigError([f"{extra}: not scripts/early_geometry.py's table ({' '.join(str(exc).split())[:120]})"]) from None
+    if geometry["cell_id"].duplicated().any():
+        raise ConfigError([f"{extra}: a cell has more than one row"])
+    for column in missing:
+        geometry[column] = pd.to_numeric(geometry[column], errors="coerce")  # a figure or nothing, never text
     return dataclasses.replace(results, table=results.table.merge(geometry, on="cell_id", how="left"))
 
 
@@ -172,7 +182,11 @@ def main(argv=None) -> int:
     ap.add_argument("folders", nargs="+", type=Path)
     ap.add_argument("--out", type=Path, help="write the Markdown here (and the numbers as JSON beside it)")
     args = ap.parse_args(argv)
-    cases = [c for folder in args.folders for c in cases_of(folder)]
+    try:
+        cases = [c for folder in args.folders for c in cases_of(folder)]
+    except ConfigError as exc:
+        print("evaluate_predictors: " + "; ".join(exc.problems), file=sys.stderr)
+        return 2
     command = "scripts/evaluate_predictors.py " + " ".join(str(f) for f in args.folders)
     text, data = markdown(cases, command)
     print(text, end="")

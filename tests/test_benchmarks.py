@@ -1,5 +1,6 @@
 """Benchmarks print figures rather than assert timings; these smoke runs keep them from rotting."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -148,3 +149,25 @@ def test_calibration_table_joins_folders_and_says_what_is_unmeasurable(tmp_path)
         proc = subprocess.run([sys.executable, "scripts/calibration_table.py", str(folder)], cwd=ROOT,
                               capture_output=True, text=True, timeout=60)
         assert proc.returncode == 2 and "not a results folder" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_malformed_geometry_table_is_refused(tmp_path):
+    """early_geometry.csv beside a table may come from someone else: a broken one is refused
+    with its path, exit 2, and nothing is written."""
+    import shutil
+
+    folder = tmp_path / "transfer-2048"
+    shutil.copytree(ROOT / "docs" / "results" / "transfer-2048", folder)
+    out = tmp_path / "predictors.md"
+    for bad in ("cell_id,seed\n", "\x00\x01 not a table", None):
+        extra = folder / "early_geometry.csv"
+        extra.unlink()
+        if bad is None:
+            os.mkfifo(extra)  # would block a plain read
+        else:
+            extra.write_text(bad)
+        proc = subprocess.run([sys.executable, "scripts/evaluate_predictors.py", str(folder), "--out", str(out)],
+                              cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2, proc.stderr[-2000:]
+        assert "early_geometry.csv" in proc.stderr and "Traceback" not in proc.stderr
+        assert not out.exists()

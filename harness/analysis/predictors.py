@@ -28,7 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from harness.analysis.load import EARLY
 from harness.analysis.rules import compromise, flat_line
+from harness.pipeline.early_geometry import COLUMNS as GEOMETRY_COLUMNS
 
 
 def _argmax(values) -> int | None:
@@ -61,9 +63,8 @@ def _ratio(a, b) -> np.ndarray:
         return np.where(b > 0, a / b, math.nan)
 
 
-#: name -> (what it picks, the rule). Every rule reads a dict of first-three statistics, each an
-#: array over the settings in axis order.
-RULES: dict[str, tuple[str, Callable[[dict], int | None]]] = {
+#: The rules that read the paper's counts, which every table has.
+_COUNTS: dict[str, tuple[str, Callable[[dict], int | None]]] = {
     "paper": ("the paper's rule: the % inliers peak that best balances % matched and features",
               lambda s: compromise(s["first3_pct_inliers"], s["first3_pct_matched"], s["first3_features"]).index),
     "max-pct-inliers": ("the highest % inliers", lambda s: _argmax(s["first3_pct_inliers"])),
@@ -75,7 +76,11 @@ RULES: dict[str, tuple[str, Callable[[dict], int | None]]] = {
                          lambda s: _argmax(_ratio(s["first3_inliers"], s["first3_features"]))),
     "max-inliers-x-pct": ("the most inliers weighted by their share (inliers x % inliers)",
                           lambda s: _argmax(np.asarray(s["first3_inliers"], float) * np.asarray(s["first3_pct_inliers"], float))),
-    # the first images' geometry (harness.pipeline.early_geometry); no pick on tables without it
+}
+
+#: The rules that read the first images' geometry (harness.pipeline.early_geometry), which tables
+#: made before the cell recorded it lack: no pick there.
+_GEOMETRY: dict[str, tuple[str, Callable[[dict], int | None]]] = {
     "max-coverage": ("the verified matches covering most of the first images",
                      lambda s: _argmax(_col(s, "first3_coverage_pct"))),
     "max-inliers-x-coverage": ("the most verified inliers weighted by their coverage",
@@ -88,15 +93,12 @@ RULES: dict[str, tuple[str, Callable[[dict], int | None]]] = {
     "max-mini-track": ("the longest mean track of the mini-reconstruction",
                        lambda s: _argmax(_mapped(s, "first3_mini_track_length"))),
 }
-#: The rules that read the first images' geometry, which tables made before the cell recorded it
-#: lack; the others read only the paper's counts, which every table has.
-GEOMETRY_RULES = ("max-coverage", "max-inliers-x-coverage", "max-tri-angle", "min-mini-reproj", "max-mini-points",
-                  "max-mini-track")
-COUNT_RULES = tuple(r for r in RULES if r not in GEOMETRY_RULES)
+#: name -> (what it picks, the rule). Every rule reads a dict of first-three statistics, each an
+#: array over the settings in axis order.
+RULES = {**_COUNTS, **_GEOMETRY}
+COUNT_RULES, GEOMETRY_RULES = tuple(_COUNTS), tuple(_GEOMETRY)
 #: The statistics the rules read: the paper's counts and the first images' geometry.
-STATISTICS = ("first3_features", "first3_putative", "first3_inliers", "first3_pct_matched", "first3_pct_inliers",
-              "first3_coverage_pct", "first3_mini_registered", "first3_mini_points", "first3_mini_reproj_px",
-              "first3_mini_track_length", "first3_tri_angle_deg")
+STATISTICS = (*EARLY, *GEOMETRY_COLUMNS)
 
 
 @dataclass(frozen=True)

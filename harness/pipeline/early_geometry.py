@@ -104,8 +104,8 @@ def _inlier_coverage(db, images) -> float:
 def first_images_geometry(database: Path, mapping_options=None, n_first: int = 3) -> dict:
     """The coverage and the mini-reconstruction of the first ``n_first`` images (name order) of a
     COLMAP database that holds their features and verified matches. ``mapping_options``: the
-    cell's pycolmap ``IncrementalPipelineOptions`` (its seed and threads), or pycolmap's defaults
-    on one thread with seed 0. The database is read, never changed."""
+    cell's pycolmap ``IncrementalPipelineOptions`` (its seed and threads), or those of a cell with
+    default options and seed 0. The database is read, never changed."""
     import pycolmap
 
     db = pycolmap.Database.open(str(database))
@@ -116,9 +116,10 @@ def first_images_geometry(database: Path, mapping_options=None, n_first: int = 3
         db.close()
     out = {"first3_coverage_pct": coverage}
     if mapping_options is None:
-        mapping_options = pycolmap.IncrementalPipelineOptions()
-        mapping_options.num_threads = mapping_options.mapper.num_threads = 1
-        mapping_options.random_seed = 0
+        from harness.options import ReconstructionOptions
+        from harness.pipeline.reconstruct import mapping_options as cell_mapping
+
+        mapping_options = cell_mapping(ReconstructionOptions(), 0)  # a default cell's: one thread, seed 0
     options = copy.deepcopy(mapping_options)  # the cell's own options stay as they were
     options.image_names = [im.name for im in images]
     options.extract_colors = False  # the mapper reads no image
