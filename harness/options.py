@@ -427,4 +427,12 @@ def stable_hash(obj: Any, length: int = 12) -> str:
 
 
 def config_hash(config: CellConfig) -> str:
-    return stable_hash(config)
+    """Hash of a cell's whole configuration, in which a file the scene names (photographs, a
+    mesh, a ground truth) counts by its content, not by where it lies (``content_keys`` of the
+    scene's options): the same photographs in another folder give the same cell, and a scene
+    that names no file hashes as it always has."""
+    form = to_jsonable(config)
+    contents = config.scene.content_keys() if hasattr(config.scene, "content_keys") else {}
+    if contents:
+        form["scene"] = {**form["scene"], **contents}
+    return stable_hash(form)

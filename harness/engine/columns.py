@@ -11,7 +11,7 @@ import re
 #: (patterns, unit, description), in the order the documentation lists them.
 COLUMNS: tuple[tuple[tuple[str, ...], str, str], ...] = (
     (("cell_id",), "", "the cell's position, swept values, seed and configuration hash (its folder's name)"),
-    (("config_hash",), "", "hash of the cell's whole configuration"),
+    (("config_hash",), "", "hash of the cell's whole configuration (a file the scene names counts by its content, not its path)"),
     (("seed",), "", "the seed of the sensor noise, the drifts and RANSAC"),
     (("scene", "rig"), "", "the scene's label (a list of scenes) and the rig"),
     (("trial_vary",), "", "a sweep with trials: what each seed draws besides RANSAC (placement, start_angle, lights, "

@@ -23,7 +23,6 @@ chromatic aberration, a Bayer filter with demosaicing, JPEG compression).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import json
 import logging
@@ -91,6 +90,10 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
             scene_key["targets"] = scene.targets.placement()
         for key in files:  # a file's content, not its name
             scene_key[f"{key}_sha256"] = file_sha256(getattr(scene, key))
+        contents = scene.content_keys() if hasattr(scene, "content_keys") else {}
+        sides = contents.get("side_files")  # an OBJ's material and texture images
+        if sides:
+            scene_key["side_files_sha256"] = sides
     from harness.machine import render_code
     from harness.render.variant import choose_variant
 
@@ -99,17 +102,11 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
 
 
 def file_sha256(path) -> str:
-    """A file's content hash (:func:`harness.store.cache.file_digest`), read again only when its
-    size or modification time changes."""
-    st = Path(path).stat()
-    return _file_digest(str(path), st.st_size, st.st_mtime_ns)
+    """A file's content hash (:func:`harness.store.integrity.content_digest`), read again only
+    when its size or modification time changes."""
+    from harness.store.integrity import content_digest
 
-
-@functools.lru_cache(maxsize=4096)
-def _file_digest(path: str, size: int, mtime_ns: int) -> str:
-    from harness.store.integrity import sha256_file
-
-    return sha256_file(Path(path))[:16]
+    return content_digest(path)
 
 
 def is_rendered(scene: SubjectOptions) -> bool:

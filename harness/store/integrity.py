@@ -18,6 +18,7 @@ a writer who recomputes it; what protects against that is that no entry can exec
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import io
 import json
@@ -42,6 +43,27 @@ def sha256_file(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def content_digest(path) -> str:
+    """A file's SHA-256 (16 hex digits), read again only when its size or modification time
+    changes (so a sweep that keys many cells by one folder of photographs reads each once)."""
+    st = Path(path).stat()
+    return _content_digest(str(path), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=4096)
+def _content_digest(path: str, size: int, mtime_ns: int) -> str:
+    return sha256_file(Path(path))[:16]
+
+
+def folder_digest(folder, files=None) -> list[list[str]]:
+    """``[[name, digest], ...]`` of a folder's regular files (or of ``files`` in it), by name:
+    what a folder of photographs or a COLMAP model holds, wherever it lies."""
+    folder = Path(folder)
+    paths = sorted(files if files is not None else (p for p in folder.iterdir() if p.is_file()),
+                   key=lambda p: p.name)
+    return [[p.name, content_digest(p)] for p in paths]
 
 
 def _array_digest(arrays: dict[str, np.ndarray]) -> str:

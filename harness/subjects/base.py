@@ -66,6 +66,13 @@ class SubjectOptions:
     #: The plastic's roughness (GGX alpha): 0.05 is polished, 0.3 satin, 0.6 nearly matte.
     roughness: float = opt(0.2, Spec(float, lo=0.01, hi=1.0), omit_default=True)
 
+    def content_keys(self) -> dict[str, Any]:
+        """The files this scene names, by what they hold: option name to content digest, taking
+        the place of the file's path in the cell's configuration hash (``harness.options.
+        config_hash``), so the same photographs or mesh read from another folder give the same
+        cell ids and one file changed gives new ones. None for a scene that names no file."""
+        return {}
+
 
 @dataclass(frozen=True)
 class Face:

@@ -62,6 +62,24 @@ class MeshOptions(SubjectOptions):
     #: form and size and the sphere spacing errors, scaled by the targets' reference bar.
     spheres: tuple = field(default=(), metadata={"spheres": True, "omit_default": True})
 
+    def content_keys(self) -> dict:
+        """The mesh file by content and, for an OBJ, the material and texture files it names
+        (``side_files``: ``[[path relative to the mesh's folder, digest], ...]``), which the
+        render reads too; an unreadable mesh keeps its path (it is refused before any cell)."""
+        from harness.store.integrity import content_digest
+
+        if not self.mesh:
+            return {}
+        p = Path(self.mesh)
+        try:
+            out: dict = {"mesh": content_digest(p)}
+            sides = _side_files(p) if p.suffix.lower() == ".obj" else []
+        except (OSError, ConfigError):
+            return {}
+        if sides:
+            out["side_files"] = [[os.path.relpath(f, p.parent), content_digest(f)] for f in sides]
+        return out
+
 
 #: The largest mesh file read (a 3D scan of tens of millions of triangles is a few GB).
 MAX_MESH_BYTES = 4 * 2**30

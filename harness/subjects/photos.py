@@ -79,6 +79,25 @@ class PhotosOptions(SubjectOptions):
     #: mean |%E|), and targets are optional.
     truth: Any = field(default=None, repr=False, metadata={"truth": True, "omit_default": True})
 
+    def content_keys(self) -> dict:
+        """The photographs (``[[name, digest], ...]`` in turntable order), the angles file and
+        the ground truth's model files and scan by content; an option whose file cannot be read
+        keeps its path (the sweep is refused before any cell)."""
+        from harness.store.integrity import content_digest, folder_digest
+
+        out: dict = {}
+        try:
+            if self.images:
+                out["images"] = folder_digest(self.images, photo_files(Path(self.images)))
+            if self.angles:
+                out["angles"] = content_digest(self.angles)
+            if self.truth is not None:
+                out["truth"] = {"model": folder_digest(self.truth.model), "units": self.truth.units,
+                                "cloud": content_digest(self.truth.cloud) if self.truth.cloud else ""}
+        except OSError:
+            return {}
+        return out
+
 
 def _natural(name: str) -> list:
     return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", name)]

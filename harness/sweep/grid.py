@@ -5,6 +5,7 @@ grid.json written beside a results table (what `analyze` reads instead of the sw
 from __future__ import annotations
 
 import copy
+import functools
 import itertools
 import re
 from dataclasses import dataclass
@@ -59,7 +60,7 @@ class Cell:
     axis_values: tuple[tuple[str, Any], ...]
     config: CellConfig
 
-    @property
+    @functools.cached_property  # its hash reads the files a scene names (their digests are cached too)
     def cell_id(self) -> str:
         """Stable folder name a person can read: position in the grid, the swept values, the
         seed and a hash of the full configuration, e.g. ``0003-angle9-clip1.5-s0-a732ee8d``."""

@@ -167,6 +167,35 @@ def _textured_box(tmp_path):
     return tmp_path / "box.obj"
 
 
+def test_a_textured_obj_is_keyed_by_its_texture_and_its_cells_by_content(tmp_path):
+    """A new texture image under the old name gives new renders (the render reads it) and new
+    cells; the same files in another folder give the same cells."""
+    import os
+    import shutil
+
+    from PIL import Image
+
+    from harness.options import CaptureOptions
+    from harness.render.capture import render_key
+
+    (tmp_path / "a").mkdir()
+    obj = _textured_box(tmp_path / "a")
+    shutil.copytree(tmp_path / "a", tmp_path / "b")
+    doc = {"name": "m", "scene": {"type": "mesh", "mesh": "box.obj", "surface": "texture",
+                                  "targets": str(ROOT / "scenes/targets/turntable-ring.yaml")}}
+    ids = [[c.cell_id for c in parse_sweep(doc, "s.yaml", base=tmp_path / w).cells] for w in "ab"]
+    assert ids[0] == ids[1]
+    opts = MeshOptions(mesh=str(obj), surface="texture")
+    sides = opts.content_keys()["side_files"]
+    assert {name for name, _ in sides} >= {"material.mtl"} and len(sides) >= 2, sides
+    first = render_key(opts, CaptureOptions())
+    image = tmp_path / "a" / next(name for name, _ in sides if name.endswith(".png"))
+    Image.fromarray(np.zeros((64, 64, 3), np.uint8)).save(image)
+    os.utime(image, ns=(1, 1))
+    assert render_key(opts, CaptureOptions()) != first
+    assert [c.cell_id for c in parse_sweep(doc, "s.yaml", base=tmp_path / "a").cells] != ids[0]
+
+
 def test_a_textured_obj_and_a_coloured_ply_give_their_own_surfaces(tmp_path):
     obj = _textured_box(tmp_path)
     assert mesh_problems(MeshOptions(mesh=str(obj), surface="texture")) == []

@@ -158,6 +158,41 @@ def test_a_scan_of_a_good_folder_has_no_problems(tmp_path):
     assert len(files) == 12 and size == (64, 48) and problems == []
 
 
+def test_cell_ids_follow_the_photographs_content_not_their_folder(tmp_path):
+    """The same photographs (and targets) in two folders give the same cells; one changed
+    photograph gives new ones; a rendered scene's ids are those of its options alone."""
+    import shutil
+
+    ids = {}
+    for where in ("a", "b"):
+        _folder(tmp_path / where / "photos")
+        ids[where] = [c.cell_id for c in parse_sweep(_sweep(tmp_path / where), "s.yaml", base=tmp_path / where).cells]
+    assert ids["a"] == ids["b"]
+    shutil.copy(tmp_path / "a" / "photos" / "IMG_2.JPG", tmp_path / "b" / "photos" / "IMG_1.JPG")
+    changed = [c.cell_id for c in parse_sweep(_sweep(tmp_path / "b"), "s.yaml", base=tmp_path / "b").cells]
+    assert changed != ids["a"]
+    from harness.options import config_hash, stable_hash
+
+    cuboid = parse_sweep({"name": "c", "scene": {"type": "cuboid"}}, "s.yaml", base=tmp_path).cells[0].config
+    assert config_hash(cuboid) == stable_hash(cuboid)  # no file named: hashed as before
+
+
+def test_a_ground_truth_counts_by_its_files(tmp_path):
+    from harness.subjects.photos import PhotosOptions, TruthSource
+
+    for where in ("a", "b"):
+        _folder(tmp_path / where / "photos")
+        (tmp_path / where / "truth").mkdir()
+        (tmp_path / where / "truth" / "cameras.txt").write_text("# cameras\n")
+    a, b = (PhotosOptions(images=str(tmp_path / w / "photos"),
+                          truth=TruthSource(str(tmp_path / w / "truth"))).content_keys() for w in "ab")
+    assert a == b and a["truth"]["model"][0][0] == "cameras.txt" and len(a["images"]) == 12
+    (tmp_path / "b" / "truth" / "cameras.txt").write_text("# other cameras\n")
+    b = PhotosOptions(images=str(tmp_path / "b" / "photos"), truth=TruthSource(str(tmp_path / "b" / "truth")))
+    assert b.content_keys()["truth"] != a["truth"] and b.content_keys()["images"] == a["images"]
+    assert PhotosOptions(images=str(tmp_path / "gone")).content_keys() == {}  # refused elsewhere
+
+
 def test_new_options_leave_old_keys_alone():
     """targets (default None) and target_gate_px (default 2.0) stay out of every hash and repr, so
     caches and results made before them keep their keys."""
