@@ -145,14 +145,25 @@ def reconstruction_stage(state: CellState, options: ReconstructionOptions) -> No
 
     row, folder = state.row, state.folder
     camera = known_camera(state) if options.intrinsics == "known" else None
-    try:
-        result = reconstruct(images_dir(state.preprocessed), folder, options, state.cell.config.seed,
-                             cache=state.cache, focal_ratio=camera_prior(state.capture.path), camera=camera)
-    finally:  # the first images' figures are the early predictors: recorded where the mapping failed too
+    def early_statistics() -> None:  # the early predictors' figures, from the cell's database
         if (folder / "database.db").exists():
             row.update(database_statistics(folder / "database.db"))
             row.update(first_images_geometry(folder / "database.db", mapping_options(
                 options, state.cell.config.seed, fixed_camera=camera is not None)))
+
+    try:
+        result = reconstruct(images_dir(state.preprocessed), folder, options, state.cell.config.seed,
+                             cache=state.cache, focal_ratio=camera_prior(state.capture.path), camera=camera)
+    except BaseException:
+        # Recorded where the mapping failed too, but never in place of that failure: a fault
+        # while reading them is logged and the cell fails for its own reason.
+        try:
+            early_statistics()
+        except Exception:
+            logger.warning("%s: the first images' statistics could not be read after the reconstruction "
+                           "failed", state.cell.cell_id, exc_info=True)
+        raise
+    early_statistics()
     for k, v in result.seconds.items():
         row[f"seconds_{k}"] = v
     note = camera_prior_note(state.capture.path)

@@ -241,3 +241,30 @@ def test_a_results_disk_that_fills_mid_cell_resumes_to_the_clean_table(copy, tmp
         pd.testing.assert_frame_equal(comparable_table(disk / "out" / "results.csv"), table, check_exact=True)
     finally:
         subprocess.run(["umount", "-l", str(disk)], capture_output=True)
+
+
+def test_a_fault_reading_the_first_images_never_hides_the_mappings_failure(copy, monkeypatch, caplog):
+    """The mapping fails and reading the first images' geometry then raises too: the cell is
+    recorded failed for the mapping's own reason (and the fault is logged), not the reader's."""
+    import harness.engine.cell as sweep_module
+    from harness.pipeline.reconstruct import StageError
+
+    sweep, out, cache, _ = copy
+    real = sweep_module.reconstruct
+
+    def failing(*a, **kw):
+        real(*a, **kw)
+        raise StageError("mapping", "no initial image pair found")
+
+    def broken(*a, **kw):
+        raise RuntimeError("database is locked")
+
+    monkeypatch.setattr(sweep_module, "reconstruct", failing)
+    monkeypatch.setattr(sweep_module, "first_images_geometry", broken)
+    record_of(out).unlink()
+    rerun(sweep, out, cache)
+    row = pd.read_csv(out / "results.csv").iloc[0]
+    assert (row["status"], row["failure_stage"]) == ("failed", "mapping")
+    assert "no initial image pair found" in row["failure_reason"] and "locked" not in row["failure_reason"]
+    assert row["first3_features"] > 0  # the database's statistics are still recorded
+    assert "first images' statistics could not be read" in caplog.text
