@@ -277,7 +277,10 @@ class ReconstructionOptions:
         "SIMPLE_RADIAL",
         Spec(str, choices=("SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV")),
     )
-    #: The most SIFT features extracted from an image.
+    #: The most SIFT features extracted from an image, as COLMAP counts it: a soft limit that
+    #: keeps whole scale levels, before a keypoint with two dominant orientations is stored
+    #: twice, so an image can hold more (the paper rig's dragonfly under CLAHE 4: about 14,700
+    #: features at 11,600 distinct positions for 8192).
     max_num_features: int = opt(8192, Spec(int, lo=16, hi=1_000_000))
     #: Threads per cell for extraction, matching and mapping. 1 makes RANSAC deterministic.
     num_threads: int = opt(1, Spec(int, lo=1, hi=256))

@@ -29,7 +29,9 @@ COLUMNS: tuple[tuple[tuple[str, ...], str, str], ...] = (
      "where a failed cell stopped (capture, preprocess, extraction, mapping, measurement, timeout, crash), the "
      "kind (scientific: the images did not reconstruct or measure; process: its process timed out or died) and why"),
     (("first3_features", "first3_putative", "first3_inliers"), "count",
-     "mean SIFT features of the first three images; mean putative and verified matches of pairs 0-1 and 1-2"),
+     "mean SIFT features of the first three images (COLMAP's max_num_features is a soft limit: whole scale levels "
+     "are kept and a keypoint with two orientations counts twice); mean putative and verified matches of pairs 0-1 "
+     "and 1-2"),
     (("first3_pct_matched", "first3_pct_inliers"), "%", "100 putative / features; 100 inliers / putative"),
     (("first3_coverage_pct",), "%", "the share of an 8 x 6 grid's cells over each of the first three images holding a "
                                     "verified inlier of pair 0-1 or 1-2, averaged over the three"),
