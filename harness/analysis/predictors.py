@@ -87,8 +87,9 @@ _GEOMETRY: dict[str, tuple[str, Callable[[dict], int | None]]] = {
                                lambda s: _argmax(_col(s, "first3_inliers") * _col(s, "first3_coverage_pct"))),
     "max-tri-angle": ("the widest triangulation angle of the three-view mini-reconstruction",
                       lambda s: _argmax(_mapped(s, "first3_tri_angle_deg"))),
-    "min-mini-reproj": ("the lowest reprojection error of the mini-reconstruction (pixels of the preprocessed image: a resize lowers it)",
-                        lambda s: _argmin(_mapped(s, "first3_mini_reproj_px"))),
+    "min-mini-reproj": ("the lowest reprojection error of the mini-reconstruction, as an angle (pixels over the "
+                        "image's width: a resize would lower the pixels)",
+                        lambda s: _argmin(_ratio(_mapped(s, "first3_mini_reproj_px"), _col(s, "image_width")))),
     "max-mini-points": ("the most points in the mini-reconstruction", lambda s: _argmax(_mapped(s, "first3_mini_points"))),
     "max-mini-track": ("the longest mean track of the mini-reconstruction",
                        lambda s: _argmax(_mapped(s, "first3_mini_track_length"))),
@@ -97,8 +98,9 @@ _GEOMETRY: dict[str, tuple[str, Callable[[dict], int | None]]] = {
 #: array over the settings in axis order.
 RULES = {**_COUNTS, **_GEOMETRY}
 COUNT_RULES, GEOMETRY_RULES = tuple(_COUNTS), tuple(_GEOMETRY)
-#: The statistics the rules read: the paper's counts and the first images' geometry.
-STATISTICS = (*EARLY, *GEOMETRY_COLUMNS)
+#: The statistics the rules read: the paper's counts, the first images' geometry and the
+#: preprocessed images' width (which turns a reprojection error in pixels into an angle).
+STATISTICS = (*EARLY, *GEOMETRY_COLUMNS, "image_width")
 
 
 @dataclass(frozen=True)

@@ -46,10 +46,13 @@ def test_the_geometry_rules_pick_what_they_say_and_nothing_without_it():
     geo = dict(STATS, first3_coverage_pct=np.array([20.0, 60.0, 90.0]),  # inliers x coverage: 10000, 24000, 9000
                first3_mini_registered=np.array([3, 3, 2]), first3_mini_points=np.array([300, 200, 900]),
                first3_mini_reproj_px=np.array([0.6, 0.4, 0.1]), first3_mini_track_length=np.array([2.9, 3.0, 2.0]),
-               first3_tri_angle_deg=np.array([16.0, 15.0, 30.0]))
+               first3_tri_angle_deg=np.array([16.0, 15.0, 30.0]), image_width=np.array([2048.0, 2048.0, 2048.0]))
     assert RULES["max-coverage"][1](geo) == 2 and RULES["max-inliers-x-coverage"][1](geo) == 1
     # setting 2 mapped only two of its three images: the mini-reconstruction rules pass it over
     assert RULES["max-mini-points"][1](geo) == 0 and RULES["min-mini-reproj"][1](geo) == 1
+    # the error as an angle: 0.6 px of a 2048-px image is 0.29 per mille, 0.4 px of 1024 is 0.39
+    resized = dict(geo, image_width=np.array([2048.0, 1024.0, 2048.0]))
+    assert RULES["min-mini-reproj"][1](resized) == 0
     assert RULES["max-mini-track"][1](geo) == 1 and RULES["max-tri-angle"][1](geo) == 0
     for name in ("max-coverage", "max-inliers-x-coverage", "max-tri-angle", "min-mini-reproj", "max-mini-points",
                  "max-mini-track"):
