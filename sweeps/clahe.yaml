@@ -4,9 +4,9 @@
 # the markers' inner-edge distance (pct_error_inner), normalised by their outer-edge distance.
 # 9-degree set, 8 clip limits x 3 seeds (24 cells) at the paper's 2048 x 1536. On the clean rig
 # (before this file named rig: paper) it ran from cold with --jobs 2 on a 2-core machine in
-# 39 min 54 s (commit 41c1c38's code; docs/results/clean-rig/clahe-2048). On the paper rig the dragonfly's
-# 40 renders alone take about 75 minutes on 2 processes (docs/results/calibration-2048); its
-# run, in docs/results/clahe-2048, took 3 h 45 min of wall time in two runs on a shared machine.
+# 39 min 54 s (commit 41c1c38's code; docs/results/clean-rig/clahe-2048). On the paper rig,
+# from cold with --jobs 2 (docs/results/clahe-2048): 47 minutes, the 40 renders 10 of them; a
+# cell 115-234 s, most of it SIFT on the features CLAHE multiplies.
 # For a quicker look: --set "capture.resolution=[1024,768]" --set "seeds=[0]".
 name: clahe
 rig: paper

@@ -1,9 +1,8 @@
 # resolution: the paper's Sec. III.B - downsampling the 9-degree, 2048 x 1536 image set by
 # factors 0.1 to 1.0 (area interpolation), 3 seeds (30 cells). One render set serves every
-# cell. Measured on 2 cores (docs/results/resolution-2048): 63 minutes with --jobs 2 from the
-# calibration's cached renders and captures; from cold add the 40 cuboid renders, 36 minutes
-# on 2 processes. Cells take 40 s at factor 0.1 to 300-550 s at 0.9-1.0 (SIFT and the dense
-# stage scale with factor^2).
+# cell. Measured on 2 cores (docs/results/resolution-2048): 28.5 minutes from cold with
+# --jobs 2, the 40 cuboid renders 6 of them. Cells take 25 s at factor 0.1 (mean) to 170 s at
+# 1.0 (SIFT and the dense stage scale with factor^2).
 name: resolution
 rig: paper
 scene: scenes/cuboid-paper.yaml

@@ -7,8 +7,7 @@
 #   harness sweep sweeps/transfer.yaml --set "preprocess[0].kernel=[1, K, K]" \
 #     --set "preprocess[1].factor=[1.0, F, F]" --set "preprocess[2].clip_limit=[0, 0, C]"
 # 3 seeds (9 cells) at 2048 x 1536, 9 degrees. Measured on 2 cores (docs/results/transfer-2048):
-# 25 minutes with --jobs 2 from cached renders; from cold add the 40 dragonfly renders, about
-# 75 minutes on 2 processes (225 s a view in each).
+# 21 minutes from cold with --jobs 2 (the 40 dragonfly renders 9 minutes, cells 82-119 s).
 name: transfer
 rig: paper
 scene: scenes/dragonfly-paper.yaml
