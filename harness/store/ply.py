@@ -155,7 +155,9 @@ def _skip_element(body: bytes, element: _Element, fmt: str, path) -> bytes:
         return parts[-1] if element.count else body
     if all(not isinstance(t, tuple) for _, t in element.properties):
         size = element.count * np.dtype([(n, _dtype(t, fmt)) for n, t in element.properties]).itemsize
-    else:  # list properties: walk the records, each list's length read from its count
+    else:
+        size = _uniform_list_size(body, element, fmt)
+    if size is None:  # list properties of varying length: walk the records, each length read from its count
         size = 0
         for _ in range(element.count):
             for _, t in element.properties:
@@ -170,6 +172,28 @@ def _skip_element(body: bytes, element: _Element, fmt: str, path) -> bytes:
     if len(body) < size:
         raise ValueError(f"{path}: truncated in element {element.name!r}")
     return body[size:]
+
+
+def _uniform_list_size(body: bytes, element: _Element, fmt: str) -> int | None:
+    """The bytes of ``element``'s records when its one list property has the same length in
+    every record (a mesh's triangles: 3), checked at once on a strided view; None otherwise
+    (several lists, lengths that vary, or too few bytes: the caller walks the records)."""
+    lists = [i for i, (_, t) in enumerate(element.properties) if isinstance(t, tuple)]
+    if len(lists) != 1 or element.count == 0:
+        return None
+    i = lists[0]
+    count_type, item_type = (_dtype(t, fmt) for t in element.properties[i][1])
+    before = sum(_dtype(t, fmt).itemsize for _, t in element.properties[:i])
+    after = sum(_dtype(t, fmt).itemsize for _, t in element.properties[i + 1:])
+    if len(body) < before + count_type.itemsize:
+        return None
+    k = int(np.frombuffer(body, count_type, 1, before)[0])
+    record = before + count_type.itemsize + k * item_type.itemsize + after
+    size = element.count * record
+    if k < 0 or len(body) < size:
+        return None
+    counts = np.ndarray((element.count,), count_type, body, before, (record,))
+    return size if bool((counts == k).all()) else None
 
 
 def _ply_vertices(body: bytes, element: _Element, fmt: str, path) -> np.ndarray:

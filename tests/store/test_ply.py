@@ -62,6 +62,25 @@ def test_other_elements_before_and_after_the_vertices(tmp_path, order, fmt):
     _check(read_ply(path))
 
 
+@pytest.mark.parametrize("last", [3, 4])
+def test_a_mesh_of_triangles_before_the_vertices_is_skipped_by_its_size(tmp_path, last):
+    """5000 faces (a list and a scalar each) ahead of the vertices: all triangles are skipped
+    at once; a quad as the last face makes the lengths vary and the records are walked."""
+    order, n = "<", 5000
+    counts = np.full(n, 3)
+    counts[-1] = last
+    faces = b"".join(np.uint8(k).tobytes() + np.arange(k, dtype="<i4").tobytes() + np.uint8(7).tobytes()
+                     for k in counts)
+    header = (f"ply\nformat binary_little_endian 1.0\nelement face {n}\nproperty list uchar int vertex_indices\n"
+              f"property uchar flags\n{VERTEX_HEADER}end_header\n")
+    path = tmp_path / "mesh.ply"
+    path.write_bytes(header.encode() + faces + _binary_vertices(order))
+    _check(read_ply(path))
+    path.write_bytes(header.encode() + faces[:-3])
+    with pytest.raises(ValueError, match="truncated in element 'face'"):
+        read_ply(path)
+
+
 def test_ascii_elements_before_the_vertices(tmp_path):
     rows = "".join(f"{x:g} {y:g} {z:g} {r} {g} {b}\n" for (x, y, z), (r, g, b) in zip(XYZ, RGB))
     text = (f"ply\nformat ascii 1.0\nelement camera 1\nproperty float f\nelement face 1\n"
