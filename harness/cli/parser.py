@@ -198,8 +198,8 @@ def _add_cache(sub) -> None:
     p = sub.add_parser("cache", help="what the stage cache holds, or clear it")
     p.add_argument("action", choices=("info", "clear"), help="info: entries and sizes; clear: delete")
     p.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
-    p.add_argument("--kind", action="append", help="with clear: only this folder (renders, captures, "
-                    "preprocessed, features, matches, locks); repeatable")
+    p.add_argument("--kind", action="append", help="with clear: only this folder (renders, captures, views, "
+                    "preprocessed, features, matches, dense, locks); repeatable")
 
 
 def _set_option(p) -> None:

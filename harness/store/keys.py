@@ -56,6 +56,14 @@ def photo_capture_key(photos: list[tuple[str, str]], folder_step: float, diction
     return stable_hash(key)
 
 
+def sensor_view_key(render: str, capture: Any, noise: int, angle: float) -> str:
+    """One view of a rendered capture after the sensor model: its render, every capture option
+    but the angle step (``capture``), the noise seed and the turntable angle. Noise is seeded by
+    the angle, so a view at 6 degrees is the same photograph in a 3- and a 6-degree capture."""
+    return stable_hash({"render": render, "capture": capture, "noise": noise, "angle_mdeg": round(angle * 1000),
+                        "sensor_model": SENSOR_MODEL_VERSION}, length=20)
+
+
 def preprocess_key(capture: str, steps: Any) -> str:
     """A capture after a preprocessing chain."""
     return stable_hash({"capture": capture, "steps": steps})

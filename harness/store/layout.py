@@ -7,6 +7,9 @@
     <cache>/captures/<capture key>/                  a render folder: images/, labels/,
                                                      positions/, ground_truth.json, gt_model/,
                                                      manifest.json (checksums; written last)
+    <cache>/views/<key>/image.png, labels.png, entry.json  one view after the sensor model (hard
+                                                     links into the capture that made it), shared
+                                                     by every capture holding that view
     <cache>/preprocessed/<key>/images/, manifest.json  a capture after the preprocessing chain
     <cache>/features|matches/<k[:2]>/<key>.npz       sealed SIFT features / matches (harness.store.cache)
     <results>/.harness.json                          marker: harness made this folder (results)
@@ -35,7 +38,7 @@ def default_cache() -> Path:
 
 
 #: The stage cache's subfolders, one per kind of entry (``harness cache clear --kind``).
-CACHE_KINDS = ("renders", "captures", "preprocessed", "features", "matches", "dense", "locks")
+CACHE_KINDS = ("renders", "captures", "views", "preprocessed", "features", "matches", "dense", "locks")
 
 
 def cache_entry(cache: Path, kind: str, key: str) -> Path:

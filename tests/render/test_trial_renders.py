@@ -108,3 +108,37 @@ def test_a_sweep_with_trials_renders_each_trial_once_and_tables_its_draws(tmp_pa
     assert set(t["trial_vary"]) == {"placement start_angle lights texture sensor"}
     assert (t["trial_softbox_balance"] == 0).all() and t["trial_lamp"].between(0.9, 1.1).all()  # the lamp alone
     assert (t["mean_abs_pct_error"] < 2.0).all()
+
+
+@pytest.mark.slow
+def test_a_coarser_capture_shares_the_finer_ones_views_bit_for_bit(tmp_path, tiny_scene):
+    """A 60-degree capture made after a 30-degree one links its views (the same photographs:
+    noise seeded by the angle) instead of applying the sensor model again; the bytes equal a
+    60-degree capture made alone, and a damaged shared view is discarded and made again."""
+    import os
+    import shutil
+
+    fine = CaptureOptions(angle_step=30.0, resolution=(96, 72), spp=2, noise=0.01, exposure_drift=0.02)
+    coarse = dataclasses.replace(fine, angle_step=60.0)
+    shared = Layout(tmp_path / "r", tmp_path / "shared")
+    a = make_capture(shared, tiny_scene, fine, seed=3).path
+    b = make_capture(shared, tiny_scene, coarse, seed=3).path
+    alone = make_capture(Layout(tmp_path / "r2", tmp_path / "alone"), tiny_scene, coarse, seed=3).path
+    names = sorted(p.name for p in (alone / "images").iterdir())
+    assert len(names) == 6
+    for sub in ("images", "labels"):
+        for k, name in enumerate(names):  # view k at 60 k degrees is the finer capture's view 2k
+            assert (b / sub / name).read_bytes() == (alone / sub / name).read_bytes()
+            assert os.stat(b / sub / name).st_ino == os.stat(a / sub / sorted(os.listdir(a / sub))[2 * k]).st_ino
+    other_seed = make_capture(shared, tiny_scene, coarse, seed=4).path  # another noise: nothing shared
+    assert (other_seed / "images" / names[1]).read_bytes() != (b / "images" / names[1]).read_bytes()
+
+    views = sorted((tmp_path / "shared" / "views").iterdir())
+    assert len(views) == 12 + 6  # seed 3's twelve views, seed 4's six
+    damaged = next(v for v in views if os.path.samefile(v / "image.png", b / "images" / names[1]))
+    (damaged / "image.png").unlink()
+    (damaged / "image.png").write_bytes(b"not a png")  # replaced, so the captures' links keep their bytes
+    shutil.rmtree(b)
+    again = make_capture(shared, tiny_scene, coarse, seed=3).path
+    assert (again / "images" / names[1]).read_bytes() == (alone / "images" / names[1]).read_bytes()
+    assert (damaged / "entry.json").exists() and (damaged / "image.png").read_bytes() != b"not a png"  # made again
