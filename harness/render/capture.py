@@ -43,6 +43,7 @@ from harness.render.folder import load_positions, load_render, load_truth, posit
 from harness.render.rig import Renderer, camera_pose, intrinsics
 from harness.render.sensor import RADIANCE_SCALE, _distortion_maps, sensor
 from harness.render.truthmodel import write_gt_model
+from harness.render.views import link_or_copy, share_view, shared_view
 from harness.store import keys
 from harness.store.integrity import atomic_write_bytes, save_npz, write_image, write_manifest
 from harness.store.layout import (
@@ -196,75 +197,6 @@ def render_views(layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
     return folder, rendered, time.perf_counter() - t0
 
 
-def _link_or_copy(source: Path, target: Path) -> None:
-    """``target`` as a hard link of ``source`` (the same bytes, stored once), or a copy where the
-    file system has no links."""
-    import os
-    import shutil
-
-    target.unlink(missing_ok=True)
-    try:
-        os.link(source, target)
-    except OSError:
-        shutil.copyfile(source, target)
-
-
-#: A view's files in its ``cache/views`` entry, and where each lies in a capture.
-VIEW_FILES = (("image.png", IMAGES), ("labels.png", LABELS))
-
-
-def _shared_view(layout: Layout, key: str, folder: Path, name: str) -> bool:
-    """Link view ``key``'s image and labels, made by another capture, into ``folder`` as
-    ``name``; False (and a damaged entry removed) when there is none whole: each file must have
-    the SHA-256 its sealed ``entry.json`` records."""
-    import shutil
-
-    from harness.store.integrity import read_sealed_json, sha256_file
-
-    entry = layout.cache / "views" / key
-    try:
-        sums = read_sealed_json(entry / "entry.json")
-        for file, _ in VIEW_FILES:
-            if sha256_file(entry / file) != sums.get(file):
-                raise CacheCorrupt(entry / file, "checksum mismatch")
-    except FileNotFoundError:
-        return False
-    except (CacheCorrupt, OSError) as exc:
-        logger.warning("discarding a damaged view: %s", exc)
-        shutil.rmtree(entry, ignore_errors=True)
-        return False
-    for file, sub in VIEW_FILES:
-        _link_or_copy(entry / file, folder / sub / name)
-    return True
-
-
-def _share_view(layout: Layout, key: str, folder: Path, name: str) -> None:
-    """Offer the view just made in ``folder`` to later captures: ``cache/views/<key>`` holds hard
-    links to its image and labels and their SHA-256, sealed, and appears whole or not at all
-    (made aside, then renamed). A failure here costs only the sharing."""
-    import shutil
-
-    from harness.store.integrity import sha256_file, write_sealed_json
-
-    entry = layout.cache / "views" / key
-    if entry.exists():
-        return
-    tmp = entry.parent / f".{key}.{os.getpid()}.tmp"
-    try:
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
-        sums = {}
-        for file, sub in VIEW_FILES:
-            _link_or_copy(folder / sub / name, tmp / file)
-            sums[file] = sha256_file(tmp / file)
-        write_sealed_json(tmp / "entry.json", sums)
-        os.rename(tmp, entry)  # fails where another capture shared the view first: theirs stands
-    except OSError as exc:
-        logger.debug("view %s not shared: %s", key, exc)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
 def _render_or_heal(layout: Layout, scene: SubjectOptions, capture: CaptureOptions, folder: Path, angle: float):
     """The render of ``angle``; a damaged one is deleted and rendered again (once)."""
     try:
@@ -316,20 +248,12 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
         noise = seed if capture.sensor_seed < 0 else capture.sensor_seed  # a trial may hold the sensor still
         name = view_name(i)
         view_key = keys.sensor_view_key(rkey, sensor_form, noise, angle)
-        if _shared_view(layout, view_key, folder, name):
+        if shared_view(layout.cache, view_key, folder, name):
             shared += 1
         else:
-            labels = truth["labels"]
-            if maps is not None:  # the positions are carried over when read (load_positions)
-                radiance = cv2.remap(radiance, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-                labels = cv2.remap(labels, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
-                                   borderValue=0)
-            image = sensor(radiance, capture, np.random.default_rng([noise, round(angle * 1000)]), cam,
-                           np.random.default_rng([noise, round(angle * 1000), 1]))
-            write_image(images_dir(folder) / name, image[..., ::-1])
-            write_image(folder / "labels" / name, labels)
-            _share_view(layout, view_key, folder, name)
-        _link_or_copy(render_file(renders, angle, ".npz"), positions_file(folder, name))
+            _write_view(folder, name, radiance, truth["labels"], capture, cam, maps, noise, angle)
+            share_view(layout.cache, view_key, folder, name)
+        link_or_copy(render_file(renders, angle, ".npz"), positions_file(folder, name))
         R, t = camera_pose(subject, capture, angle)
         views.append({"name": name, "angle_deg": angle, "R": R.tolist(), "t": t.tolist()})
     write_gt_model(folder / "gt_model", subject, cam, views, folder)
@@ -358,6 +282,19 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
     write_manifest(folder, {"capture_key": key})
     logger.debug("capture %s: %d views (%d rendered, %d shared with other captures)", folder.name, n, rendered, shared)
     return CaptureResult(folder, n, rendered, seconds)
+
+
+def _write_view(folder: Path, name: str, radiance: np.ndarray, labels: np.ndarray, capture: CaptureOptions,
+                cam: Camera, maps, noise: int, angle: float) -> None:
+    """One view through the lens's distortion (``maps``) and the sensor model, its image and
+    labels written to the capture ``folder`` as ``name``."""
+    if maps is not None:  # the positions are carried over when read (load_positions)
+        radiance = cv2.remap(radiance, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        labels = cv2.remap(labels, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    image = sensor(radiance, capture, np.random.default_rng([noise, round(angle * 1000)]), cam,
+                   np.random.default_rng([noise, round(angle * 1000), 1]))
+    write_image(images_dir(folder) / name, image[..., ::-1])
+    write_image(folder / LABELS / name, labels)
 
 
 def _true_corners(scene: SubjectOptions, capture: CaptureOptions, subject) -> dict:
