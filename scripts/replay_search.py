@@ -1,4 +1,4 @@
-"""Replay a race (harness.analysis.race) on committed full-grid tables (issue 32).
+"""Replay a race (harness.analysis.race) or a TPE search (harness.analysis.tpe) on committed full-grid tables (issue 32).
 
 For each results folder, each swept axis and each group of cells differing only in it: the
 trials x settings table of mean |%E| (the seeds in order; NaN where a cell failed), a race run
@@ -8,6 +8,13 @@ race measured against the grid's, its pick, whether the pick lies in the grid's 
 and whether its survivors are that set:
 
     .venv/bin/python scripts/replay_search.py docs/results/angle-2048 ... [--out docs/results/search-replay/replay.md]
+
+With ``--search tpe``: on each axis, TPE measures half the settings (rounded up), each on every
+trial, its objective a setting's mean over the trials, read from the table; over 10 sampler
+seeds, how often its pick (the lowest mean measured) lies in the grid's equivalence set and
+what it costs over the grid's best, beside as many settings drawn at random:
+
+    .venv/bin/python scripts/replay_search.py --search tpe docs/results/... [--out docs/results/search-replay/tpe.md]
 """
 
 from __future__ import annotations
@@ -69,6 +76,95 @@ def rows_of(folder: Path, first: int) -> list[dict]:
     return out
 
 
+#: Sampler seeds (and random draws) a TPE replay averages over.
+TPE_SEEDS = range(10)
+
+
+def tpe_replay(values: list, m: np.ndarray) -> dict | None:
+    """TPE and random picks of half the settings over one trials x settings table (module doc);
+    None where the grid has no equivalence set."""
+    from harness.analysis.resolve import equivalence_set
+    from harness.analysis.tpe import Dimension, Space, random_search, tpe_search
+
+    n = len(values)
+    usable = [j for j in range(n) if np.isfinite(m[:, j]).all()]
+    eq = equivalence_set(m[:, usable]) if usable else None
+    if eq is None:
+        return None
+    grid_set = {usable[j] for j in eq.members}
+    means = np.array([m[:, j].mean() if j in usable else math.nan for j in range(n)])
+    best, worst = float(np.nanmin(means)), float(np.nanmax(means))
+    ordered = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values) and len(set(values)) == n
+    space = Space((Dimension("axis", n, ordered),), {(j,): j for j in range(n)})
+    budget = math.ceil(n / 2)
+    tpe_picks, random_picks = [], []
+    for seed in TPE_SEEDS:
+        tpe_picks.append(tpe_search(space, lambda j: float(means[j]), budget, seed=seed).best)
+        drawn = [j for j in random_search(n, budget, np.random.default_rng(seed)) if math.isfinite(means[j])]
+        random_picks.append(min(drawn, key=lambda j: (means[j], j)) if drawn else None)
+
+    def regret(picks):
+        return round(float(np.mean([(means[p] if p is not None else worst) - best for p in picks])), 3)
+
+    return {"settings": n, "trials": int(m.shape[0]), "measured": budget, "cells": budget * int(m.shape[0]),
+            "grid_cells": int(m.size), "as": "ordered" if ordered else "category", "grid_set": sorted(grid_set),
+            "tpe_in_set": sum(p in grid_set for p in tpe_picks), "random_in_set": sum(p in grid_set for p in random_picks),
+            "tpe_regret": regret(tpe_picks), "random_regret": regret(random_picks), "runs": len(TPE_SEEDS),
+            "tpe_no_pick": sum(p is None for p in tpe_picks), "random_no_pick": sum(p is None for p in random_picks)}
+
+
+def tpe_rows_of(folder: Path) -> list[dict]:
+    points = committed_points(folder)
+    results = load_results(folder, points)
+    out = []
+    for axis in results.axes:
+        if axis.path == SUBJECT_AXIS:
+            continue
+        for group, sub in groups(results, axis):
+            values, m = full_matrix(sub, axis)
+            if m.shape[0] < 2 or len(values) < 3:
+                continue
+            row = tpe_replay(values, m)
+            if row is None:
+                continue
+            row["grid_set"] = [axis.label(values[j]) for j in row["grid_set"]]
+            out.append({"folder": folder.name, "points": points, "axis": axis.path,
+                        "group": ", ".join(f"{k}={v}" for k, v in group.items()) or "-", **row})
+    return out
+
+
+def tpe_markdown(rows: list[dict], command: str) -> str:
+    runs = rows[0]["runs"] if rows else 0
+    lines = [f"TPE search replayed on committed full grids (`{command}`): on each axis TPE measures half the "
+             "settings (rounded up), each on every trial, its objective the setting's mean |%E| over the trials "
+             "read from the table (a setting that failed on a trial: the worst met so far); its pick is the lowest "
+             f"mean it measured. Over {runs} sampler seeds, beside as many settings drawn at random (the same "
+             "budget): how often the pick lies in the full grid's equivalence set, and its mean regret (the pick's "
+             "mean |%E| over the grid's best, percentage points; where every setting it measured failed it has no "
+             "pick, counted in brackets, and costs as much as the worst setting that did not fail).", "",
+             "| folder | axis | group | settings x trials | cells measured / grid | axis as | grid's equivalence set | "
+             f"TPE pick in it (of {runs}) | random pick in it | TPE regret | random regret |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        lines.append(f"| {r['folder']} ({r['points']}) | {_cell(r['axis'])} | {_cell(r['group'])} | "
+                     f"{r['settings']} x {r['trials']} | {r['cells']} / {r['grid_cells']} | {r['as']} | "
+                     f"{_cell(', '.join(str(v) for v in r['grid_set']))} | {r['tpe_in_set']}{_none(r['tpe_no_pick'])} | "
+                     f"{r['random_in_set']}{_none(r['random_no_pick'])} | "
+                     f"{r['tpe_regret']:.3f} | {r['random_regret']:.3f} |")
+    cells, grid = sum(r["cells"] for r in rows), sum(r["grid_cells"] for r in rows)
+    t, rnd = sum(r["tpe_in_set"] for r in rows), sum(r["random_in_set"] for r in rows)
+    total = runs * len(rows)
+    lines += ["", f"Overall: {cells} of {grid} cells ({100 * cells / max(grid, 1):.0f} %); the pick lies in the "
+              f"grid's equivalence set in {t} of {total} TPE searches against {rnd} of {total} random draws; mean "
+              f"regret {np.mean([r['tpe_regret'] for r in rows]):.3f} pp (TPE) against "
+              f"{np.mean([r['random_regret'] for r in rows]):.3f} (random) over the {len(rows)} axes."]
+    return "\n".join(lines) + "\n"
+
+
+def _none(n: int) -> str:
+    return f" ({n} no pick)" if n else ""
+
+
 def _cell(text) -> str:
     """Text for a Markdown table cell (a zip group's "1 | 0.7" would split the row)."""
     return str(text).replace("|", "\\|")
@@ -100,11 +196,17 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folders", nargs="+", type=Path)
     ap.add_argument("--first", type=int, default=2, help="trials every setting runs before the first test")
+    ap.add_argument("--search", choices=("race", "tpe"), default="race", help="the search to replay (default race)")
     ap.add_argument("--out", type=Path, help="write the Markdown here (and the rows as JSON beside it)")
     args = ap.parse_args(argv)
-    rows = [row for folder in args.folders for row in rows_of(folder, args.first)]
-    command = "scripts/replay_search.py " + " ".join(str(f) for f in args.folders)
-    text = markdown(rows, args.first, command)
+    command = "scripts/replay_search.py " + ("--search tpe " if args.search == "tpe" else "") + \
+        " ".join(str(f) for f in args.folders)
+    if args.search == "tpe":
+        rows = [row for folder in args.folders for row in tpe_rows_of(folder)]
+        text = tpe_markdown(rows, command)
+    else:
+        rows = [row for folder in args.folders for row in rows_of(folder, args.first)]
+        text = markdown(rows, args.first, command)
     print(text, end="")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -258,7 +258,7 @@ def _overview(results, points: str, n_ok: int) -> list[str]:
 
 
 def _search_note(directory: Path) -> list[str]:
-    """What a race left out, where the table was made by ``harness sweep --search race``."""
+    """What a search left out, where the table was made by ``harness sweep --search race|tpe``."""
     from harness.analysis.search import SEARCH_FILE
     from harness.errors import ConfigError
     from harness.userfiles import read_bounded
@@ -268,6 +268,12 @@ def _search_note(directory: Path) -> list[str]:
     try:
         doc = json.loads(read_bounded(Path(directory) / SEARCH_FILE, 1 << 20))
         cells, grid, stop = int(doc["cells"]), int(doc["grid_cells"]), str(doc["stop_reason"])
+        if doc.get("search") == "tpe":
+            best = str(doc["best"])
+            return [f"This table was made by a TPE search (`{SEARCH_FILE}`): {cells} of the grid's {grid} cells, "
+                    f"every seed of each setting it chose; it stopped ({markdown_text(stop)}) with "
+                    f"{markdown_text(best)} the lowest mean error of those measured. The settings it never chose "
+                    "have no rows: the tables and tests below speak of the measured ones only.", ""]
         survivors = [str(x) for x in doc["survivors"]]
     except (ConfigError, OSError, ValueError, KeyError, TypeError):
         return []

@@ -113,6 +113,8 @@ def cmd_sweep(args) -> int:
 def _search(args, sweep, layout, opts) -> int:
     from harness.analysis.search import SEARCH_FILE, run_search
 
+    if args.search == "tpe":
+        return _search_tpe(args, sweep, layout, opts)
     race = run_search(sweep, layout, opts, first=args.search_first, budget=args.search_budget)
     if args.quiet:
         print(layout.table)
@@ -121,6 +123,31 @@ def _search(args, sweep, layout, opts) -> int:
           f"{race.cells} of {len(sweep.cells)} cells; {len(race.alive)} setting(s) not shown worse than the best; "
           f"table: {layout.table}; rounds: {layout.results / SEARCH_FILE}")
     return 0
+
+
+def _search_tpe(args, sweep, layout, opts) -> int:
+    from harness.analysis.search import SEARCH_FILE
+    from harness.analysis.tpe import run_tpe
+
+    result = run_tpe(sweep, layout, opts, budget=args.search_budget, seed=args.search_seed)
+    if args.quiet:
+        print(layout.table)
+        return 0
+    n_seeds = len(sweep.seeds)
+    measured = len(result.measured)
+    print(f"{sweep.name}: TPE search {result.stop_reason} after {len(result.trials)} trials, {measured} of "
+          f"{result.n_settings} settings on {n_seeds} seed(s) ({measured * n_seeds} of {len(sweep.cells)} cells); "
+          f"lowest mean error: {_setting_name(sweep, result.best)}; table: {layout.table}; trials: "
+          f"{layout.results / SEARCH_FILE}")
+    return 0
+
+
+def _setting_name(sweep, setting) -> str:
+    from harness.analysis.search import _settings
+
+    if setting is None:
+        return "none (every setting it ran failed)"
+    return ", ".join(f"{k}={v}" for k, v in _settings(sweep)[0][setting]) or "(one setting)"
 
 
 def _duration(seconds: float) -> str:

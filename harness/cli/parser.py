@@ -59,13 +59,16 @@ def _add_sweep(sub) -> None:
     p.add_argument("--out", type=Path, help="results folder (default results/<name>)")
     p.add_argument("--cache", type=Path, help="stage cache (default results/.cache or $HARNESS_CACHE)")
     p.add_argument("--dry-run", action="store_true", help="print the cells and the work they imply; run nothing")
-    p.add_argument("--search", choices=("race",),
+    p.add_argument("--search", choices=("race", "tpe"),
                    help="race: run every setting on the first seeds, then only the settings not shown worse than the "
                         "best (one-sided paired t, Holm, 5 %%) on each next seed, until one survives or the seeds run "
-                        "out (search.json beside the table)")
+                        "out; tpe: Optuna's TPE sampler chooses which settings to run, each on every seed, until the "
+                        "budget is spent (search.json beside the table)")
     p.add_argument("--search-first", type=int, default=2, metavar="N",
-                   help="seeds every setting runs before the race's first test (default 2)")
-    p.add_argument("--search-budget", type=int, metavar="CELLS", help="the most cells the race may run")
+                   help="race: seeds every setting runs before the race's first test (default 2)")
+    p.add_argument("--search-budget", type=int, metavar="CELLS",
+                   help="the most cells the search may run (tpe: default half the grid's)")
+    p.add_argument("--search-seed", type=int, default=0, metavar="N", help="tpe: the sampler's seed (default 0)")
     _run_options(p)
 
 
