@@ -325,8 +325,11 @@ def early_figure(results: Results, axis: AxisInfo):
         if linthresh is not None:
             handles.append(last.plot([], [], linestyle="none")[0])
             labels.append(f"y linear within ±{linthresh:g} %, log beyond")
+        # Two columns past six entries: one column of nine with its title overflowed the empty
+        # panel into the x label above it.
         last.legend(handles, labels, title=title, loc="center", frameon=False, fontsize=MIN_FONT_PT,
-                    title_fontsize=MIN_FONT_PT)
+                    title_fontsize=MIN_FONT_PT, ncol=2 if len(handles) > 6 else 1, columnspacing=0.8,
+                    handletextpad=0.3)
     fig.tight_layout(h_pad=0.5, w_pad=0.3)
     return fig
 
