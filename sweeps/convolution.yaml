@@ -1,9 +1,9 @@
 # convolution: the paper's Sec. III.C - one axis from low pass to high pass on the 9-degree
 # set: signed kernel -k is a k x k Gaussian blur, +k sharpening (image plus its residual
 # against that blur), +-1 the identity; kernels 1, 3, 5, 7, 9. 3 seeds (27 cells).
-# Run time on 2 cores with --jobs 2, measured (docs/results/convolution-2048): about 2 hours
-# from the calibration's cached renders (the kernel-1 cells are the calibration's own), in two
-# runs, the second resuming; from cold add the 40 renders, 36 minutes.
+# Run time on 2 cores with --jobs 2, measured (docs/results/convolution-2048): 61 minutes from
+# cold on the paper rig (the 40 renders 7 of them; a cell 181-275 s, mostly SIFT and the dense
+# stage at 2048 x 1536).
 name: convolution
 rig: paper
 scene: scenes/cuboid-paper.yaml
