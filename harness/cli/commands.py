@@ -115,7 +115,8 @@ def _search(args, sweep, layout, opts) -> int:
 
     if args.search == "tpe":
         return _search_tpe(args, sweep, layout, opts)
-    race = run_search(sweep, layout, opts, first=args.search_first, budget=args.search_budget)
+    race = run_search(sweep, layout, opts, first=args.search_first, budget=args.search_budget,
+                      metric=_search_metric(args, sweep))
     if args.quiet:
         print(layout.table)
         return 0
@@ -129,7 +130,8 @@ def _search_tpe(args, sweep, layout, opts) -> int:
     from harness.analysis.search import SEARCH_FILE
     from harness.analysis.tpe import run_tpe
 
-    result = run_tpe(sweep, layout, opts, budget=args.search_budget, seed=args.search_seed)
+    result = run_tpe(sweep, layout, opts, budget=args.search_budget, seed=args.search_seed,
+                     metric=_search_metric(args, sweep))
     if args.quiet:
         print(layout.table)
         return 0
@@ -140,6 +142,20 @@ def _search_tpe(args, sweep, layout, opts) -> int:
           f"lowest mean error: {_setting_name(sweep, result.best)}; table: {layout.table}; trials: "
           f"{layout.results / SEARCH_FILE}")
     return 0
+
+
+def _search_metric(args, sweep) -> str:
+    """The column a search compares: the sparse error, or the dense cloud's (``--search-points``;
+    auto: dense where every cell runs the dense stage)."""
+    from harness.analysis.load import ERROR
+
+    points = args.search_points
+    if points == "auto":
+        points = "dense" if all(c.config.dense.enabled for c in sweep.cells) else "sparse"
+    if points == "dense" and not all(c.config.dense.enabled for c in sweep.cells):
+        raise ConfigError(["--search-points dense: the sweep does not run the dense stage on every cell "
+                           "(dense: true)"])
+    return f"dense_{ERROR}" if points == "dense" else ERROR
 
 
 def _setting_name(sweep, setting) -> str:

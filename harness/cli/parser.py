@@ -69,6 +69,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--search-budget", type=int, metavar="CELLS",
                    help="the most cells the search may run (tpe: default half the grid's)")
     p.add_argument("--search-seed", type=int, default=0, metavar="N", help="tpe: the sampler's seed (default 0)")
+    p.add_argument("--search-points", choices=("auto", "sparse", "dense"), default="auto",
+                   help="the error a search compares: on the sparse points or on the dense cloud (default auto: dense "
+                        "where every cell runs the dense stage, as the paper rig's printed cuboid is measured)")
     _run_options(p)
 
 

@@ -106,7 +106,22 @@ def test_a_tpe_search_needs_settings_and_a_budget_of_whole_settings(tmp_path, ca
     assert main([*base, "--search-budget", "0"]) == 2
     err = capsys.readouterr().err
     assert "--search-budget 0" in err and "Traceback" not in err
+    assert main([*base, "--search-points", "dense"]) == 2
+    assert "does not run the dense stage" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()  # nothing written
+
+
+def test_a_search_compares_the_dense_error_where_every_cell_has_a_dense_cloud():
+    import argparse
+
+    from harness.cli.commands import _search_metric
+    from harness.sweep.parser import load_sweep
+
+    dense = load_sweep("resolution")
+    args = argparse.Namespace(search_points="auto")
+    assert _search_metric(args, dense) == "dense_mean_abs_pct_error"
+    assert _search_metric(argparse.Namespace(search_points="sparse"), dense) == "mean_abs_pct_error"
+    assert _search_metric(args, load_sweep("quick")) == "mean_abs_pct_error"
 
 
 @pytest.mark.slow
