@@ -38,6 +38,7 @@ capture:
   shutter_s: 0.02
   softboxes: 0.6
   lamp: 0.35
+  light_samples: 2
   angle_step:
   - 3
   - 6
