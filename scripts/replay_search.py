@@ -47,32 +47,38 @@ def full_matrix(sub, axis) -> tuple[list, np.ndarray]:
     return values, m
 
 
-def rows_of(folder: Path, first: int) -> list[dict]:
+def axis_tables(folder: Path):
+    """``(points, axis, group, settings, trials x settings errors)`` for every swept axis (and
+    group of cells differing only in it) of a committed results folder, the subject axis aside."""
     points = committed_points(folder)
     results = load_results(folder, points)
-    out = []
     for axis in results.axes:
         if axis.path == SUBJECT_AXIS:
             continue
         for group, sub in groups(results, axis):
-            values, m = full_matrix(sub, axis)
-            if m.shape[0] < 2 or m.shape[1] < 2:
-                continue
-            r = replay(m, first=first)
-            label = axis.label
-            out.append({
-                "folder": folder.name, "points": points, "axis": axis.path,
-                "group": ", ".join(f"{k}={v}" for k, v in group.items()) or "-",
-                "settings": len(values), "trials": int(m.shape[0]),
-                "cells": r.cells, "grid_cells": r.total, "fraction": round(r.fraction, 3),
-                "pick": None if r.pick is None else label(values[r.pick]),
-                "survivors": [label(values[j]) for j in r.survivors],
-                "grid_best": None if r.grid_best is None else label(values[r.grid_best]),
-                "grid_equivalent": [label(values[j]) for j in r.grid_equivalent],
-                "pick_in_grid_set": r.pick_in_grid_set,
-                "survivors_are_grid_set": set(r.survivors) == set(r.grid_equivalent),
-                "stop": r.stop_reason,
-            })
+            yield (points, axis, group, *full_matrix(sub, axis))
+
+
+def rows_of(folder: Path, first: int) -> list[dict]:
+    out = []
+    for points, axis, group, values, m in axis_tables(folder):
+        if m.shape[0] < 2 or m.shape[1] < 2:
+            continue
+        r = replay(m, first=first)
+        label = axis.label
+        out.append({
+            "folder": folder.name, "points": points, "axis": axis.path,
+            "group": ", ".join(f"{k}={v}" for k, v in group.items()) or "-",
+            "settings": len(values), "trials": int(m.shape[0]),
+            "cells": r.cells, "grid_cells": r.total, "fraction": round(r.fraction, 3),
+            "pick": None if r.pick is None else label(values[r.pick]),
+            "survivors": [label(values[j]) for j in r.survivors],
+            "grid_best": None if r.grid_best is None else label(values[r.grid_best]),
+            "grid_equivalent": [label(values[j]) for j in r.grid_equivalent],
+            "pick_in_grid_set": r.pick_in_grid_set,
+            "survivors_are_grid_set": set(r.survivors) == set(r.grid_equivalent),
+            "stop": r.stop_reason,
+        })
     return out
 
 
@@ -114,22 +120,14 @@ def tpe_replay(values: list, m: np.ndarray) -> dict | None:
 
 
 def tpe_rows_of(folder: Path) -> list[dict]:
-    points = committed_points(folder)
-    results = load_results(folder, points)
     out = []
-    for axis in results.axes:
-        if axis.path == SUBJECT_AXIS:
+    for points, axis, group, values, m in axis_tables(folder):
+        row = tpe_replay(values, m) if m.shape[0] >= 2 and len(values) >= 3 else None
+        if row is None:
             continue
-        for group, sub in groups(results, axis):
-            values, m = full_matrix(sub, axis)
-            if m.shape[0] < 2 or len(values) < 3:
-                continue
-            row = tpe_replay(values, m)
-            if row is None:
-                continue
-            row["grid_set"] = [axis.label(values[j]) for j in row["grid_set"]]
-            out.append({"folder": folder.name, "points": points, "axis": axis.path,
-                        "group": ", ".join(f"{k}={v}" for k, v in group.items()) or "-", **row})
+        row["grid_set"] = [axis.label(values[j]) for j in row["grid_set"]]
+        out.append({"folder": folder.name, "points": points, "axis": axis.path,
+                    "group": ", ".join(f"{k}={v}" for k, v in group.items()) or "-", **row})
     return out
 
 
