@@ -208,6 +208,8 @@ def run_tpe(sweep, layout: Layout, opts=None, budget: int | None = None, seed: i
     n_seeds = len(sweep.seeds)
     if len(settings) < 2:
         raise ConfigError(["--search tpe: the sweep has one setting; there is nothing to search"])
+    if seed < 0:
+        raise ConfigError([f"--search-seed {seed}: expected an integer >= 0"])
     if budget is not None and budget < n_seeds:
         raise ConfigError([f"--search-budget {budget}: a TPE trial runs a setting on all {n_seeds} seeds; "
                            f"give at least {n_seeds} cells"])

@@ -39,17 +39,23 @@ def shared_view(cache: Path, key: str, folder: Path, name: str) -> bool:
     the SHA-256 its sealed ``entry.json`` records."""
     import shutil
 
+    from harness.errors import ConfigError
     from harness.store.integrity import read_sealed_json, sha256_file
+    from harness.userfiles import regular_file
 
     entry = Path(cache) / "views" / key
+    if not (entry / "entry.json").exists():
+        return False
     try:
+        for file in ("entry.json", *(f for f, _ in VIEW_FILES)):  # a FIFO in a shared cache would block the read
+            regular_file(entry / file, "a shared view's file")
         sums = read_sealed_json(entry / "entry.json")
         for file, _ in VIEW_FILES:
             if sha256_file(entry / file) != sums.get(file):
                 raise CacheCorrupt(entry / file, "checksum mismatch")
     except FileNotFoundError:
         return False
-    except (CacheCorrupt, OSError) as exc:
+    except (CacheCorrupt, ConfigError, OSError) as exc:
         logger.warning("discarding a damaged view: %s", exc)
         shutil.rmtree(entry, ignore_errors=True)
         return False

@@ -106,6 +106,8 @@ def test_a_tpe_search_needs_settings_and_a_budget_of_whole_settings(tmp_path, ca
     assert main([*base, "--search-budget", "0"]) == 2
     err = capsys.readouterr().err
     assert "--search-budget 0" in err and "Traceback" not in err
+    assert main([*base, "--search-seed", "-1"]) == 2
+    assert "--search-seed -1" in capsys.readouterr().err
     assert main([*base, "--search-points", "dense"]) == 2
     assert "does not run the dense stage" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()  # nothing written

@@ -142,3 +142,8 @@ def test_a_coarser_capture_shares_the_finer_ones_views_bit_for_bit(tmp_path, tin
     again = make_capture(shared, tiny_scene, coarse, seed=3).path
     assert (again / "images" / names[1]).read_bytes() == (alone / "images" / names[1]).read_bytes()
     assert (damaged / "entry.json").exists() and (damaged / "image.png").read_bytes() != b"not a png"  # made again
+    (damaged / "labels.png").unlink()
+    os.mkfifo(damaged / "labels.png")  # a FIFO in a shared cache is refused unread, never waited on
+    shutil.rmtree(again)
+    healed = make_capture(shared, tiny_scene, coarse, seed=3).path
+    assert (healed / "labels" / names[1]).read_bytes() == (alone / "labels" / names[1]).read_bytes()
