@@ -48,8 +48,10 @@ def _num(x) -> float:
     return float(x) if isinstance(x, (int, float)) else math.nan
 
 
-def conclusion_lines(c: dict | None, label, unit: str = "percentage points") -> list[str]:
-    """The report's lines for a conclusion (``label``: a value's text)."""
+def conclusion_lines(c: dict | None, label, unit: str = "percentage points",
+                     scatter: str = "the seeds share renders: a lab's independent trials scatter more") -> list[str]:
+    """The report's lines for a conclusion (``label``: a value's text; ``scatter``: what the seeds are
+    as trials, :func:`harness.analysis.plot.scatter_note`)."""
     if not c:
         return []
     eq = c["equivalent"]
@@ -62,7 +64,7 @@ def conclusion_lines(c: dict | None, label, unit: str = "percentage points") -> 
                      f"{det:.3f} {unit} at 80 % power (paired sd of the best two: {_num(c['difference_sd']):.3f}); "
                      f"the observed {d:+.3f} between {label(c['best'])} and {label(c['runner_up'])} needs "
                      + (f"about {need} trials to be detected" if need else "more than 10,000 trials (or has no scatter)")
-                     + " (the seeds share renders: a lab's independent trials scatter more).")
+                     + f" ({scatter}).")
     t = c.get("trend")
     if t:
         lines.append(f"- Trend along the axis (Page's L over the trials, either direction): L = {_num(t['L']):.0f}, "

@@ -67,6 +67,30 @@ from harness.errors import Status
 from harness.store.layout import figure_name
 
 
+def seed_kind(table) -> str:
+    """What a table's seeds are as trials: ``photographs`` (one photograph set: only RANSAC's draws
+    differ), ``independent`` (each draws the placement, start angle, lights and print: the sweep's
+    ``trials:``), ``partial`` (some of those) or ``shared`` (one render set: sensor and RANSAC only)."""
+    if "photos_given" in table and table["photos_given"].notna().all():
+        return "photographs"
+    drawn = _drawn(table)
+    if {"placement", "start_angle", "lights", "texture"} <= drawn:
+        return "independent"
+    return "partial" if drawn - {"sensor"} else "shared"
+
+
+def _drawn(table) -> set[str]:
+    return set(" ".join(table["trial_vary"].dropna().astype(str)).split()) if "trial_vary" in table else set()
+
+
+def scatter_note(table) -> str:
+    """The words after a resolution figure (trials needed): whether a lab's trials would scatter more."""
+    return {"photographs": "the seeds share the photographs: independent captures scatter more",
+            "independent": "the seeds are independent trials of the set-up",
+            "partial": "the seeds draw part of a trial: independent trials of the whole set-up scatter more",
+            "shared": "the seeds share renders: a lab's independent trials scatter more"}[seed_kind(table)]
+
+
 def caption(results: Results) -> str:
     """The line under a figure: what its points and bars are, over how many seeds, and what
     the seeds vary."""
@@ -74,17 +98,16 @@ def caption(results: Results) -> str:
     if n < 2:
         return ("One seed: each point is that seed's cell; there is no interval. Failed cells are marked "
                 "in magenta.")
-    photos = "photos_given" in results.table and results.table["photos_given"].notna().all()
     head = (f"Lines: the mean over {n} seeds (successful cells); grey points: each seed; bars: 95 % "
             f"t-interval of the mean over the seeds (n = {n}).")
-    drawn = set(" ".join(results.table["trial_vary"].dropna().astype(str)).split()) if "trial_vary" in results.table else set()
-    if not photos and {"placement", "start_angle", "lights", "texture"} <= drawn:
+    kind, drawn = seed_kind(results.table), _drawn(results.table)
+    if kind == "independent":
         return (f"{head} Each seed is an independent trial: it draws the subject's placement and turn on the "
                 f"turntable, the start angle, the lights and the print{', and the sensor' if 'sensor' in drawn else ''} "
                 "(the sweep's trials:). Failures in magenta.")
-    if photos:
+    if kind == "photographs":
         varies = "the same photographs for every seed: the seeds differ only in RANSAC's random draws"
-    elif drawn:
+    elif kind == "partial":
         varies = (f"the seeds draw only {', '.join(sorted(drawn))} of a trial (the sweep's trials:); the rest of the "
                   "set-up is shared")
     else:

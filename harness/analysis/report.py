@@ -15,7 +15,7 @@ from pathlib import Path
 from harness.analysis.conclude import conclusion_lines
 from harness.analysis.findings import BARS, SUBJECT_AXIS, correlations, findings, pooled_agreement
 from harness.analysis.load import ERROR, load_results, value_label
-from harness.analysis.plot import caption, plot_results
+from harness.analysis.plot import caption, plot_results, scatter_note
 from harness.analysis.rules import flat_line
 from harness.errors import Status
 from harness.store.layout import atomic_write_text, claim, figure_name, json_safe
@@ -219,7 +219,7 @@ def analyze(directory: Path, out: Path | None = None, points: str = "sparse") ->
     lines = _overview(results, points, n_ok)
     captions = figure_captions(results)
     for f in found:
-        lines += _axis_section(f, out, figures, lines, captions)
+        lines += _axis_section(f, out, figures, lines, captions, scatter_note(t))
     lines += per_subject(found)
     for fig in figures:
         if fig.suffix == ".png" and fig.stem.startswith("heatmap_"):
@@ -283,7 +283,8 @@ def _search_note(directory: Path) -> list[str]:
             "below leaves them out (as shown worse or failed), and their rows are fewer.", ""]
 
 
-def _axis_section(f, out: Path, figures: list[Path], before: list[str], captions: dict) -> list[str]:
+def _axis_section(f, out: Path, figures: list[Path], before: list[str], captions: dict,
+                  scatter: str) -> list[str]:
     """One swept axis: its table, the rules' picks and verdict, the seeds' verdicts, the
     settings' effect and its figures (each figure once in the report, ``before`` holding what
     came earlier)."""
@@ -307,7 +308,7 @@ def _axis_section(f, out: Path, figures: list[Path], before: list[str], captions
               f"- Compromise rule picks {_label(f.compromise_value) if f.compromise_value is not None else '–'}"
               f" (mean |%E| {_fmt(f.error_at_compromise, digits=3)} %): the rule and the lowest error {verdict}"
               + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
-              *_seed_lines(f), *_effect_lines(f), *conclusion_lines(f.conclusion, _label), ""]
+              *_seed_lines(f), *_effect_lines(f), *conclusion_lines(f.conclusion, _label, scatter=scatter), ""]
     shown = "\n".join(before)
     for kind, what in (("paper", "the paper's comparison"), ("early", "early statistics against the error")):
         fig = out / "figures" / f"{figure_name(kind, f.column)}.png"

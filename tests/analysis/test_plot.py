@@ -208,6 +208,25 @@ def test_the_caption_says_when_the_seeds_are_independent_trials(tmp_path):
     assert "not independent trials" in some and "draw only lights" in some
 
 
+def test_the_resolution_line_says_what_the_seeds_are_as_trials(tmp_path):
+    import numpy as np
+
+    from harness.analysis.conclude import conclude, conclusion_lines
+    from harness.analysis.plot import scatter_note, seed_kind
+
+    t = _angles(tmp_path).table
+    kinds = {"shared": t, "partial": t.assign(trial_vary="lights sensor"),
+             "independent": t.assign(trial_vary="placement start_angle lights texture"),
+             "photographs": t.assign(photos_given="/x")}
+    assert {k: seed_kind(v) for k, v in kinds.items()} == {k: k for k in kinds}
+    assert seed_kind(t.assign(trial_vary="sensor")) == "shared"  # the sensor alone is the default seed
+    c = conclude([0, 1], np.array([[1.0, 1.2], [1.1, 1.2], [0.9, 1.3]]), True, {0: 0, 1: 0, 2: 1})
+    lines = {k: "\n".join(conclusion_lines(c, str, scatter=scatter_note(v))) for k, v in kinds.items()}
+    assert "(the seeds are independent trials of the set-up)" in lines["independent"]
+    assert "share the photographs" in lines["photographs"] and "share renders" in lines["shared"]
+    assert "share renders" not in lines["independent"] + lines["photographs"] + lines["partial"]
+
+
 def test_symlog_ticks_are_plain_numbers_linear_inside_and_1_2_5_beyond():
     from harness.analysis.plot import symlog_ticks
 
