@@ -200,3 +200,24 @@ def trimmed_similarity(src: np.ndarray, dst: np.ndarray, keep: float = 0.75,
     if mask.sum() >= 3:
         sim = umeyama(src[mask], dst[mask])
     return sim, mask
+
+
+def first_in_voxel(points: np.ndarray, voxel: float) -> np.ndarray:
+    """Indices, ascending, of the first of ``points`` (N x 3) in each cube of side ``voxel``
+    (cubes ``floor(p / voxel)``): a voxel grid's thinning that keeps real points, in their order.
+
+    The same as ``np.unique(cells, axis=0, return_index=True)`` (sorted), which compares rows as
+    raw bytes and takes seconds for millions of points; here each cube's three indices are packed
+    into one integer (exact: their ranges are checked to fit), whose stable sort is far cheaper."""
+    pts = np.asarray(points, float).reshape(-1, 3)
+    if not len(pts):
+        return np.zeros(0, np.int64)
+    cells = np.floor(pts / voxel).astype(np.int64)
+    low = cells.min(0)
+    span = cells.max(0) - low + 1
+    if float(span[0]) * float(span[1]) * float(span[2]) < 2.0**62:
+        key = ((cells[:, 0] - low[0]) * span[1] + (cells[:, 1] - low[1])) * span[2] + (cells[:, 2] - low[2])
+        _, first = np.unique(key, return_index=True)  # return_index: a stable sort, the first of each
+    else:
+        _, first = np.unique(cells, axis=0, return_index=True)
+    return np.sort(first)

@@ -99,3 +99,19 @@ def test_render_key_ignores_sensor_only_options_and_capture_key_does_not():
     assert render_key(replace(scene, material="plastic"), base) != render_key(scene, base)
     assert render_key(replace(scene, material="plastic", roughness=0.4), base) != \
         render_key(replace(scene, material="plastic"), base)
+
+
+def test_first_in_voxel_keeps_the_first_point_of_each_cube_as_a_row_unique_would():
+    from harness.geometry import first_in_voxel
+
+    # Cubes of 1: (0,0,0) holds points 0 and 2, (-1,0,0) point 1, (0,0,1) points 3 and 4.
+    pts = np.array([[0.2, 0.1, 0.9], [-0.1, 0.5, 0.5], [0.9, 0.9, 0.0], [0.0, 0.0, 1.0], [0.5, 0.5, 1.5]])
+    assert first_in_voxel(pts, 1.0).tolist() == [0, 1, 3]
+    assert first_in_voxel(pts, 10.0).tolist() == [0, 1]  # (-1,0,0) is still its own cube at 10
+    assert first_in_voxel(np.zeros((0, 3)), 1.0).tolist() == []
+    rng = np.random.default_rng(3)
+    many = rng.normal(0, 40, (20000, 3))
+    _, ref = np.unique(np.floor(many / 0.25).astype(np.int64), axis=0, return_index=True)
+    assert np.array_equal(first_in_voxel(many, 0.25), np.sort(ref))
+    far = np.array([[0, 0, 0], [1e18, 0, 0], [0, 1e18, 1e18], [0.5, 0, 0]])  # ranges too wide to pack
+    assert first_in_voxel(far, 1.0).tolist() == [0, 1, 2]

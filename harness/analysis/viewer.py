@@ -25,6 +25,10 @@ from harness.errors import Status
 
 #: Points drawn per cell and per cloud (every k-th by point id: the same points on every run).
 MAX_POINTS = 2500
+#: Views a render's true surface is drawn from (evenly spaced round the ring): enough to cover
+#: what the ring sees for a drawing of MAX_POINTS points, and a cost that does not grow with the
+#: views (the positions of all 120 views of a 3-degree ring took minutes a cell).
+SURFACE_VIEWS = 12
 
 
 def subsample(n: int, most: int = MAX_POINTS) -> np.ndarray:
@@ -190,12 +194,16 @@ def _scan(path: Path, mm: float, most: int) -> list | None:
 @functools.lru_cache(maxsize=8)
 def _render_surface(render_dir: str, most: int) -> list | None:
     """The subject's true visible surface in a render (its per-pixel positions, one point per
-    millimetre cube; :func:`harness.render.capture.scan_points`), once per capture."""
+    millimetre cube; :func:`harness.render.capture.scan_points`) as seen from at most
+    SURFACE_VIEWS of its views, once per capture."""
     from harness.render.capture import scan_points
     from harness.render.folder import load_truth
 
     try:
-        points = scan_points(Path(render_dir), load_truth(Path(render_dir), verify=False), voxel_mm=1.0)
+        truth = load_truth(Path(render_dir), verify=False)
+        views = truth["views"]
+        truth = dict(truth, views=[views[i] for i in subsample(len(views), SURFACE_VIEWS)])
+        points = scan_points(Path(render_dir), truth, voxel_mm=1.0)
     except Exception:  # noqa: BLE001 - a render folder that cannot be read is drawn without its surface
         return None
     return _round(points[subsample(len(points), most)]) if len(points) else None

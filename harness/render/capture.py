@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 
 from harness.errors import CacheCorrupt, ConfigError
-from harness.geometry import Camera
+from harness.geometry import Camera, first_in_voxel
 from harness.options import CaptureOptions, hash_form, to_jsonable
 from harness.render import groundtruth
 from harness.render.folder import load_positions, load_render, load_truth, positions_file
@@ -374,13 +374,11 @@ def scan_points(capture: Path, truth: dict, voxel_mm: float = 0.25) -> np.ndarra
         labels = cv2.imread(str(Path(capture) / "labels" / view["name"]), cv2.IMREAD_UNCHANGED)
         seen = load_positions(Path(capture), view["name"], cam)[np.isin(labels, ids)].astype(float)
         seen = seen[np.isfinite(seen).all(axis=1)]
-        _, first = np.unique(np.floor(seen / voxel_mm).astype(np.int64), axis=0, return_index=True)
-        points.append(seen[np.sort(first)])  # one a voxel per view, in pixel order
+        points.append(seen[first_in_voxel(seen, voxel_mm)])  # one a voxel per view, in pixel order
     if not points:
         return np.zeros((0, 3))
     every = np.concatenate(points)
-    _, first = np.unique(np.floor(every / voxel_mm).astype(np.int64), axis=0, return_index=True)
-    return every[np.sort(first)]  # the first view's point of each voxel
+    return every[first_in_voxel(every, voxel_mm)]  # the first view's point of each voxel
 
 
 def export_photos(capture: Path, out: Path) -> Path:

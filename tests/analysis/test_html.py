@@ -99,6 +99,22 @@ def test_subsample_and_frustum_hand_worked():
     assert lines.shape == (4 * 3 + 5 + 1, 3) and np.isnan(lines[2]).all()
 
 
+def test_a_renders_true_surface_is_drawn_from_at_most_twelve_evenly_spaced_views(monkeypatch, tmp_path):
+    import harness.render.capture as capture
+    import harness.render.folder as folder
+    from harness.analysis import viewer
+
+    seen = []
+    monkeypatch.setattr(folder, "load_truth", lambda d, verify=True: {"views": [{"name": f"{k:03d}.png"} for k in range(120)]})
+    monkeypatch.setattr(capture, "scan_points", lambda d, truth, voxel_mm: seen.append(truth["views"]) or np.ones((5, 3)))
+    viewer._render_surface.cache_clear()
+    assert len(viewer._render_surface(str(tmp_path), 100)[0]) == 5
+    (views,) = seen
+    assert len(views) == viewer.SURFACE_VIEWS and views[0]["name"] == "000.png" and views[-1]["name"] == "119.png"
+    assert [int(v["name"][:3]) for v in views] == np.linspace(0, 119, 12).round().astype(int).tolist()
+    viewer._render_surface.cache_clear()
+
+
 def test_an_exact_model_is_drawn_on_its_truth(results):
     out, C, points, dense = results
     page = analyze(out).page
