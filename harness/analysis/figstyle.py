@@ -157,11 +157,74 @@ def symlog_ticks(t: float, lo: float, hi: float) -> list[float]:
     return sorted(v for v in set(ticks) if lo - 1e-12 <= v <= hi + 1e-12 or abs(v) <= t)
 
 
+def tick_rank(v: float, t: float) -> int:
+    """Which ticks of a symmetric-log axis give way when they crowd (lower stays): 0 and ``±t``,
+    then the decades, ``±t/2``, then the 2s and 5s between decades."""
+    a = abs(v)
+    if a == 0 or math.isclose(a, t):
+        return 0
+    if a > t and math.isclose(10 ** round(math.log10(a)), a):
+        return 1
+    return 2 if a < t else 3
+
+
+def spaced_ticks(ticks: list[float], positions: list[float], ranks: list[int], gap: float) -> list[float]:
+    """The ticks kept at least ``gap`` apart (in ``positions``, the ticks' places on the page), the
+    lower ranks first and, within a rank, the nearer to 0: what a crowded log axis can label."""
+    order = sorted(range(len(ticks)), key=lambda i: (ranks[i], abs(ticks[i])))
+    kept: list[int] = []
+    for i in order:
+        if all(abs(positions[i] - positions[j]) >= gap for j in kept):
+            kept.append(i)
+    return sorted(ticks[i] for i in kept)
+
+
+def every_kth(positions: list[float], widths: list[float], pad: float) -> int:
+    """The smallest k for which every k-th of the labels at ``positions`` (ascending, on the page)
+    with ``widths`` leaves ``pad`` between neighbours: how far a narrow panel's ticks thin."""
+    n = len(positions)
+    for k in range(1, max(n, 1) + 1):
+        kept = range(0, n, k)
+        if all(positions[j] - positions[i] >= (widths[i] + widths[j]) / 2 + pad for i, j in zip(kept, kept[1:])):
+            return k
+    return max(n, 1)
+
+
+def fitting_x_ticks(ax, most: int = 3) -> None:
+    """At most ``most`` + 1 nice x ticks, thinned when they are drawn until their labels do not
+    overlap (four-digit counts on a narrow panel keep every other)."""
+    from matplotlib.ticker import MaxNLocator
+
+    class _Fitting(MaxNLocator):
+        def __call__(self):
+            ticks = [v for v in super().__call__() if self.axis.get_view_interval().min() - 1e-9
+                     <= v <= self.axis.get_view_interval().max() + 1e-9]
+            if len(ticks) < 2:
+                return ticks
+            x = self.axis.axes.transData.transform(np.column_stack([ticks, np.zeros(len(ticks))]))[:, 0]
+            px = MIN_FONT_PT * self.axis.axes.figure.dpi / 72.0
+            labels = self.axis.major.formatter.format_ticks(ticks)
+            k = every_kth(list(x), [0.62 * px * len(s) for s in labels], 0.5 * px)
+            return ticks[::k]
+
+    ax.xaxis.set_major_locator(_Fitting(most))
+
+
 def symlog_axis(ax, t: float, lo: float, hi: float) -> None:
-    """A y axis linear within ``±t`` and logarithmic beyond, its ticks plain numbers."""
-    from matplotlib.ticker import FixedLocator, FuncFormatter
+    """A y axis linear within ``±t`` and logarithmic beyond, its ticks plain numbers, as many of
+    :func:`symlog_ticks` as fit the axis's height when it is drawn (a short panel reaching 20 %
+    labels 3 and 10 and 20 only where they do not overlap)."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, Locator
+
+    class _Spaced(Locator):
+        def __call__(self):
+            ticks = symlog_ticks(t, lo, hi)
+            axes = self.axis.axes
+            y = axes.transData.transform(np.column_stack([np.zeros(len(ticks)), ticks]))[:, 1]
+            gap = 1.15 * MIN_FONT_PT * axes.figure.dpi / 72.0  # the house style's tick labels (STYLE)
+            return spaced_ticks(ticks, list(y), [tick_rank(v, t) for v in ticks], gap)
 
     ax.set_yscale("symlog", linthresh=t, linscale=1.5)
-    ax.yaxis.set_major_locator(FixedLocator(symlog_ticks(t, lo, hi)))
+    ax.yaxis.set_major_locator(_Spaced())
     ax.yaxis.set_minor_locator(FixedLocator([]))
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))

@@ -42,6 +42,7 @@ from harness.analysis.figstyle import (  # noqa: E402, F401 - the style's names,
     _short,
     axis_label,
     dodge_offsets,
+    fitting_x_ticks,
     new_figure,
     save_figure,
     styled,
@@ -314,16 +315,18 @@ def early_figure(results: Results, axis: AxisInfo):
     stats = [s for s in EARLY if s in t.columns]
     if not stats or ok.empty:
         return None
-    fig = new_figure((COLUMN_WIDTH_IN, 2.5))
+    err = pd.to_numeric(ok[ERROR], errors="coerce")
+    linthresh = symlog_threshold(err.to_numpy(float))
+    entries = len(axis.values) + (linthresh is not None)
+    # Past six entries the legend goes under the panels, four a row: in the empty sixth panel two
+    # columns of nine spilled over the panel beside it.
+    below = 0.0 if entries <= 6 else 0.2 + 0.12 * math.ceil(entries / 4)
+    fig = new_figure((COLUMN_WIDTH_IN, 2.5 + below))
     axes = fig.subplots(2, 3, sharey=True, squeeze=False).ravel()
     import matplotlib
 
     cmap = matplotlib.colormaps["viridis"]
     colors = {v: cmap(k / max(1, len(axis.values) - 1)) for k, v in enumerate(axis.values)}
-    err = pd.to_numeric(ok[ERROR], errors="coerce")
-    linthresh = symlog_threshold(err.to_numpy(float))
-    from matplotlib.ticker import MaxNLocator
-
     for ax, stat in zip(axes, stats):
         x = pd.to_numeric(ok[stat], errors="coerce")
         keys = ok[axis.column].map(value_key) if axis.column in ok else pd.Series([None] * len(ok))
@@ -332,7 +335,7 @@ def early_figure(results: Results, axis: AxisInfo):
             ax.plot(x[m], err[m], "o", markersize=2.2, color=colors[v], label=axis.label(v))
         if linthresh is not None:  # one far error would squash the rest: logarithmic beyond
             symlog_axis(ax, linthresh, 0.0, float(err.max()))
-        ax.xaxis.set_major_locator(MaxNLocator(3))
+        fitting_x_ticks(ax, 3)
         rho, p, n = spearman(x, err)
         ax.set_title(f"rho {rho:+.2f}, p {p:.2g}" if math.isfinite(rho) else f"rho – (n {n})", fontsize=MIN_FONT_PT)
         ax.set_xlabel(stat.replace("first3_", "").replace("pct_", "% ").replace("_", " "), fontsize=MIN_FONT_PT)
@@ -342,19 +345,27 @@ def early_figure(results: Results, axis: AxisInfo):
     last = axes[len(stats)] if len(stats) < len(axes) else None
     for ax in axes[len(stats):]:
         ax.axis("off")
-    handles, labels = axes[0].get_legend_handles_labels()
-    if last is not None and handles:
-        title = axis_label(axis) if len(axis_label(axis)) <= 24 else " | ".join(_short(c) for c in axis.column.split(" | "))
-        if linthresh is not None:
-            handles.append(last.plot([], [], linestyle="none")[0])
-            labels.append(f"y linear within ±{linthresh:g} %, log beyond")
-        # Two columns past six entries: one column of nine with its title overflowed the empty
-        # panel into the x label above it.
-        last.legend(handles, labels, title=title, loc="center", frameon=False, fontsize=MIN_FONT_PT,
-                    title_fontsize=MIN_FONT_PT, ncol=2 if len(handles) > 6 else 1, columnspacing=0.8,
-                    handletextpad=0.3)
-    fig.tight_layout(h_pad=0.5, w_pad=0.3)
+    _early_legend(fig, axes[0], last, axis, linthresh, below)
     return fig
+
+
+def _early_legend(fig, first, last, axis: AxisInfo, linthresh, below: float) -> None:
+    """The early figure's legend: in the empty sixth panel, or under the panels (``below``: its
+    height in inches, 0 for the panel); then the layout."""
+    handles, labels = first.get_legend_handles_labels()
+    title = axis_label(axis) if len(axis_label(axis)) <= 24 else " | ".join(_short(c) for c in axis.column.split(" | "))
+    if linthresh is not None:
+        handles.append(first.plot([], [], linestyle="none")[0])
+        labels.append(f"y linear within ±{linthresh:g} %, log beyond")
+    style = dict(title=title, frameon=False, fontsize=MIN_FONT_PT, title_fontsize=MIN_FONT_PT, columnspacing=0.8,
+                 handletextpad=0.3)
+    if handles and below:
+        fig.legend(handles, labels, loc="lower center", ncol=4, **style)
+        fig.tight_layout(h_pad=0.5, w_pad=0.3, rect=(0, below / fig.get_figheight(), 1, 1))
+        return
+    if last is not None and handles:
+        last.legend(handles, labels, loc="center", **style)
+    fig.tight_layout(h_pad=0.5, w_pad=0.3)
 
 
 @styled

@@ -232,3 +232,55 @@ def test_symlog_ticks_are_plain_numbers_linear_inside_and_1_2_5_beyond():
 
     assert symlog_ticks(2.0, -5.0, 27.0) == [-5.0, -2.0, -1.0, 0.0, 1.0, 2.0, 5.0, 10.0, 20.0]
     assert symlog_ticks(0.5, 0.0, 3.0) == [-0.5, -0.25, 0.0, 0.25, 0.5, 1.0, 2.0]
+
+
+def test_crowded_symlog_ticks_give_way_decades_last():
+    from harness.analysis.figstyle import spaced_ticks, tick_rank
+
+    assert [tick_rank(v, 3.0) for v in (0.0, 3.0, -3.0, 1.5, 10.0, -100.0, 5.0, 20.0)] == [0, 0, 0, 2, 1, 1, 3, 3]
+    # Places 10 apart but 20 and 10 only 4 apart, 5 and 3 only 3: with a gap of 5, 20 and 5 give way.
+    ticks, places = [0.0, 1.5, 3.0, 5.0, 10.0, 20.0], [0.0, 10.0, 20.0, 23.0, 30.0, 34.0]
+    kept = spaced_ticks(ticks, places, [tick_rank(v, 3.0) for v in ticks], 5.0)
+    assert kept == [0.0, 1.5, 3.0, 10.0]
+    assert spaced_ticks(ticks, places, [tick_rank(v, 3.0) for v in ticks], 0.0) == ticks
+
+
+def test_a_short_panel_reaching_far_labels_no_two_ticks_on_top_of_each_other():
+    import matplotlib.pyplot as plt
+
+    from harness.analysis.figstyle import MIN_FONT_PT, symlog_axis
+
+    fig, ax = plt.subplots(figsize=(3.5, 1.2), dpi=100)
+    ax.plot([0, 1, 2], [-55.0, 0.5, 22.0])
+    symlog_axis(ax, 3.0, -55.0, 22.0)
+    fig.canvas.draw()
+    ticks = [v for v in ax.get_yticks() if ax.get_ylim()[0] <= v <= ax.get_ylim()[1]]
+    y = np.sort(ax.transData.transform(np.column_stack([np.zeros(len(ticks)), ticks]))[:, 1])
+    assert {0.0, 3.0, -3.0} <= set(ticks) and min(np.diff(y)) >= MIN_FONT_PT * 100 / 72
+    plt.close(fig)
+
+
+def test_every_kth_thins_labels_until_they_do_not_overlap():
+    from harness.analysis.figstyle import every_kth
+
+    # Labels 30 wide at 0, 20, 40, 60: neighbours need 30 + 2 apart, every other is 40 apart.
+    assert every_kth([0.0, 20.0, 40.0, 60.0], [30.0] * 4, 2.0) == 2
+    assert every_kth([0.0, 20.0, 40.0, 60.0], [10.0] * 4, 2.0) == 1
+    assert every_kth([0.0, 5.0, 10.0], [30.0] * 3, 2.0) == 3 and every_kth([], [], 1.0) == 1
+
+
+def test_the_early_legend_goes_under_the_panels_past_six_entries(tmp_path):
+    r = _angles(tmp_path)
+    few = early_figure(r, r.axes[0])
+    assert not few.legends and few.axes[5].get_legend() is not None  # three angles: in the empty panel
+    many = r.table.assign(capture_angle_step=[float(3 * k) for k in range(len(r.table))])
+    import dataclasses
+
+    from harness.analysis.load import AxisInfo
+
+    axis = dataclasses.replace(r.axes[0], values=sorted(many["capture_angle_step"].unique().tolist()))
+    assert isinstance(axis, AxisInfo)
+    fig = early_figure(dataclasses.replace(r, table=many), axis)
+    (legend,) = fig.legends
+    assert len(legend.get_texts()) == 9 and fig.axes[5].get_legend() is None
+    assert fig.get_figheight() > few.get_figheight()
