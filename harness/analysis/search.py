@@ -24,9 +24,10 @@ from harness.store.layout import Layout, atomic_write_text, json_safe
 SEARCH_FILE = "search.json"
 
 
-def _settings(sweep) -> tuple[list[tuple], dict[tuple[int, int], int]]:
+def grid_settings(sweep) -> tuple[list[tuple], dict[tuple[int, int], int]]:
     """The grid's settings (its cells' swept values without the seed) in grid order, and each
-    (trial, setting) -> the cell's index; trials are the sweep's seeds in order."""
+    (trial, setting) -> the cell's index; trials are the sweep's seeds in order. Both searches
+    (race and TPE) address the grid through it."""
     settings: list[tuple] = []
     index: dict[tuple[int, int], int] = {}
     trial = {s: t for t, s in enumerate(sweep.seeds)}
@@ -38,7 +39,9 @@ def _settings(sweep) -> tuple[list[tuple], dict[tuple[int, int], int]]:
     return settings, index
 
 
-def _error(row: dict, metric: str) -> float:
+def cell_error(row: dict, metric: str) -> float:
+    """A table row's ``metric`` as a search reads it: NaN for a failed cell or a missing or
+    non-finite value (both searches count it as a failure, never as a number)."""
     if row.get("status") != Status.OK:
         return math.nan
     try:
@@ -61,7 +64,7 @@ def run_search(sweep, layout: Layout, opts=None, first: int = 2, budget: int | N
     if len(sweep.seeds) < first:
         raise ConfigError([f"--search race: the sweep has {len(sweep.seeds)} seed(s); a race needs at least "
                            f"{first} (its first trials) and gains from many more (seeds: [0, 1, ..., 9])"])
-    settings, index = _settings(sweep)
+    settings, index = grid_settings(sweep)
     if len(settings) < 2:
         raise ConfigError(["--search race: the sweep has one setting; there is nothing to race"])
     race = Race(len(settings), len(sweep.seeds), first=first, budget=budget)
@@ -69,7 +72,7 @@ def run_search(sweep, layout: Layout, opts=None, first: int = 2, budget: int | N
         cells = race.ask()
         outcome = run_sweep(sweep, layout, opts, only={index[c] for c in cells})
         rows = {r["cell_id"]: r for r in outcome.table.to_dict("records")}
-        race.tell({c: _error(rows.get(sweep.cells[index[c]].cell_id, {}), metric) for c in cells})
+        race.tell({c: cell_error(rows.get(sweep.cells[index[c]].cell_id, {}), metric) for c in cells})
         _save(layout, sweep, race, settings, metric)
     return race
 

@@ -196,7 +196,7 @@ def run_tpe(sweep, layout: Layout, opts=None, budget: int | None = None, seed: i
     engine into the results folder; ``budget`` in cells (default half the grid's, rounded up to
     whole settings). Writes ``search.json`` after every trial."""
     from harness.analysis.load import ERROR
-    from harness.analysis.search import _error, _settings
+    from harness.analysis.search import cell_error, grid_settings
     from harness.engine.schedule import run_sweep
 
     try:
@@ -204,7 +204,7 @@ def run_tpe(sweep, layout: Layout, opts=None, budget: int | None = None, seed: i
     except ImportError:
         raise ConfigError(["--search tpe needs Optuna: pip install 'photogrammetry-harness[search]'"]) from None
     metric = metric or ERROR
-    settings, index = _settings(sweep)
+    settings, index = grid_settings(sweep)
     n_seeds = len(sweep.seeds)
     if len(settings) < 2:
         raise ConfigError(["--search tpe: the sweep has one setting; there is nothing to search"])
@@ -219,7 +219,7 @@ def run_tpe(sweep, layout: Layout, opts=None, budget: int | None = None, seed: i
         cells = sorted(index[t, s] for t in range(n_seeds))
         outcome = run_sweep(sweep, layout, opts, only=set(cells))
         rows = {r["cell_id"]: r for r in outcome.table.to_dict("records")}
-        errors = [_error(rows.get(sweep.cells[i].cell_id, {}), metric) for i in cells]
+        errors = [cell_error(rows.get(sweep.cells[i].cell_id, {}), metric) for i in cells]
         return float(np.mean(errors)) if all(math.isfinite(e) for e in errors) else math.nan
 
     space = space_of(settings)

@@ -159,11 +159,11 @@ def _search_metric(args, sweep) -> str:
 
 
 def _setting_name(sweep, setting) -> str:
-    from harness.analysis.search import _settings
+    from harness.analysis.search import grid_settings
 
     if setting is None:
         return "none (every setting it ran failed)"
-    return ", ".join(f"{k}={v}" for k, v in _settings(sweep)[0][setting]) or "(one setting)"
+    return ", ".join(f"{k}={v}" for k, v in grid_settings(sweep)[0][setting]) or "(one setting)"
 
 
 def _duration(seconds: float) -> str:

@@ -45,7 +45,7 @@ from harness.render.sensor import RADIANCE_SCALE, _distortion_maps, sensor
 from harness.render.truthmodel import write_gt_model
 from harness.render.views import link_or_copy, share_view, shared_view
 from harness.store import keys
-from harness.store.integrity import atomic_write_bytes, save_npz, write_image, write_manifest
+from harness.store.integrity import atomic_write_bytes, content_digest, save_npz, write_image, write_manifest
 from harness.store.layout import (
     IMAGES,
     LABELS,
@@ -90,7 +90,7 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
         if scene.targets is not None:  # the markers are drawn; the bars' lengths are not
             scene_key["targets"] = scene.targets.placement()
         for key in files:  # a file's content, not its name
-            scene_key[f"{key}_sha256"] = file_sha256(getattr(scene, key))
+            scene_key[f"{key}_sha256"] = content_digest(getattr(scene, key))
         contents = scene.content_keys() if hasattr(scene, "content_keys") else {}
         sides = contents.get("side_files")  # an OBJ's material and texture images
         if sides:
@@ -102,14 +102,6 @@ def render_key(scene: SubjectOptions, capture: CaptureOptions) -> str:
                            render_code(choose_variant()))
 
 
-def file_sha256(path) -> str:
-    """A file's content hash (:func:`harness.store.integrity.content_digest`), read again only
-    when its size or modification time changes."""
-    from harness.store.integrity import content_digest
-
-    return content_digest(path)
-
-
 def is_rendered(scene: SubjectOptions) -> bool:
     return get_subject(scene.type).rendered
 
@@ -118,10 +110,10 @@ def capture_key(scene: SubjectOptions, capture: CaptureOptions, seed: int) -> st
     if not is_rendered(scene):  # photographs: which ones, by content; no sensor model, no seed
         from harness.subjects.photos import photo_files
 
-        photos = [(f.name, file_sha256(f)) for f in photo_files(Path(scene.images))]
+        photos = [(f.name, content_digest(f)) for f in photo_files(Path(scene.images))]
         ring = getattr(scene, "angles", "")  # an irregular ring: which photographs, by their angles
         return keys.photo_capture_key(photos, scene.angle_step, scene.targets.dictionary if scene.targets else None,
-                                      capture.angle_step, file_sha256(Path(ring)) if ring else None,
+                                      capture.angle_step, content_digest(Path(ring)) if ring else None,
                                       scene.subsample if ring else None)
     return keys.rendered_capture_key(render_key(scene, capture), hash_form(capture), seed)
 

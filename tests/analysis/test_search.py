@@ -42,3 +42,15 @@ def test_a_race_needs_seeds_and_settings(tmp_path, capsys):
         err = capsys.readouterr().err
         assert said in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()  # nothing written
+
+
+def test_a_search_reads_a_failed_or_empty_cell_as_nan_never_as_a_number():
+    import math
+
+    from harness.analysis.search import cell_error
+
+    assert cell_error({"status": "ok", "e": 0.25}, "e") == 0.25
+    assert cell_error({"status": "ok", "e": "0.5"}, "e") == 0.5
+    for row in ({"status": "failed", "e": 0.1}, {"status": "ok"}, {"status": "ok", "e": None},
+                {"status": "ok", "e": float("inf")}, {"status": "ok", "e": "n/a"}, {}):
+        assert math.isnan(cell_error(row, "e")), row
