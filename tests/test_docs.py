@@ -34,6 +34,31 @@ def test_every_committed_tables_column_is_in_the_registry():
     assert describe("no_such_column") is None  # the registry can refuse
 
 
+def test_every_committed_table_loads_from_its_own_folder_on_any_machine():
+    """Each committed results folder carries its grid (grid.json), so reading it needs none of the
+    inputs its sweep.yaml names where they were (a mesh or photographs in another checkout)."""
+    from harness.analysis.load import load_results
+
+    tables = sorted((ROOT / "docs" / "results").rglob("results.csv"))
+    assert len(tables) > 25
+    for table in tables:
+        assert (table.parent / "grid.json").is_file(), table.parent
+        r = load_results(table.parent)
+        assert len(r.table) > 0 and r.sweep.name, table.parent
+
+
+def test_a_folder_without_its_grid_says_why_its_sweep_cannot_be_read(tmp_path):
+    from harness.analysis.load import load_results
+    from harness.errors import ConfigError
+
+    (tmp_path / "results.csv").write_text("cell_id,seed,status\na,0,ok\n")
+    (tmp_path / "sweep.yaml").write_text("name: gone\nscene: {type: mesh, mesh: /nonexistent/part.ply}\n")
+    with pytest.raises(ConfigError) as err:
+        load_results(tmp_path)
+    text = str(err.value)
+    assert "/nonexistent/part.ply" in text and "has no grid.json" in text
+
+
 def test_the_registry_reads_a_dense_column_as_its_sparse_twin():
     unit, text = describe("dense_pct_error_x1")
     assert unit == "%" and text.startswith("on the dense cloud: Eq. 6")

@@ -171,9 +171,15 @@ def read_grid(directory: Path) -> Grid:
         return Grid.from_json(data, str(grid_file))
     if not sweep_file.is_file():
         raise ConfigError([f"{sweep_file}: not found; is {directory} a results folder written by `harness sweep`?"])
-    # The saved sweep ran already, perhaps with raised limits: read it without them.
-    with builtin_only(str(sweep_file)):
-        return load_sweep(sweep_file, limits=Limits(max_cells=10**9, max_views=10**9)).grid
+    # The saved sweep ran already, perhaps with raised limits: read it without them. It names its
+    # inputs where they were (photographs, meshes): on another machine they may be gone.
+    try:
+        with builtin_only(str(sweep_file)):
+            return load_sweep(sweep_file, limits=Limits(max_cells=10**9, max_views=10**9)).grid
+    except ConfigError as exc:
+        raise ConfigError([*exc.problems, f"{directory}: has no {GRID_FILE}, so its grid was read from {SWEEP_FILE}, "
+                           f"which names input files that must then exist; `harness sweep` writes {GRID_FILE} "
+                           "beside the table, and a copied results folder should carry it"]) from None
 
 
 def load_results(directory: Path, points: str = "sparse") -> Results:
