@@ -180,8 +180,8 @@ class _Panel:
         ys = [y for _, y, _ in self.ys]
         symlog_axis(self.ax, t, min(ys), max(ys))
         self.ax.axhspan(-t, t, color="0.93", zorder=0, linewidth=0)
-        self.ax.annotate(f"linear within ±{t:g}, logarithmic beyond", (0.01, 0.02), xycoords="axes fraction",
-                         fontsize=MIN_FONT_PT, color="0.35", va="bottom")
+        # Said in the legend, not on the panel, where it lay over the lowest points.
+        self.ax.plot([], [], linestyle="none", label=f"error axis: linear within ±{t:g}, log beyond")
 
 
 def _mark_failures(ax, col: _Column, axis: AxisInfo) -> None:

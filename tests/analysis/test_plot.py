@@ -151,12 +151,14 @@ def test_one_far_point_leaves_the_rest_readable_and_stays_where_it_is(tmp_path):
         capture: {angle_step: [3, 6, 9, 12, 15]}
         seeds: [0, 1, 2]
     """, rows)
-    top = paper_figure(r, r.axes[0]).axes[0]
+    fig = paper_figure(r, r.axes[0])
+    top = fig.axes[0]
     assert top.get_yscale() == "symlog"
     seeds = [y for line in top.get_lines() if line.get_label() == "mean |%E|, each seed" for y in line.get_ydata()]
     assert 27.0 in seeds  # drawn at its value, not clipped or moved
     assert top.get_ylim()[1] >= 27.0
-    assert any("linear within" in t.get_text() for t in top.texts)
+    (legend,) = fig.legends  # the axis's scale is said in the legend, not over the points
+    assert any("linear within ±" in t.get_text() for t in legend.get_texts()) and not top.texts
 
 
 def test_zipped_conditions_get_their_labels_categorical_ticks_and_no_trend_line(tmp_path):
