@@ -6,6 +6,7 @@
 # lowest_error_value of each axis) and override, e.g. for kernel K, factor F, clip limit C:
 #   harness sweep sweeps/transfer.yaml --set "preprocess[0].kernel=[1, K, K]" \
 #     --set "preprocess[1].factor=[1.0, F, F]" --set "preprocess[2].clip_limit=[0, 0, C]"
+# (which drops the labels below, since they name these values; --set labels=... names yours).
 # 3 seeds (9 cells) at 2048 x 1536, 9 degrees. Measured on 2 cores (docs/results/transfer-2048):
 # 21 minutes from cold with --jobs 2 (the 40 dragonfly renders 9 minutes, cells 82-119 s).
 name: transfer

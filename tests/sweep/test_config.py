@@ -160,3 +160,20 @@ def test_command_line_overrides_layer_over_the_file(tmp_path):
     assert [c.config.capture.resolution for c in sweep.cells] == [(64, 48), (64, 48)]
     with pytest.raises(ConfigError, match="angel_step"):
         load_sweep(f, ["capture.angel_step=9"])  # overrides are validated like the file
+
+
+def test_an_override_of_a_labelled_axis_drops_the_labels_that_named_the_files_values():
+    from harness.sweep.overrides import apply_overrides
+
+    doc = {"name": "t", "preprocess": [{"op": "convolution", "kernel": [1, 3, 3]}, {"op": "resize", "factor": [1.0, 0.7, 0.7]}],
+           "zip": [["preprocess[0].kernel", "preprocess[1].factor"]],
+           "labels": {"preprocess[0].kernel": ["unfiltered", "sharpen + resize 0.7", "x"]}, "seeds": [0, 1]}
+    # A zip partner's new values: the labels named the old ones.
+    assert "labels" not in apply_overrides(doc, ["preprocess[1].factor=[1.0, 0.9, 0.9]"])
+    assert "labels" not in apply_overrides(doc, ["preprocess[0].kernel=[1, -9, -9]"])
+    # The same values again, another key, or new labels given: kept.
+    assert apply_overrides(doc, ["preprocess[0].kernel=[1, 3, 3]"])["labels"] == doc["labels"]
+    assert apply_overrides(doc, ["seeds=[0]"])["labels"] == doc["labels"]
+    new = apply_overrides(doc, ["preprocess[0].kernel=[1, -9, -9]", 'labels={"preprocess[0].kernel": [a, b, c]}'])
+    assert new["labels"] == {"preprocess[0].kernel": ["a", "b", "c"]}
+    assert doc["labels"]["preprocess[0].kernel"][1] == "sharpen + resize 0.7"  # the file's document untouched

@@ -40,6 +40,7 @@ capture:
   shutter_s: 0.02
   softboxes: 0.6
   lamp: 0.35
+  light_samples: 2
   angle_step: 9
 preprocess:
 - op: convolution
@@ -50,8 +51,8 @@ preprocess:
 - op: resize
   factor:
   - 1.0
-  - 0.3
-  - 0.3
+  - 0.9
+  - 0.9
 - op: clahe
   clip_limit:
   - 0
