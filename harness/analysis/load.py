@@ -177,6 +177,9 @@ def read_grid(directory: Path) -> Grid:
         with builtin_only(str(sweep_file)):
             return load_sweep(sweep_file, limits=Limits(max_cells=10**9, max_views=10**9)).grid
     except ConfigError as exc:
+        missing = ("no such file", "no such folder", "not a directory")
+        if not any(m in p.lower() for p in exc.problems for m in missing):
+            raise
         raise ConfigError([*exc.problems, f"{directory}: has no {GRID_FILE}, so its grid was read from {SWEEP_FILE}, "
                            f"which names input files that must then exist; `harness sweep` writes {GRID_FILE} "
                            "beside the table, and a copied results folder should carry it"]) from None
