@@ -32,12 +32,13 @@ def apply_overrides(document: Any, overrides: list[str], source: str = "--set") 
         doc["scene"] = {"preset": doc["scene"]}
     problems, changed = [], []
     for item in overrides:
-        before = copy.deepcopy(_value_at(doc, item.partition("=")[0]))
+        key = item.partition("=")[0].strip()
+        before = copy.deepcopy(_value_at(doc, key))
         problem = _apply_one(doc, item, source)
         if problem:
             problems.append(f"{source} {show_value(item)}: {problem}")
-        elif _value_at(doc, item.partition("=")[0]) != before:
-            changed.append(item.partition("=")[0].strip())
+        elif _value_at(doc, key) != before:
+            changed.append(key)
     if problems:
         raise ConfigError(problems)
     if not any(k == "labels" or k.startswith(("labels.", "labels[")) for k in changed):
