@@ -39,6 +39,12 @@ class EnvironmentFault(RuntimeError):
     """The machine or the harness's own files failed; not a result, never cached as one."""
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, a batch scheduler's time limit, ``docker stop``), raised in the main
+    thread like Ctrl-C's KeyboardInterrupt, so that a sweep stops its children and records nothing
+    for the stopped work in the same way; the command then exits 143 instead of 130."""
+
+
 class ReproducibilityWarning(RuntimeWarning):
     """Numbers computed in this process may differ in their last bits from the ones a sweep's
     cells compute (a library loaded before the harness could pin its code paths)."""

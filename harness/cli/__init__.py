@@ -1,13 +1,16 @@
 """The ``harness`` command: :func:`main` parses the arguments (:mod:`harness.cli.parser`), runs
 the command (:mod:`harness.cli.commands`) and turns what went wrong into an exit status (0
 done, 2 bad input, 3 results folder busy, 1 a fault of the machine or of harness, 130
-interrupted); the statuses are explained in ``harness --help``."""
+interrupted, 143 terminated); the statuses are explained in ``harness --help``."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import signal
 import sys
+import threading
 
 from harness.machine import pin_blas
 
@@ -31,7 +34,7 @@ from harness.cli.commands import (  # noqa: E402 (after the pin)
     cmd_truth,
 )
 from harness.cli.parser import build_parser, parse_args  # noqa: E402
-from harness.errors import ConfigError, EnvironmentFault  # noqa: E402
+from harness.errors import ConfigError, EnvironmentFault, Terminated  # noqa: E402
 
 __all__ = ["COMMANDS", "build_parser", "main", "parse_args"]
 
@@ -42,7 +45,31 @@ COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "targets": cmd_targets, "m
             "sweeps": cmd_sweeps, "init": cmd_init, "schema": cmd_schema}
 
 
+def _terminate(signum, frame):
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _sigterm_stops():
+    """While a command runs in the main thread, SIGTERM raises :class:`Terminated` there (the
+    default would end the process at once: its children would be killed by the death signal
+    without a word, the progress bar left half drawn); the previous handler is restored after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv=None) -> int:
+    with _sigterm_stops():
+        return _main(argv)
+
+
+def _main(argv) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
@@ -60,9 +87,10 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # `harness sweep --dry-run | head`: the reader left, nothing is wrong
         sys.stdout = open(os.devnull, "w")
         return 0
-    except KeyboardInterrupt:
-        print("harness: interrupted; finished cells are saved, rerun the same command to resume", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        what, status = ("terminated (SIGTERM)", 143) if isinstance(exc, Terminated) else ("interrupted", 130)
+        print(f"harness: {what}; finished cells are saved, rerun the same command to resume", file=sys.stderr)
+        return status
     except Exception as exc:
         if args.debug:
             raise

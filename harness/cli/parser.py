@@ -15,7 +15,8 @@ Expand a sweep file's grid, render the ground-truth turntable scenes, apply the 
 the preprocessing, reconstruct with COLMAP, measure the percent length error, and write a tidy
 table, the paper's figures and a recommended preprocessing. Exit status: 0 done (scientific
 failures are rows of the table), 2 bad input (nothing written), 3 results folder busy, 1 a fault
-of the machine or of harness (disk full, permission; rerun to resume), 130 interrupted.
+of the machine or of harness (disk full, permission; rerun to resume), 130 interrupted (Ctrl-C),
+143 terminated (SIGTERM: kill, a batch scheduler's time limit); rerun to resume after either.
 """
 
 SWEEP_FILE_HELP = ("sweep file (YAML: scene, capture, preprocess, reconstruction, seeds), or a shipped sweep's "

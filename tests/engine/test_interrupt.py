@@ -42,14 +42,9 @@ def workers(results) -> list[int]:
     return pids
 
 
-def test_ctrl_c_with_two_jobs_stops_the_children_and_the_rerun_resumes(tmp_path):
-    sweep = tmp_path / "interrupt.yaml"
-    sweep.write_text(SWEEP)
-    assert main(["sweep", str(sweep), "--out", str(tmp_path / "ref"), "--cache", str(tmp_path / "ref-cache"),
-                 "--no-progress"]) == 0
-    reference = comparable_table(tmp_path / "ref" / "results.csv")
-
-    out, cache = tmp_path / "out", tmp_path / "cache"
+def stop_mid_sweep(sweep, out, cache, sig):
+    """Start ``sweep`` with --jobs 2, send ``sig`` once its task processes work; return the
+    exit status, its stderr, the seconds it took to exit and the workers it had when signalled."""
     cmd = [sys.executable, "-m", "harness.cli", "sweep", str(sweep), "--out", str(out), "--cache", str(cache),
            "--jobs", "2", "--no-progress"]
     # SIGINT's default restored in the child: a test runner started in the background by a shell
@@ -64,17 +59,43 @@ def test_ctrl_c_with_two_jobs_stops_the_children_and_the_rerun_resumes(tmp_path)
     assert proc.poll() is None, "the sweep finished before it could be interrupted"
     busy = workers(out)
     t0 = time.monotonic()
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     out_text, err = proc.communicate(timeout=30)
     stopped_in = time.monotonic() - t0
-    assert proc.returncode == 130, (f"exit {proc.returncode}; workers when interrupted: {busy}\n"
-                                    f"{out_text.decode()}\n{err.decode()}")
-    assert b"interrupted" in err and b"Traceback" not in err
+    assert b"Traceback" not in err, f"workers when signalled: {busy}\n{out_text.decode()}\n{err.decode()}"
     assert stopped_in < 5, stopped_in
     time.sleep(2.0)
     assert workers(out) == []  # no child is still running two seconds later
     for record in out.rglob("record.json"):  # whatever finished is a real outcome, not a crash
         assert b'"crash"' not in record.read_bytes()
+    return proc.returncode, err.decode()
+
+
+def test_ctrl_c_with_two_jobs_stops_the_children_and_the_rerun_resumes(tmp_path):
+    sweep = tmp_path / "interrupt.yaml"
+    sweep.write_text(SWEEP)
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "ref"), "--cache", str(tmp_path / "ref-cache"),
+                 "--no-progress"]) == 0
+    reference = comparable_table(tmp_path / "ref" / "results.csv")
+
+    out, cache = tmp_path / "out", tmp_path / "cache"
+    status, err = stop_mid_sweep(sweep, out, cache, signal.SIGINT)
+    assert status == 130 and "interrupted" in err, (status, err)
 
     assert main(["sweep", str(sweep), "--out", str(out), "--cache", str(cache), "--jobs", "2", "--no-progress"]) == 0
     pd.testing.assert_frame_equal(comparable_table(out / "results.csv"), reference, check_exact=True)
+
+
+def test_sigterm_stops_the_children_the_same_way_and_exits_143(tmp_path):
+    """What `kill`, a batch scheduler at its time limit and `docker stop` send: by default it
+    would end the sweep at once and leave its children to the death signal, unannounced."""
+    sweep = tmp_path / "interrupt.yaml"
+    sweep.write_text(SWEEP)
+    status, err = stop_mid_sweep(sweep, tmp_path / "out", tmp_path / "cache", signal.SIGTERM)
+    assert status == 143 and "terminated (SIGTERM)" in err and "rerun the same command" in err, (status, err)
+
+
+def test_main_restores_the_sigterm_handler_it_replaced():
+    before = signal.getsignal(signal.SIGTERM)
+    assert main(["sweeps"]) == 0
+    assert signal.getsignal(signal.SIGTERM) is before
