@@ -84,12 +84,14 @@ def cmd_sweep(args) -> int:
         for cell in sweep.cells:
             vals = ", ".join(f"{k}={v}" for k, v in cell.axis_values)
             print(f"  {cell.cell_id}  seed={cell.config.seed}  views={cell.config.capture.n_views}  {vals}")
-        w = plan(sweep)
-        print(f"work: {w.renders} view renders, {w.captures} captures, {w.preprocessed} preprocessed "
-              f"image sets, {w.reconstructions} reconstructions (extraction, matching, mapping)")
         from harness.engine.estimate import estimate, missing_renders, recorded
 
-        est = estimate(sweep, missing_renders(sweep, layout), opts.jobs, *recorded(layout.results.parent))
+        w, missing = plan(sweep), missing_renders(sweep, layout)
+        to_render = sum(views for views, _ in missing.values())
+        cached = f" ({w.renders - to_render} of them in the cache already)" if to_render < w.renders else ""
+        print(f"work: {w.renders} view renders{cached}, {w.captures} captures, {w.preprocessed} preprocessed "
+              f"image sets, {w.reconstructions} reconstructions (extraction, matching, mapping)")
+        est = estimate(sweep, missing, opts.jobs, *recorded(layout.results.parent))
         print(f"estimated run time: about {_duration(est.seconds)}, from:")
         for line in est.lines:
             print(f"  {line}")

@@ -74,3 +74,24 @@ def test_dry_run_prints_the_estimate_and_where_it_came_from(tmp_path, capsys, mo
     # 24 views at 5 s/MP x 0.0768 = 0.384 s each (9.2 s) and the cell's 18.4 s: 28 s.
     assert "estimated run time: about 28 s" in out
     assert "24 views of cuboid on rig clean at 0.4 s each (from 1 render task(s)" in out
+
+
+def test_dry_run_says_how_many_of_the_views_the_cache_holds(tmp_path, capsys, monkeypatch):
+    """The work line counts every view the sweep needs, and says how many are cached (a sweep
+    sharing another's renders reads "24 of them in the cache already", not 24 to do)."""
+    from harness.render.capture import render_key, view_angles
+    from harness.store.layout import Layout, render_file
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tiny.yaml").write_text(TINY_SWEEP)
+    sweep = load_sweep(tmp_path / "tiny.yaml")
+    c = sweep.cells[0].config
+    folder = Layout(tmp_path / "out", tmp_path / "cache").render_dir(render_key(c.scene, c.capture))
+    folder.mkdir(parents=True)
+    angles = view_angles(c.capture)
+    for a in angles[:10]:
+        render_file(folder, a, ".npz").touch()
+    assert main(["sweep", "tiny.yaml", "--dry-run", "--out", "out", "--cache", "cache"]) == 0
+    assert f"work: {len(angles)} view renders (10 of them in the cache already)," in capsys.readouterr().out
+    assert main(["sweep", "tiny.yaml", "--dry-run", "--out", "out", "--cache", "other"]) == 0
+    assert f"work: {len(angles)} view renders, " in capsys.readouterr().out
