@@ -1,4 +1,4 @@
-"""Class 4 of the reliability issue: Ctrl-C with --jobs N stops every child within a second or
+"""Class 4 of the reliability issue: Ctrl-C (and SIGTERM) with --jobs N stops every child within a second or
 two, records nothing for the stopped work, and a rerun resumes to the uninterrupted table."""
 
 import os
@@ -71,7 +71,10 @@ def stop_mid_sweep(sweep, out, cache, sig):
     return proc.returncode, err.decode()
 
 
-def test_ctrl_c_with_two_jobs_stops_the_children_and_the_rerun_resumes(tmp_path):
+def test_ctrl_c_then_sigterm_with_two_jobs_stop_the_children_and_the_rerun_resumes(tmp_path):
+    """Ctrl-C (130) and then SIGTERM (143: what `kill`, a batch scheduler at its time limit and
+    `docker stop` send, which by default would end the sweep at once and leave its children to
+    the death signal, unannounced) each stop every child; the rerun gives the uninterrupted table."""
     sweep = tmp_path / "interrupt.yaml"
     sweep.write_text(SWEEP)
     assert main(["sweep", str(sweep), "--out", str(tmp_path / "ref"), "--cache", str(tmp_path / "ref-cache"),
@@ -81,18 +84,11 @@ def test_ctrl_c_with_two_jobs_stops_the_children_and_the_rerun_resumes(tmp_path)
     out, cache = tmp_path / "out", tmp_path / "cache"
     status, err = stop_mid_sweep(sweep, out, cache, signal.SIGINT)
     assert status == 130 and "interrupted" in err, (status, err)
+    status, err = stop_mid_sweep(sweep, out, cache, signal.SIGTERM)  # resumed, then stopped again
+    assert status == 143 and "terminated (SIGTERM)" in err and "rerun the same command" in err, (status, err)
 
     assert main(["sweep", str(sweep), "--out", str(out), "--cache", str(cache), "--jobs", "2", "--no-progress"]) == 0
     pd.testing.assert_frame_equal(comparable_table(out / "results.csv"), reference, check_exact=True)
-
-
-def test_sigterm_stops_the_children_the_same_way_and_exits_143(tmp_path):
-    """What `kill`, a batch scheduler at its time limit and `docker stop` send: by default it
-    would end the sweep at once and leave its children to the death signal, unannounced."""
-    sweep = tmp_path / "interrupt.yaml"
-    sweep.write_text(SWEEP)
-    status, err = stop_mid_sweep(sweep, tmp_path / "out", tmp_path / "cache", signal.SIGTERM)
-    assert status == 143 and "terminated (SIGTERM)" in err and "rerun the same command" in err, (status, err)
 
 
 def test_main_restores_the_sigterm_handler_it_replaced():
