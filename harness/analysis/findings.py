@@ -11,7 +11,17 @@ import numpy as np
 import pandas as pd
 
 from harness.analysis.conclude import conclude
-from harness.analysis.load import EARLY, ERROR, AxisInfo, Results, error_columns, groups, summarise, value_key
+from harness.analysis.load import (
+    EARLY,
+    ERROR,
+    AxisInfo,
+    Results,
+    error_columns,
+    groups,
+    summarise,
+    value_key,
+    value_label,
+)
 from harness.analysis.rules import compromise, highest_inliers, lowest_error
 from harness.analysis.significance import SettingEffect, friedman_permutation, spearman, wilson_interval
 from harness.errors import Status
@@ -53,6 +63,15 @@ class AxisFinding:
         compared = [s for s in self.per_seed if s.agrees is not None]
         return sum(s.agrees for s in compared), len(compared)
 
+    def label(self, v) -> str:
+        """A setting's readable name, as the table of settings shows it: the sweep's ``labels:``
+        entry for it, else :func:`harness.analysis.load.value_label`."""
+        if "label" in self.summary and "value" in self.summary:
+            for value, label in zip(self.summary["value"], self.summary["label"]):
+                if value_key(value) == value_key(v):
+                    return str(label)
+        return value_label(v)
+
     @property
     def error_difference(self) -> float:
         """How much more mean |%E| the compromise pick has than the best setting (percentage points)."""
@@ -71,7 +90,7 @@ class AxisFinding:
             "setting_effect_left_out": self.effect_left_out,
             "setting_effect_not_run": self.effect_not_run,
             "conclusion": self.conclusion,
-            "settings": self.summary.drop(columns=["label"]).to_dict(orient="records"),
+            "settings": self.summary.to_dict(orient="records"),
         })
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from harness.analysis.conclude import conclusion_lines
 from harness.analysis.findings import BARS, SUBJECT_AXIS, correlations, findings, pooled_agreement
-from harness.analysis.load import ERROR, load_results, value_label
+from harness.analysis.load import ERROR, load_results, value_key, value_label
 from harness.analysis.plot import caption, plot_results, scatter_note
 from harness.analysis.rules import flat_line
 from harness.errors import Status
@@ -59,6 +59,12 @@ def code_text(text, in_table: bool = True) -> str:
 def _label(v) -> str:
     """A setting's value as inert Markdown text."""
     return markdown_text(value_label(v))
+
+
+def _setting(f, v) -> str:
+    """A setting of finding ``f`` by its readable name (the sweep's ``labels:``), as inert
+    Markdown text; '–' for none."""
+    return "–" if v is None else markdown_text(f.label(v))
 
 
 def _group_text(group: dict) -> str:
@@ -114,17 +120,16 @@ def per_subject(found) -> list[str]:
     for f in rows:
         others = {k: v for k, v in f.group.items() if k != SUBJECT_AXIS}
         key = (f.axis, tuple(sorted((k, str(v)) for k, v in others.items())))
-        pick = _label(f.compromise_value) if f.compromise_value is not None else "–"
-        best = _label(f.lowest_error_value) if f.lowest_error_value is not None else "–"
+        pick, best = _setting(f, f.compromise_value), _setting(f, f.lowest_error_value)
         line = (f"| {code_text(f.axis)} | {_label(f.group[SUBJECT_AXIS])} | {_group_text(others) or '–'} | "
                 f"{best} | {_fmt(f.lowest_error, digits=3)} | {pick} | {({True: 'yes', False: 'no', None: '–'})[f.agrees]} |")
         if f.lowest_error_value is not None:
-            own.setdefault(key, set()).add(_label(f.lowest_error_value))
+            own.setdefault(key, set()).add(best)
         if bars:
             value, error = _lowest(f.summary, BARS)
-            line += f" {_label(value) if value is not None else '–'} | {_fmt(error, digits=3)} |"
+            line += f" {_setting(f, value)} | {_fmt(error, digits=3)} |"
             if value is not None:
-                shared.setdefault(key, set()).add(_label(value))
+                shared.setdefault(key, set()).add(_setting(f, value))
         lines.append(line)
     unmeasured = sorted({_label(f.group[SUBJECT_AXIS]) for f in rows if f.lowest_error_value is None})
     lines += ["", f"- One optimum of their own mean |%E| for every measured subject: "
@@ -141,8 +146,7 @@ def _seed_lines(f) -> list[str]:
     a = pooled_agreement(f.per_seed)
     if not a.compared:
         return []
-    picks = "; ".join(f"seed {v.seed}: {_label(v.compromise_value) if v.compromise_value is not None else '–'}"
-                      f" vs {_label(v.lowest_error_value) if v.lowest_error_value is not None else '–'}"
+    picks = "; ".join(f"seed {v.seed}: {_setting(f, v.compromise_value)} vs {_setting(f, v.lowest_error_value)}"
                       for v in f.per_seed)
     return [f"- Seed by seed (the rule on each seed's own first-three statistics against that seed's lowest "
             f"error): agrees on {a.agree} of {a.compared} (Wilson 95 % interval {100 * a.low:.0f}-{100 * a.high:.0f} %;"
@@ -152,9 +156,9 @@ def _seed_lines(f) -> list[str]:
 def _effect_lines(f) -> list[str]:
     """Whether the setting changes the error beyond the seeds' scatter (Friedman, by permutation)."""
     e = f.effect
-    left = (f"; left out, a seed failed there: {', '.join(_label(v) for v in f.effect_left_out)}"
+    left = (f"; left out, a seed failed there: {', '.join(_setting(f, v) for v in f.effect_left_out)}"
             if f.effect_left_out else "")
-    left += (f"; left out, not run on every seed: {', '.join(_label(v) for v in f.effect_not_run)}"
+    left += (f"; left out, not run on every seed: {', '.join(_setting(f, v) for v in f.effect_not_run)}"
              if f.effect_not_run else "")
     if e is None:
         return [f"- Does the setting change the error beyond the seeds' scatter? Not testable here (it needs "
@@ -174,6 +178,11 @@ def short_summary(summary_file: Path) -> list[str]:
     data = json.loads(Path(summary_file).read_text())
     lines = [f"{data['sweep']}: {data['cells']} cells, {data['ok']} ok, {data['failed']} failed; seeds {data['seeds']}"]
     for a in data["axes"]:
+        names = {str(value_key(s.get("value"))): s.get("label") for s in a.get("settings") or [] if isinstance(s, dict)}
+
+        def name(v, names=names):  # the sweep's labels: entry (a summary.json may predate them)
+            return "-" if v is None else str(names.get(str(value_key(v))) or value_label(v))
+
         group = ", ".join(f"{k} = {value_label(v)}" for k, v in (a.get("group") or {}).items())
         best = a.get("lowest_error_value")
         err = a.get("lowest_error")
@@ -182,9 +191,9 @@ def short_summary(summary_file: Path) -> list[str]:
         effect = a.get("setting_effect") or {}
         p = effect.get("p_value")
         lines.append(f"  {a['axis']}{f' ({group})' if group else ''}: lowest mean |%E| at "
-                     f"{value_label(best) if best is not None else '-'}"
+                     f"{name(best)}"
                      f"{f' ({err:.3f} %)' if isinstance(err, (int, float)) and math.isfinite(err) else ''}; "
-                     f"the rule picks {value_label(rule) if rule is not None else '-'} ({verdict})"
+                     f"the rule picks {name(rule)} ({verdict})"
                      + (f"; settings differ beyond the seeds' scatter: {'yes' if p < 0.05 else 'not shown'} "
                         f"(Friedman p = {p:.2g})" if isinstance(p, (int, float)) else "")
                      + (f"; not shown worse than the best: {len(c['equivalent'])} of {len(c['adjusted_p']) + 1}"
@@ -301,14 +310,13 @@ def _axis_section(f, out: Path, figures: list[Path], before: list[str], captions
         verdict += (" (first-three percent inliers is the same at every setting: this axis acts after the "
                     "first three images are matched, so the rule has no peak to point at)")
     lines += ["",
-              f"- Lowest mean |%E|: {_label(f.lowest_error_value) if f.lowest_error_value is not None else '–'}"
-              f" ({_fmt(f.lowest_error, digits=3)} %).",
-              f"- Peaks of first-three % inliers: {', '.join(_label(v) for v in f.inlier_peaks) or '–'};"
-              f" highest at {_label(f.highest_inlier_value) if f.highest_inlier_value is not None else '–'}.",
-              f"- Compromise rule picks {_label(f.compromise_value) if f.compromise_value is not None else '–'}"
+              f"- Lowest mean |%E|: {_setting(f, f.lowest_error_value)} ({_fmt(f.lowest_error, digits=3)} %).",
+              f"- Peaks of first-three % inliers: {', '.join(_setting(f, v) for v in f.inlier_peaks) or '–'};"
+              f" highest at {_setting(f, f.highest_inlier_value)}.",
+              f"- Compromise rule picks {_setting(f, f.compromise_value)}"
               f" (mean |%E| {_fmt(f.error_at_compromise, digits=3)} %): the rule and the lowest error {verdict}"
               + (f", {f.error_difference:+.3f} percentage points." if math.isfinite(f.error_difference) else "."),
-              *_seed_lines(f), *_effect_lines(f), *conclusion_lines(f.conclusion, _label, scatter=scatter), ""]
+              *_seed_lines(f), *_effect_lines(f), *conclusion_lines(f.conclusion, lambda v: _setting(f, v), scatter=scatter), ""]
     shown = "\n".join(before)
     for kind, what in (("paper", "the paper's comparison"), ("early", "early statistics against the error")):
         fig = out / "figures" / f"{figure_name(kind, f.column)}.png"

@@ -104,8 +104,10 @@ def main(sweep: Sweep, layout: Layout, opts: Options | None = None) -> StudyResu
 
 
 def _markdown(d: dict, finding, analysis_report: Path) -> str:
-    from harness.analysis.report import _label as lab
-    from harness.analysis.report import code_text
+    from harness.analysis.report import _setting, code_text
+
+    def lab(v):  # by the sweep's labels: where it has them
+        return _setting(finding, v)
 
     lines = [f"# Agreement study: {code_text(d['sweep'], False)}, axis {code_text(d['axis'], False)}", "",
              f"Lowest mean |%E| over {d['n_seeds']} seeds: **{lab(d['lowest_mean_error_value'])}** "

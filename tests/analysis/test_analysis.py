@@ -354,3 +354,34 @@ def test_a_zip_group_is_one_axis_of_combinations(tmp_path):
     # A combination is one table cell: its bars are escaped, so every row has the header's 6 cells.
     row = next(line for line in report.splitlines() if line.startswith("| 3 \\| 0.7 \\| 1.5 |"))
     assert len(row.replace("\\|", "").strip("|").split("|")) == 6
+
+
+def test_a_labelled_axis_is_named_by_its_labels_in_every_sentence_and_the_printed_summary(tmp_path, capsys):
+    """Table I's rows named by the sweep's labels: the report's table did, its sentences (lowest,
+    rule, seed by seed, equivalence set) and `harness analyze`'s lines said '1 | 1 | 0'."""
+    (tmp_path / "sweep.yaml").write_text(textwrap.dedent("""
+        name: transfer
+        scene: {type: cuboid}
+        preprocess:
+          - {op: convolution, kernel: [1, 3, 3]}
+          - {op: resize, factor: [1.0, 1.0, 0.7]}
+        zip: [["preprocess[0].kernel", "preprocess[1].factor"]]
+        labels: {"preprocess[0].kernel": [unfiltered, sharpened, "sharpened + resized"]}
+        seeds: [0, 1]
+    """))
+    rows = [{"cell_id": f"{2 * i + s:04d}-x", "seed": s, "status": "ok", "failure_stage": "", "failure_reason": "",
+             "preprocess_0_kernel": k, "preprocess_1_factor": f, "mean_abs_pct_error": e + 0.01 * s,
+             "first3_pct_inliers": inl, "first3_pct_matched": 30.0, "first3_features": 100.0 * (i + 1)}
+            for i, (k, f, e, inl) in enumerate([(1, 1.0, 0.2, 90), (3, 1.0, 0.5, 95), (3, 0.7, 0.9, 92)])
+            for s in (0, 1)]
+    pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
+    assert main(["analyze", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "lowest mean |%E| at unfiltered (0.205 %); the rule picks sharpened (disagrees)" in printed
+    report = (tmp_path / "analysis" / "report.md").read_text()
+    assert "- Lowest mean |%E|: unfiltered (0.205 %)." in report
+    assert "- Compromise rule picks sharpened (mean |%E| 0.505 %)" in report
+    assert "seed 0: sharpened vs unfiltered; seed 1: sharpened vs unfiltered." in report
+    assert "1 \\| 1" not in report.split("## Spearman")[0].split("|---|")[-1]  # no raw value in the sentences
+    (axis,) = json.loads((tmp_path / "analysis" / "summary.json").read_text())["axes"]
+    assert [s["label"] for s in axis["settings"]] == ["unfiltered", "sharpened", "sharpened + resized"]
