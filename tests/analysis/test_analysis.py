@@ -245,7 +245,8 @@ def test_the_rule_is_judged_seed_by_seed(results_dir):
                           cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     text = out.read_text()
-    assert "| synth | `preprocess[0].clip_limit` | 1 | 2 | 1 | no |" in text
+    # Named by its results folder (an analysis/ folder's parent) and its sweep.
+    assert f"| {results_dir.name} | synth | `preprocess[0].clip_limit` | 1 | 2 | 1 | no |" in text
     assert "in **2 of 4** trials (50 %, Wilson 95 % interval 15-85 %)" in text
     # Not what analyze writes: said, exit 2, nothing written.
     for bad in ("{not json", '{"axes": [{"axis": "a", "group": {}, "per_seed": [{"seed": 0}]}]}', "[1, 2]"):
