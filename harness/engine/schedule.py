@@ -450,9 +450,10 @@ def progress_note(row: dict, rows: list[dict]) -> str:
     counts = f"{ok} ok, {len(rows) - ok} failed"
     if row.get("status") != Status.OK:
         return f"{counts}; last failed at {row.get('failure_stage') or 'an unknown stage'}"
-    err = row.get("mean_abs_pct_error")
-    if isinstance(err, (int, float)) and math.isfinite(err):
-        return f"{counts}; last mean |%E| {err:.2f} %"
+    for column, where in (("mean_abs_pct_error", ""), ("dense_mean_abs_pct_error", " (dense)")):
+        err = row.get(column)  # the printed cuboid's faces have no sparse points: its dense cloud's
+        if isinstance(err, (int, float)) and math.isfinite(err):
+            return f"{counts}; last mean |%E| {err:.2f} %{where}"
     return f"{counts}; last ok (no length measured)"
 
 

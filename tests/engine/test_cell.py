@@ -73,4 +73,7 @@ def test_the_progress_note_never_reads_nan_percent():
     assert progress_note(ok, [ok, failed]) == "1 ok, 1 failed; last mean |%E| 0.42 %"
     assert progress_note(failed, [ok, failed]) == "1 ok, 1 failed; last failed at mapping"
     assert progress_note(unmeasured, [unmeasured]) == "1 ok, 0 failed; last ok (no length measured)"
+    dense = {**unmeasured, "dense_mean_abs_pct_error": 0.304}  # the sparse model has no length, the dense does
+    assert progress_note(dense, [dense]) == "1 ok, 0 failed; last mean |%E| 0.30 % (dense)"
+    assert progress_note({**ok, "dense_mean_abs_pct_error": 0.9}, [ok]).endswith("0.42 %")  # sparse first
     assert "nan" not in progress_note({"status": "failed"}, [{"status": "failed"}])
