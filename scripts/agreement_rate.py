@@ -24,8 +24,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from harness.analysis.findings import SeedVerdict, pooled_agreement  # noqa: E402
-from harness.analysis.load import value_key, value_label  # noqa: E402
+from harness.analysis.findings import SeedVerdict, pooled_agreement, summary_namer  # noqa: E402
+from harness.analysis.load import value_label  # noqa: E402
 from harness.analysis.report import code_text, markdown_cell  # noqa: E402
 
 
@@ -33,16 +33,9 @@ class Refused(Exception):
     """An input that is not what `harness analyze` writes: said, exit 2, nothing written."""
 
 
-def _label(v, names: dict | None = None) -> str:
-    """A setting by the sweep's label for it (summary.json's settings carry them), else its value."""
-    if v is None:
-        return "–"
-    return markdown_cell(str((names or {}).get(str(value_key(v))) or value_label(v)))
-
-
-def _names(axis: dict) -> dict:
-    return {str(value_key(s.get("value"))): s.get("label") for s in axis.get("settings") or []
-            if isinstance(s, dict) and isinstance(s.get("label"), str)}
+def _label(v, name=value_label) -> str:
+    """A setting as a table cell, named by ``name`` (an axis's :func:`summary_namer`)."""
+    return "–" if v is None else markdown_cell(name(v))
 
 
 def _folder(path: Path) -> str:
@@ -84,12 +77,12 @@ def table(paths: list[Path]) -> str:
             # A code span: what is inside is never markup (code_text keeps it closed).
             name = code_text(str(axis.get("axis")) + (
                 " (" + ", ".join(f"{k} = {value_label(v)}" for k, v in group.items()) + ")" if group else ""))
-            names = _names(axis)
+            name_of = summary_namer(axis)
             for v in found:
                 verdicts.append(v)
                 agree = {True: "yes", False: "no", None: "–"}[v.agrees]
                 lines.append(f"| {markdown_cell(_folder(path))} | {markdown_cell(data.get('sweep'))} | {name} | {v.seed} | "
-                             f"{_label(v.compromise_value, names)} | {_label(v.lowest_error_value, names)} | {agree} |")
+                             f"{_label(v.compromise_value, name_of)} | {_label(v.lowest_error_value, name_of)} | {agree} |")
     a = pooled_agreement(verdicts)
     if a.compared:
         lines += ["", f"The rule picked the lowest-error setting in **{a.agree} of {a.compared}** trials "

@@ -94,6 +94,19 @@ class AxisFinding:
         })
 
 
+def summary_namer(axis: dict):
+    """For one axis of a ``summary.json`` (an :meth:`AxisFinding.to_json`): a function naming a
+    setting by its sweep ``labels:`` entry, which the settings carry, else by its value; '-' for
+    none. The file is data: a label that is not text is ignored."""
+    names = {str(value_key(s.get("value"))): s["label"] for s in axis.get("settings") or []
+             if isinstance(s, dict) and isinstance(s.get("label"), str)}
+
+    def name(v) -> str:
+        return "-" if v is None else names.get(str(value_key(v))) or value_label(v)
+
+    return name
+
+
 @dataclass(frozen=True)
 class SeedVerdict:
     """The rule and the lowest error along one axis for one seed's cells alone."""

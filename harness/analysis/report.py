@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from harness.analysis.conclude import conclusion_lines
-from harness.analysis.findings import BARS, SUBJECT_AXIS, correlations, findings, pooled_agreement
-from harness.analysis.load import ERROR, load_results, value_key, value_label
+from harness.analysis.findings import BARS, SUBJECT_AXIS, correlations, findings, pooled_agreement, summary_namer
+from harness.analysis.load import ERROR, load_results, value_label
 from harness.analysis.plot import caption, plot_results, scatter_note
 from harness.analysis.rules import flat_line
 from harness.errors import Status
@@ -178,11 +178,7 @@ def short_summary(summary_file: Path) -> list[str]:
     data = json.loads(Path(summary_file).read_text())
     lines = [f"{data['sweep']}: {data['cells']} cells, {data['ok']} ok, {data['failed']} failed; seeds {data['seeds']}"]
     for a in data["axes"]:
-        names = {str(value_key(s.get("value"))): s.get("label") for s in a.get("settings") or [] if isinstance(s, dict)}
-
-        def name(v, names=names):  # the sweep's labels: entry (a summary.json may predate them)
-            return "-" if v is None else str(names.get(str(value_key(v))) or value_label(v))
-
+        name = summary_namer(a)  # by the sweep's labels: (a summary.json may predate them)
         group = ", ".join(f"{k} = {value_label(v)}" for k, v in (a.get("group") or {}).items())
         best = a.get("lowest_error_value")
         err = a.get("lowest_error")
