@@ -84,7 +84,7 @@ def cmd_sweep(args) -> int:
         for cell in sweep.cells:
             vals = ", ".join(f"{k}={v}" for k, v in cell.axis_values)
             print(f"  {cell.cell_id}  seed={cell.config.seed}  views={cell.config.capture.n_views}  {vals}")
-        from harness.engine.estimate import estimate, missing_renders, recorded
+        from harness.engine.estimate import disk_lines, disk_need, estimate, missing_renders, recorded
 
         w, missing = plan(sweep), missing_renders(sweep, layout)
         to_render = sum(views for views, _ in missing.values())
@@ -95,8 +95,11 @@ def cmd_sweep(args) -> int:
         print(f"estimated run time: about {_duration(est.seconds)}, from:")
         for line in est.lines:
             print(f"  {line}")
+        for line in disk_lines(disk_need(sweep, layout, missing), layout)[0]:
+            print(line)
         print(f"results would go to {layout.results}")
         return 0
+    _warn_if_short(sweep, layout)
     if args.search:
         return _search(args, sweep, layout, opts)
     outcome = run_sweep(sweep, layout, opts)
@@ -110,6 +113,16 @@ def cmd_sweep(args) -> int:
     axes = [axis_column(a.path) for a in sweep.axes if axis_column(a.path) in df.columns]
     print(df[["seed"] + axes + cols[1:]].to_string(index=False))
     return 0
+
+
+def _warn_if_short(sweep, layout) -> None:
+    """Say before a sweep starts when its estimated disk need exceeds the free space (it runs
+    anyway: the estimate is rough, and a full disk stops it in a state a rerun resumes)."""
+    from harness.engine.estimate import disk_lines, disk_need, missing_renders
+
+    lines, fits = disk_lines(disk_need(sweep, layout, missing_renders(sweep, layout)), layout)
+    if not fits:
+        print("harness: warning: " + "; ".join(lines), file=sys.stderr)
 
 
 def _search(args, sweep, layout, opts) -> int:

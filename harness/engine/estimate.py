@@ -28,6 +28,15 @@ REFERENCE_RENDER_S_PER_MP = {("clean", "cuboid"): 5.1 / 3.146, ("clean", "dragon
 #: at a time on the reference machine, so the two processes' contention is in it).
 REFERENCE_CELL_S_PER_VIEW_MP = 3.9
 
+#: Bytes per view-megapixel each stage leaves on disk, measured on the reference machine's
+#: 2048 x 1536 paper-rig sweeps (the trial caches of docs/results/*-trials-2048: each stage
+#: folder's bytes over the megapixels of the images in it): a render's radiance PNG and positions
+#: NPZ 4.6-4.7 MB (cuboid, dragonfly); a capture's sensor image and labels 1.6; a preprocessed
+#: image 1.1-1.3; its SIFT features and matches 0.2-0.4; the dense stage's entry 0.6; a cell's
+#: results folder (database, model, logs) 0.5, and 0.1 more with the dense stage's cloud.
+DISK_MB_PER_VIEW_MP = {"renders": 4.7, "captures": 1.6, "preprocessed": 1.3, "features": 0.4, "dense": 0.6,
+                       "results": 0.5, "results dense": 0.1}
+
 #: A results table read for its stage times is skipped beyond this size (read as bounded data).
 MAX_TABLE_BYTES = 64 * 2**20
 CELL_COLUMNS = ("status", "n_views", "image_width", "image_height", "seconds_cell")
@@ -131,6 +140,13 @@ def recorded(results_root: Path, most: int = 200) -> tuple[list[dict], list[dict
     return logs, rows
 
 
+def cell_megapixels(config) -> float:
+    """Megapixels of a cell's images after its preprocessing (a resize scales them)."""
+    w, h = config.capture.resolution
+    return w * h / 1e6 * math.prod(float(s.kwargs().get("factor", 1.0)) ** 2
+                                   for s in config.preprocess if s.op == "resize")
+
+
 @dataclass
 class Estimate:
     seconds: float
@@ -152,9 +168,7 @@ def estimate(sweep, missing_renders: dict[tuple[str, str, object], tuple[int, fl
     cells_s, sources = 0.0, {}
     for cell in sweep.cells:
         c = cell.config
-        w, h = c.capture.resolution
-        factor = math.prod(float(s.kwargs().get("factor", 1.0)) ** 2 for s in c.preprocess if s.op == "resize")
-        mp = w * h / 1e6 * factor
+        mp = cell_megapixels(c)
         rate = cell_rate(rows, mp)
         cells_s += c.capture.n_views * mp * rate.seconds_per_unit
         sources[rate.source] = sources.get(rate.source, 0) + 1
@@ -164,3 +178,77 @@ def estimate(sweep, missing_renders: dict[tuple[str, str, object], tuple[int, fl
     lines.append(f"on {jobs} process(es); features and matches the cache already holds, and cells already "
                  f"recorded, are not subtracted (a rerun is faster)")
     return Estimate(total, lines)
+
+
+def disk_need(sweep, layout, missing_renders: dict[tuple, tuple[int, float]]) -> dict[str, float]:
+    """Bytes the sweep will add, by where they go (``renders``, ``captures``, ``preprocessed``,
+    ``features``, ``dense`` in the cache; ``results``): :data:`DISK_MB_PER_VIEW_MP` times the
+    view-megapixels of what is not there yet: the renders in ``missing_renders``, the views after
+    the sensor model and the preprocessed sets the cache has not sealed, and the cells with no record in the results
+    folder (their features and dense entries counted with them: the cache may hold some)."""
+    from harness.render.capture import capture_key, is_rendered, preprocess_key, sensor_view_keys
+    from harness.store.integrity import is_complete
+
+    mb = DISK_MB_PER_VIEW_MP
+    need = dict.fromkeys(("renders", "captures", "preprocessed", "features", "dense", "results"), 0.0)
+    need["renders"] = sum(views * mp for views, mp in missing_renders.values()) * mb["renders"]
+    captures, views, sets = set(), set(), set()
+    for cell in sweep.cells:
+        c = cell.config
+        w, h = c.capture.resolution
+        key = capture_key(c.scene, c.capture, c.seed)
+        if key not in captures and not is_complete(layout.capture_dir(key)):
+            if is_rendered(c.scene):  # a view after the sensor is stored once, linked into each capture
+                new = set(sensor_view_keys(c.scene, c.capture, c.seed)) - views
+                views |= new
+                n = sum(1 for v in new if not (layout.cache / "views" / v / "entry.json").is_file())
+            else:
+                n = c.capture.n_views
+            need["captures"] += n * w * h / 1e6 * mb["captures"]
+        captures.add(key)
+        out_mp = c.capture.n_views * cell_megapixels(c)
+        pkey = preprocess_key(c)
+        if pkey not in sets and not is_complete(layout.preprocessed_dir(pkey)):
+            need["preprocessed"] += out_mp * mb["preprocessed"]
+        sets.add(pkey)
+        if (layout.cell_dir(cell.cell_id) / "record.json").is_file():
+            continue
+        dense = bool(c.dense.enabled)
+        need["features"] += out_mp * mb["features"]
+        need["dense"] += out_mp * mb["dense"] * dense
+        need["results"] += out_mp * (mb["results"] + mb["results dense"] * dense)
+    return {k: v * 1e6 for k, v in need.items()}
+
+
+def _existing(path: Path) -> Path:
+    path = Path(path).absolute()
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def disk_lines(need: dict[str, float], layout) -> tuple[list[str], bool]:
+    """What ``harness sweep --dry-run`` says of ``need`` (:func:`disk_need`) against the free
+    space of the cache's and the results folder's file systems (one, when they share it), and
+    whether it fits."""
+    import shutil
+
+    gb = 1e9
+    cache = sum(v for k, v in need.items() if k != "results")
+    parts = ", ".join(f"{k} {v / gb:.1f}" for k, v in need.items() if k != "results" and v >= 0.05 * gb)
+    lines = [f"disk: about {(cache + need['results']) / gb:.1f} GB more: the cache {cache / gb:.1f} GB"
+             + (f" ({parts})" if parts else "") + f", the results {need['results'] / gb:.1f} GB "
+             "(per view-megapixel as measured on the reference machine's 2048 x 1536 sweeps)"]
+    folders: dict[int, list] = {}  # file system -> [where, bytes needed there]
+    for where, n in ((layout.cache, cache), (layout.results, need["results"])):
+        at = _existing(where)
+        folders.setdefault(at.stat().st_dev, [at, 0.0])[1] += n
+    fits = True
+    for at, n in folders.values():
+        free = shutil.disk_usage(at).free
+        short = free < n
+        fits = fits and not short
+        lines.append(f"free: {free / gb:.1f} GB at {at}" + (f"; SHORT by about {(n - free) / gb:.1f} GB: free space "
+                     "or give --cache / --out on another disk (a full disk stops the sweep; a rerun resumes)"
+                     if short else ""))
+    return lines, fits

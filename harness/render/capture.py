@@ -218,6 +218,16 @@ def make_capture(layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
     return made or CaptureResult(folder, capture.n_views, 0, 0.0)
 
 
+def sensor_view_keys(scene: SubjectOptions, capture: CaptureOptions, seed: int) -> list[str]:
+    """The cache key of each view of a rendered capture after the sensor model
+    (:func:`harness.store.keys.sensor_view_key`), in view order; a coarser angle step's keys are
+    a subset of a finer one's."""
+    rkey = render_key(scene, capture)
+    sensor_form = {k: v for k, v in to_jsonable(capture).items() if k != "angle_step"}
+    noise = seed if capture.sensor_seed < 0 else capture.sensor_seed  # a trial may hold the sensor still
+    return [keys.sensor_view_key(rkey, sensor_form, noise, angle) for angle in view_angles(capture)]
+
+
 def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: CaptureOptions,
                   seed: int, key: str) -> CaptureResult:
     n = capture.n_views
@@ -228,18 +238,15 @@ def _make_capture(folder: Path, layout: Layout, scene: SubjectOptions, capture: 
     cam = intrinsics(capture)
     maps = _distortion_maps(cam) if cam.distorted else None
     views = []
-    rkey = render_key(scene, capture)
-    sensor_form = {k: v for k, v in to_jsonable(capture).items() if k != "angle_step"}
+    noise = seed if capture.sensor_seed < 0 else capture.sensor_seed  # a trial may hold the sensor still
     shared = 0
-    for i, angle in enumerate(view_angles(capture)):
+    # Noise is seeded by the turntable angle, not the view's index, so a view at 6 degrees is
+    # the same photograph in a 3-degree and a 6-degree set: coarser angle steps are subsets of
+    # finer ones (as if one capture were subsampled) and share features and matches, and the
+    # view itself, made once (cache/views) and linked into every capture that holds it.
+    for i, (angle, view_key) in enumerate(zip(view_angles(capture), sensor_view_keys(scene, capture, seed))):
         radiance, truth = _render_or_heal(layout, scene, capture, renders, angle)
-        # Noise is seeded by the turntable angle, not the view's index, so a view at 6 degrees is
-        # the same photograph in a 3-degree and a 6-degree set: coarser angle steps are subsets
-        # of finer ones (as if one capture were subsampled) and share features and matches, and
-        # the view itself, made once (cache/views) and linked into every capture that holds it.
-        noise = seed if capture.sensor_seed < 0 else capture.sensor_seed  # a trial may hold the sensor still
         name = view_name(i)
-        view_key = keys.sensor_view_key(rkey, sensor_form, noise, angle)
         if shared_view(layout.cache, view_key, folder, name):
             shared += 1
         else:

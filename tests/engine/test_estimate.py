@@ -95,3 +95,91 @@ def test_dry_run_says_how_many_of_the_views_the_cache_holds(tmp_path, capsys, mo
     assert f"work: {len(angles)} view renders (10 of them in the cache already)," in capsys.readouterr().out
     assert main(["sweep", "tiny.yaml", "--dry-run", "--out", "out", "--cache", "other"]) == 0
     assert f"work: {len(angles)} view renders, " in capsys.readouterr().out
+
+
+def test_disk_need_on_hand_worked_numbers_counts_only_what_is_not_there(tmp_path):
+    """One cell of 24 views at 320 x 240 (0.0768 MP, 1.8432 view-MP): each stage's bytes are
+    its measured MB per view-megapixel times that, less what the cache and the results hold."""
+    from harness.engine.estimate import DISK_MB_PER_VIEW_MP as MB
+    from harness.engine.estimate import disk_need
+    from harness.render.capture import sensor_view_keys
+    from harness.store.layout import Layout
+
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY_SWEEP)
+    sweep = load_sweep(path)
+    layout = Layout(tmp_path / "out", tmp_path / "cache")
+    need = disk_need(sweep, layout, {("clean", "cuboid", 2): (24, 0.0768)})
+    vmp = 24 * 0.0768
+    assert need == pytest.approx({"renders": vmp * MB["renders"] * 1e6, "captures": vmp * MB["captures"] * 1e6,
+                                  "preprocessed": vmp * MB["preprocessed"] * 1e6,
+                                  "features": vmp * MB["features"] * 1e6, "dense": 0.0,
+                                  "results": vmp * MB["results"] * 1e6})
+    assert need["renders"] == pytest.approx(8.66304e6)  # 24 x 0.0768 x 4.7 MB
+    # Six of the views already made after the sensor (by another capture), the renders done, the
+    # cell recorded: the captures need the other 18 views, and features and results nothing.
+    c = sweep.cells[0].config
+    for key in sensor_view_keys(c.scene, c.capture, c.seed)[:6]:
+        (layout.cache / "views" / key).mkdir(parents=True)
+        (layout.cache / "views" / key / "entry.json").write_text("{}")
+    (layout.cell_dir(sweep.cells[0].cell_id)).mkdir(parents=True)
+    (layout.cell_dir(sweep.cells[0].cell_id) / "record.json").write_text("{}")
+    need = disk_need(sweep, layout, {("clean", "cuboid", 2): (0, 0.0768)})
+    assert need["renders"] == 0 and need["features"] == 0 and need["results"] == 0
+    assert need["captures"] == pytest.approx(18 * 0.0768 * MB["captures"] * 1e6)
+    assert need["preprocessed"] == pytest.approx(vmp * MB["preprocessed"] * 1e6)
+
+
+def test_a_sweep_sharing_views_counts_each_view_once(tmp_path):
+    """An angle sweep's 30-degree capture is a subset of its 15-degree one: its views add no bytes."""
+    from harness.engine.estimate import DISK_MB_PER_VIEW_MP as MB
+    from harness.engine.estimate import disk_need
+    from harness.store.layout import Layout
+
+    path = tmp_path / "angles.yaml"
+    path.write_text(TINY_SWEEP.replace("angle_step: 15", "angle_step: [15, 30]"))
+    sweep = load_sweep(path)
+    need = disk_need(sweep, Layout(tmp_path / "out", tmp_path / "cache"), {})
+    assert need["captures"] == pytest.approx(24 * 0.0768 * MB["captures"] * 1e6)  # 24 views, not 24 + 12
+    assert need["preprocessed"] == pytest.approx(36 * 0.0768 * MB["preprocessed"] * 1e6)  # a set per cell
+
+
+def test_disk_lines_say_when_the_sweep_will_not_fit(tmp_path, monkeypatch):
+    import shutil
+    from collections import namedtuple
+
+    from harness.engine.estimate import disk_lines
+    from harness.store.layout import Layout
+
+    need = {"renders": 2e9, "captures": 1e9, "preprocessed": 0, "features": 0, "dense": 0, "results": 0.5e9}
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10e9, 7e9, 3e9))
+    lines, fits = disk_lines(need, Layout(tmp_path / "out" / "x", tmp_path / "cache"))  # neither exists yet
+    assert not fits and len(lines) == 2  # one file system: 3.5 GB needed there, 3 free
+    assert lines[0].startswith("disk: about 3.5 GB more: the cache 3.0 GB (renders 2.0, captures 1.0), the results 0.5")
+    assert f"free: 3.0 GB at {tmp_path}; SHORT by about 0.5 GB" in lines[1]
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10e9, 1e9, 9e9))
+    lines, fits = disk_lines(need, Layout(tmp_path / "out", tmp_path / "cache"))
+    assert fits and "SHORT" not in lines[1]
+
+
+def test_a_sweep_that_will_not_fit_is_warned_and_runs(tmp_path, capsys, monkeypatch):
+    """The dry run says it; a real run warns on stderr and goes on (the estimate is rough)."""
+    import shutil
+    from collections import namedtuple
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tiny.yaml").write_text(TINY_SWEEP)
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10e9, 10e9, 1000))
+    assert main(["sweep", "tiny.yaml", "--dry-run"]) == 0
+    assert "SHORT by about 0.0 GB" in capsys.readouterr().out
+    from types import SimpleNamespace
+
+    ran = []
+    monkeypatch.setattr("harness.engine.schedule.run_sweep",
+                        lambda *a, **k: ran.append(a) or SimpleNamespace(table=pd.DataFrame({"seed": []})))
+    monkeypatch.setattr("harness.engine.schedule.summary", lambda outcome: "not run")
+    assert main(["sweep", "tiny.yaml"]) == 0
+    err = capsys.readouterr().err
+    assert ran and "harness: warning: disk: about" in err and "SHORT by about" in err
