@@ -387,13 +387,13 @@ def cmd_cache(args) -> int:
 
     root = args.cache or default_cache()
     if args.action == "info":
-        total = 0
         rows = info(root)
         print(f"stage cache {root}")
         for row in rows:
-            total += row["bytes"]
             print(f"  {row['kind']:13s} {row['entries']:7d} entries {row['bytes'] / 2**20:10.1f} MiB")
-        print(f"  {'total':13s} {'':7s}         {total / 2**20:10.1f} MiB")
+        stored, linked = sum(r["stored"] for r in rows), sum(r["bytes"] - r["stored"] for r in rows)
+        print(f"  {'total':13s} {'':7s}         {stored / 2**20:10.1f} MiB on disk"
+              + (f" ({linked / 2**20:.1f} MiB above are hard links between kinds, counted once)" if linked else ""))
         return 0
     kinds = args.kind or list(KINDS)
     freed = clear(root, kinds)

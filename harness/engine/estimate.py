@@ -30,11 +30,12 @@ REFERENCE_CELL_S_PER_VIEW_MP = 3.9
 
 #: Bytes per view-megapixel each stage leaves on disk, measured on the reference machine's
 #: 2048 x 1536 paper-rig sweeps (the trial caches of docs/results/*-trials-2048: each stage
-#: folder's bytes over the megapixels of the images in it): a render's radiance PNG and positions
-#: NPZ 4.6-4.7 MB (cuboid, dragonfly); a capture's sensor image and labels 1.6; a preprocessed
+#: folder's bytes over the megapixels of the images in it, a hard-linked file counted once): a
+#: render's radiance PNG and positions NPZ 4.6-4.7 MB (cuboid, dragonfly); a view after the
+#: sensor model (its image and labels, linked into every capture holding it) 1.2; a preprocessed
 #: image 1.1-1.3; its SIFT features and matches 0.2-0.4; the dense stage's entry 0.6; a cell's
 #: results folder (database, model, logs) 0.5, and 0.1 more with the dense stage's cloud.
-DISK_MB_PER_VIEW_MP = {"renders": 4.7, "captures": 1.6, "preprocessed": 1.3, "features": 0.4, "dense": 0.6,
+DISK_MB_PER_VIEW_MP = {"renders": 4.7, "captures": 1.2, "preprocessed": 1.3, "features": 0.4, "dense": 0.6,
                        "results": 0.5, "results dense": 0.1}
 
 #: A results table read for its stage times is skipped beyond this size (read as bounded data).

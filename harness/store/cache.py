@@ -252,30 +252,62 @@ def ensure_folder(cache: Path, kind: str, key: str, folder: Path, build):
         return build()
 
 
+def _files(folder: Path):
+    """The regular files under ``folder`` (links to folders are not followed), with their stat."""
+    import stat
+
+    for root, _, names in os.walk(folder):
+        for name in names:
+            p = Path(root) / name
+            try:
+                st = p.lstat()
+            except FileNotFoundError:  # deleted meanwhile (another process clearing or healing)
+                continue
+            if stat.S_ISREG(st.st_mode):
+                yield p, st
+
+
 def info(cache: Path) -> list[dict]:
-    """Entries and bytes per cache folder. Raises ConfigError unless harness made ``cache``."""
+    """Entries and bytes per cache folder: ``bytes`` all its files' sizes, ``stored`` those of
+    files not already counted under an earlier kind (a capture's images are hard links to its
+    views, its positions to the renders: the same bytes, stored once), so the ``stored`` add up
+    to what the cache takes on disk. Raises ConfigError unless harness made ``cache``."""
     from harness.store.layout import require
 
     cache = require(Path(cache), "cache")
-    rows = []
+    rows, seen = [], set()
     for kind in KINDS:
         folder = cache / kind
-        n = size = 0
+        n = size = stored = 0
         if folder.exists():
             depth = 2 if kind in ("features", "matches", "locks") else 1
-            for p in folder.rglob("*"):
-                if p.is_file():
-                    size += p.stat().st_size
-                    if len(p.relative_to(folder).parts) == depth and not p.name.startswith("."):
-                        n += 1
+            for p, st in _files(folder):
+                size += st.st_size
+                if (st.st_dev, st.st_ino) not in seen:
+                    seen.add((st.st_dev, st.st_ino))
+                    stored += st.st_size
+                if len(p.relative_to(folder).parts) == depth and not p.name.startswith("."):
+                    n += 1
             if depth == 1:
                 n = sum(1 for p in folder.iterdir() if p.is_dir())
-        rows.append({"kind": kind, "entries": n, "bytes": size})
+        rows.append({"kind": kind, "entries": n, "bytes": size, "stored": stored})
     return rows
 
 
+def _freed_by_deleting(folders: list[Path]) -> int:
+    """Bytes that deleting ``folders`` would give back: the files all of whose hard links lie in
+    them (a view linked into a capture that stays frees nothing)."""
+    links: dict[tuple[int, int], list] = {}
+    for folder in folders:
+        if folder.exists():
+            for _, st in _files(folder):
+                links.setdefault((st.st_dev, st.st_ino), [0, st.st_nlink, st.st_size])[0] += 1
+    return sum(size for inside, nlink, size in links.values() if inside >= nlink)
+
+
 def clear(cache: Path, kinds=KINDS) -> int:
-    """Delete the given cache folders; return the bytes freed.
+    """Delete the given cache folders; return the bytes freed (of files with no hard link left
+    elsewhere: clearing the captures alone keeps the views' bytes, which the views still hold).
 
     Only a folder harness marked as a stage cache is touched (ConfigError otherwise), and in it
     only the stage folders it names; the marker stays, so the folder remains a cache.
@@ -289,10 +321,8 @@ def clear(cache: Path, kinds=KINDS) -> int:
         raise ConfigError([f"{f}: is a link to {os.path.realpath(f)}; harness deletes only inside the cache it "
                            f"made: remove the link, or clear that folder yourself; nothing was deleted"
                            for f in linked])
-    freed = 0
-    for row in rows:
-        folder = Path(cache) / row["kind"]
+    folders = [Path(cache) / row["kind"] for row in rows]
+    freed = _freed_by_deleting(folders)
+    for folder in folders:
         shutil.rmtree(folder, ignore_errors=True)
-        left = sum(p.stat().st_size for p in folder.rglob("*") if p.is_file()) if folder.exists() else 0
-        freed += row["bytes"] - left  # what was really deleted, not what was there
-    return freed
+    return freed - _freed_by_deleting(folders)  # what was really deleted, not what was there

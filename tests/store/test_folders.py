@@ -124,3 +124,28 @@ def test_claim_accepts_new_empty_and_own_folders(tmp_path):
     (tmp_path / "empty").mkdir()
     claim(tmp_path / "empty", "cache")
     assert folder_kind(tmp_path / "empty") == "cache"
+
+
+def test_cache_info_and_clear_count_hard_linked_bytes_once(tmp_path, capsys):
+    """A capture's images are hard links to its views: the same bytes, stored once. The total
+    counts them once; clearing the captures alone frees only what no view still holds."""
+    import os
+
+    cache = claim(tmp_path / "cache", "cache")
+    (cache / "views" / "v1").mkdir(parents=True)
+    (cache / "views" / "v1" / "image.png").write_bytes(b"v" * 3000)
+    (cache / "captures" / "c1" / "images").mkdir(parents=True)
+    os.link(cache / "views" / "v1" / "image.png", cache / "captures" / "c1" / "images" / "view_000.png")
+    (cache / "captures" / "c1" / "ground_truth.json").write_bytes(b"g" * 200)
+    assert main(["cache", "info", "--cache", str(cache)]) == 0
+    out = capsys.readouterr().out
+    # captures 3200 bytes, views 3000, of which 3000 are the same file: 3200 on disk.
+    assert f"{3200 / 2**20:10.1f} MiB on disk ({3000 / 2**20:.1f} MiB above are hard links" in out
+    from harness.store.cache import clear, info
+
+    rows = {r["kind"]: r for r in info(cache)}
+    assert (rows["captures"]["bytes"], rows["captures"]["stored"]) == (3200, 3200)
+    assert (rows["views"]["bytes"], rows["views"]["stored"]) == (3000, 0)
+    assert clear(cache, ["captures"]) == 200  # the image stays in views/
+    assert (cache / "views" / "v1" / "image.png").read_bytes() == b"v" * 3000
+    assert clear(cache, ["views"]) == 3000
