@@ -29,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -200,7 +201,7 @@ def run_tpe(sweep, layout: Layout, opts=None, budget: int | None = None, seed: i
     from harness.engine.schedule import run_sweep
 
     try:
-        import optuna  # noqa: F401
+        import optuna
     except ImportError:
         raise ConfigError(["--search tpe needs Optuna: pip install 'photogrammetry-harness[search]'"]) from None
     metric = metric or ERROR
@@ -223,8 +224,39 @@ def run_tpe(sweep, layout: Layout, opts=None, budget: int | None = None, seed: i
         return float(np.mean(errors)) if all(math.isfinite(e) for e in errors) else math.nan
 
     space = space_of(settings)
+    for line in resume_warnings(layout, seed, optuna.__version__):
+        print(f"harness: warning: {line}", file=sys.stderr)
     return tpe_search(space, measure, per_setting, seed,
                       on_trial=lambda r: _save(layout, sweep, settings, space, r, metric, n_seeds))
+
+
+def resume_warnings(layout: Layout, seed: int, optuna_version: str) -> list[str]:
+    """Why a TPE search started again in a results folder may not suggest what its first run did:
+    its ``search.json`` (read as bounded data; nothing in it is used but these two fields) was
+    written with another Optuna version, or with another ``--search-seed``. The cells already in
+    the table are reused either way."""
+    from harness.analysis.search import SEARCH_FILE
+    from harness.userfiles import read_bounded
+
+    path = layout.results / SEARCH_FILE
+    if not path.is_file():
+        return []
+    try:
+        doc = json.loads(read_bounded(path, 16 * 2**20, "a search's record"))
+    except (ConfigError, ValueError, RecursionError):
+        return []
+    if not isinstance(doc, dict) or doc.get("search") != "tpe":
+        return []
+    out = []
+    before = doc.get("optuna")
+    if isinstance(before, str) and before != optuna_version:
+        out.append(f"{path}: the search was begun with Optuna {before[:40]} and goes on with {optuna_version}; "
+                   "the sampler may suggest other settings than an uninterrupted run would have (the cells "
+                   "already measured are reused)")
+    if isinstance(doc.get("seed"), int) and doc["seed"] != seed:
+        out.append(f"{path}: the search was begun with --search-seed {doc['seed']} and goes on with {seed}: "
+                   "a different search (the cells already measured are reused)")
+    return out
 
 
 def _save(layout: Layout, sweep, settings, space: Space, result: TpeResult, metric: str, n_seeds: int) -> None:

@@ -146,3 +146,24 @@ def test_a_sweep_searched_by_tpe_writes_the_table_and_resumes(tmp_path, capsys):
     assert main(["-q", "analyze", str(tmp_path / "out")]) == 0
     report = (tmp_path / "out" / "analysis" / "report.md").read_text()
     assert "This table was made by a TPE search (`search.json`): 4 of the grid's 8 cells" in report
+
+
+def test_a_search_begun_with_another_optuna_or_seed_is_warned_of_on_resume(tmp_path):
+    """Its suggestions depend on Optuna's version and the seed: a search started again under
+    others is a different search, and says so; a foreign or broken search.json says nothing."""
+    from harness.analysis.tpe import resume_warnings
+    from harness.store.layout import Layout
+
+    layout = Layout(tmp_path, tmp_path / "cache")
+    assert resume_warnings(layout, 0, "4.5.0") == []  # nothing begun
+    (tmp_path / "search.json").write_text(json.dumps({"search": "tpe", "optuna": "4.1.0", "seed": 0}))
+    assert resume_warnings(layout, 0, "4.1.0") == []
+    (warning,) = resume_warnings(layout, 0, "4.5.0")
+    assert "begun with Optuna 4.1.0 and goes on with 4.5.0" in warning and "reused" in warning
+    (warning,) = resume_warnings(layout, 3, "4.1.0")
+    assert "--search-seed 0 and goes on with 3" in warning
+    assert len(resume_warnings(layout, 3, "4.5.0")) == 2
+    (tmp_path / "search.json").write_text(json.dumps({"search": "race", "optuna": "1"}))
+    assert resume_warnings(layout, 3, "4.5.0") == []  # a race's rounds: not this search
+    (tmp_path / "search.json").write_text("[" * 100000)
+    assert resume_warnings(layout, 3, "4.5.0") == []
