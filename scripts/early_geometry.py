@@ -7,7 +7,7 @@ features and verified matches) and computes the same columns with the same funct
 cell's mapping options and seed (from the folder's resolved.json, read as data: the sweep is
 not parsed again, so nothing it names is imported), into ``early_geometry.csv``
 beside the table (one row per cell: ``cell_id``, ``seed`` and the columns). The table is left
-as it was; scripts/evaluate_predictors.py joins the file where the table lacks the columns.
+as it was; `harness evaluate rules` joins the file where the table lacks the columns.
 
     .venv/bin/python scripts/early_geometry.py results/transfer-2048 [more folders]
 """

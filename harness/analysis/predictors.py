@@ -16,8 +16,8 @@ there with the paper's rule on the same trials. Rules must be compared on the sa
 geometry rules (:data:`GEOMETRY_RULES`) can pick only where a table recorded the geometry
 (:func:`has_geometry`), so they are chosen among only over those trials, and the count rules
 (:data:`COUNT_RULES`) over every trial. Pure functions of plain arrays, tested on
-hand-worked cases in tests/analysis/test_predictors.py; scripts/evaluate_predictors.py runs them
-over the committed tables.
+hand-worked cases in tests/analysis/test_predictors.py; ``harness evaluate rules``
+(:mod:`harness.analysis.out_of_sample`) runs them over results folders.
 """
 
 from __future__ import annotations

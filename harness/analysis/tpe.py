@@ -21,7 +21,7 @@ seed gives the same trials.
 
 :func:`tpe_search` is pure given its ``measure`` callback: the sweep drives it with the engine
 (:func:`run_tpe`), the replay of the committed full grids with table look-ups
-(scripts/replay_search.py).
+(:mod:`harness.analysis.replay`, ``harness evaluate tpe``).
 """
 
 from __future__ import annotations

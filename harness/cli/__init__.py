@@ -33,6 +33,7 @@ from harness.cli.commands import (  # noqa: E402 (after the pin)
     cmd_targets,
     cmd_truth,
 )
+from harness.cli.evaluate import cmd_evaluate  # noqa: E402
 from harness.cli.parser import build_parser, parse_args  # noqa: E402
 from harness.errors import ConfigError, EnvironmentFault, Terminated  # noqa: E402
 
@@ -40,7 +41,7 @@ __all__ = ["COMMANDS", "build_parser", "main", "parse_args"]
 
 COMMANDS = {"sweep": cmd_sweep, "render": cmd_render, "targets": cmd_targets, "measure": cmd_measure, "truth": cmd_truth,
             "plot": cmd_plot,
-            "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "capture": cmd_capture,
+            "analyze": cmd_analyze, "advise": cmd_advise, "study": cmd_study, "evaluate": cmd_evaluate, "capture": cmd_capture,
             "cache": cmd_cache,
             "sweeps": cmd_sweeps, "init": cmd_init, "schema": cmd_schema}
 

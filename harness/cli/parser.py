@@ -44,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_analyze(sub)
     _add_advise(sub)
     _add_study(sub)
+    _add_evaluate(sub)
     _add_capture(sub)
     _add_truth(sub)
     _add_targets(sub)
@@ -199,6 +200,21 @@ def _add_targets(sub) -> None:
     p.add_argument("--out", type=Path, help="with print: the sheet, .pdf (every page) or .png (the first)")
     p.add_argument("--paper", choices=("a4", "letter"), default="a4", help="paper size (default a4)")
     p.add_argument("--dpi", type=int, default=600, help="with a .png sheet: dots per inch (default 600)")
+
+
+def _add_evaluate(sub) -> None:
+    p = sub.add_parser("evaluate", help="what several sweeps say together: early rules out of sample, searches "
+                       "replayed, the paper's rule pooled")
+    p.add_argument("kind", choices=("rules", "race", "tpe", "agreement"),
+                   help="rules: every early rule scored by regret, and chosen out of sample (leave one sweep, one "
+                   "subject out) against the paper's; race / tpe: the search replayed on each full grid, its cells "
+                   "and whether its pick is in the grid's equivalence set; agreement: how often the paper's rule "
+                   "picks each seed's lowest error")
+    p.add_argument("paths", nargs="+", type=Path, metavar="PATH",
+                   help="results folders (agreement: the analyses, summary.json or the folder holding it)")
+    p.add_argument("--out", type=Path, help="also write the Markdown here (and the numbers as JSON beside it)")
+    p.add_argument("--first", type=int, default=2, help="race: trials every setting runs before the first test "
+                   "(default 2)")
 
 
 def _add_cache(sub) -> None:

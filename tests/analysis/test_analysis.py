@@ -2,8 +2,6 @@
 
 import json
 import math
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
@@ -211,7 +209,7 @@ def test_report_says_why_the_rule_is_silent_on_a_flat_line(results_dir):
     assert "cannot be compared (first-three percent inliers is the same at every setting" in a.report.read_text()
 
 
-def test_the_rule_is_judged_seed_by_seed(results_dir):
+def test_the_rule_is_judged_seed_by_seed(results_dir, capsys):
     """Seed 1's own lowest error moves to clip 1 while its statistics still favour clip 2: the
     seeds' mean still agrees, seed 0 agrees and seed 1 does not."""
     t = pd.read_csv(results_dir / "results.csv")
@@ -240,10 +238,8 @@ def test_the_rule_is_judged_seed_by_seed(results_dir):
            "failed there: 4): chi-square 5.40" in a.report.read_text()
     assert "agrees on 1 of 2 (Wilson 95 % interval 9-91 %; a pick at random would agree 20 %" in a.report.read_text()
     out = results_dir / "agreement.md"
-    proc = subprocess.run([sys.executable, "scripts/agreement_rate.py", str(results_dir / "analysis"),
-                           str(results_dir / "analysis" / "summary.json"), "--out", str(out)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0, proc.stderr
+    assert main(["-q", "evaluate", "agreement", str(results_dir / "analysis"),
+                 str(results_dir / "analysis" / "summary.json"), "--out", str(out)]) == 0
     text = out.read_text()
     # Named by its results folder (an analysis/ folder's parent) and its sweep.
     assert f"| {results_dir.name} | synth | `preprocess[0].clip_limit` | 1 | 2 | 1 | no |" in text
@@ -252,9 +248,9 @@ def test_the_rule_is_judged_seed_by_seed(results_dir):
     for bad in ("{not json", '{"axes": [{"axis": "a", "group": {}, "per_seed": [{"seed": 0}]}]}', "[1, 2]"):
         (results_dir / "bad.json").write_text(bad)
         out.unlink(missing_ok=True)
-        proc = subprocess.run([sys.executable, "scripts/agreement_rate.py", str(results_dir / "bad.json"), "--out",
-                               str(out)], cwd=ROOT, capture_output=True, text=True, timeout=60)
-        assert proc.returncode == 2 and "bad.json" in proc.stderr and "Traceback" not in proc.stderr
+        assert main(["evaluate", "agreement", str(results_dir / "bad.json"), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "bad.json" in err and "Traceback" not in err
         assert not out.exists()
     # A setting without a row on some seed (what a race dropped) was not run there, not failed:
     # the test leaves it out and says which.

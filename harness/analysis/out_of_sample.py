@@ -1,44 +1,39 @@
-"""Early predictors of the lowest-error setting, out of sample, over committed tables (issue 32).
+"""Early rules scored out of sample over results folders (``harness evaluate rules RESULTS...``,
+issue 32).
 
-Every trial (seed) of every swept axis of each results folder is a case (harness.analysis.
-predictors): each rule picks a setting from that seed's first-three statistics, and the pick is
-scored by its regret against the trial's lowest error, normalised by a random pick's, and by the
-full grid's equivalence set. Then leave one sweep out, and leave one subject out: the rule that
-did best on the rest is applied to the one held out and compared with the paper's rule there.
-Twice: over every trial with the rules that read the paper's counts, and over the trials whose
-tables hold the first images' geometry (recorded, or joined from early_geometry.csv) with every
-rule.
-Writes Markdown (and the numbers as JSON beside it):
-
-    .venv/bin/python scripts/evaluate_predictors.py docs/results/angle-2048 ... [--out docs/results/predictors/predictors.md]
+Every trial (seed) of every swept axis of each results folder is a case
+(:mod:`harness.analysis.predictors`): each rule picks a setting from that seed's first-three
+statistics, and the pick is scored by its regret against the trial's lowest error, normalised
+by a random pick's, and by the full grid's equivalence set. Then leave one sweep out, and leave
+one subject out: the rule that did best on the rest is applied to the one held out and compared
+with the paper's rule there. Twice: over every trial with the rules that read the paper's
+counts, and over the trials whose tables hold the first images' geometry (recorded by the
+cells, or joined from ``early_geometry.csv``, which ``scripts/early_geometry.py`` makes from an
+older table's cell databases) with every rule. Every file is read as data.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import io
-import json
 import math
-import sys
 from dataclasses import asdict
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np
+import pandas as pd
 
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import yaml  # noqa: E402
+from harness.analysis.findings import ERROR, SUBJECT_AXIS
+from harness.analysis.load import committed_points, groups, load_results, value_key
+from harness.analysis.predictors import COUNT_RULES, RULES, STATISTICS, Case, evaluate, has_geometry, leave_one_out
+from harness.analysis.report import markdown_cell
+from harness.analysis.resolve import equivalence_set
+from harness.errors import ConfigError, Status
+from harness.pipeline.early_geometry import COLUMNS as GEOMETRY
+from harness.userfiles import read_bounded
 
-from harness.analysis.findings import ERROR, SUBJECT_AXIS  # noqa: E402
-from harness.analysis.load import committed_points, groups, load_results, value_key  # noqa: E402
-from harness.analysis.predictors import COUNT_RULES, RULES, STATISTICS, Case, evaluate, has_geometry, leave_one_out  # noqa: E402
-from harness.analysis.resolve import equivalence_set  # noqa: E402
-from harness.errors import ConfigError, Status  # noqa: E402
-from harness.pipeline.early_geometry import COLUMNS as GEOMETRY  # noqa: E402
-from harness.userfiles import read_bounded  # noqa: E402
-
-GEOMETRY_FILE = "early_geometry.csv"  # scripts/early_geometry.py's output
+#: The first images' geometry of an older table's cells, beside it (scripts/early_geometry.py).
+GEOMETRY_FILE = "early_geometry.csv"
 
 
 def subject_of(folder: Path, sub) -> str:
@@ -46,7 +41,12 @@ def subject_of(folder: Path, sub) -> str:
     shipped paper scenes' "-paper" dropped: cuboid-paper is the cuboid), else its type."""
     if "scene" in sub.columns and sub["scene"].nunique() == 1:
         return str(sub["scene"].iloc[0]).removesuffix("-paper")
-    scene = yaml.safe_load(read_bounded(folder / "sweep.yaml", what="a sweep file"))
+    import yaml
+
+    try:
+        scene = yaml.safe_load(read_bounded(folder / "sweep.yaml", what="a sweep file"))
+    except yaml.YAMLError:
+        raise ConfigError([f"{folder / 'sweep.yaml'}: not YAML"]) from None
     scene = scene.get("scene", {}) if isinstance(scene, dict) else {}
     return str(scene.get("type") or scene.get("label")) if isinstance(scene, dict) else str(scene)
 
@@ -138,7 +138,7 @@ def _held_out(cases: list[Case], rules) -> tuple[list[str], dict]:
                   f"| {by} held out | rule chosen on the others | its normalised regret there | the paper's rule's |",
                   "| --- | --- | --- | --- |"]
         for f in o.folds:
-            lines.append(f"| {f.fold} | {f.chosen} | {_fmt(f.chosen_score.normalised if f.chosen_score else None)} | "
+            lines.append(f"| {markdown_cell(f.fold)} | {f.chosen} | {_fmt(f.chosen_score.normalised if f.chosen_score else None)} | "
                          f"{_fmt(f.paper_score.normalised if f.paper_score else None)} |")
         verdict = "beats the paper's rule beyond its interval" if o.beats_paper else "does not beat the paper's rule beyond its interval"
         lines += ["", f"Chosen rule minus the paper's, normalised regret over the {o.cases} held-out trials both picked in: "
@@ -147,12 +147,12 @@ def _held_out(cases: list[Case], rules) -> tuple[list[str], dict]:
 
 
 def markdown(cases: list[Case], command: str) -> tuple[str, dict]:
-    """Two analyses: every trial with the rules every table can feed (the paper's counts), and
+    """The Markdown and its numbers (JSON-able). Two analyses: every trial with the rules every table can feed (the paper's counts), and
     the trials whose tables hold the first images' geometry with every rule, so that rules are
     always compared on the same trials."""
     geo = [c for c in cases if has_geometry(c)]
     lines = ["# Early rules, out of sample", "",
-             f"Early rules scored on committed tables (`{command}`): {len(cases)} trials (a seed of an axis "
+             f"Early rules scored on results tables (`{command}`): {len(cases)} trials (a seed of an axis "
              f"of a sweep) from {len({c.sweep for c in cases})} sweeps and {len({c.subject for c in cases})} subjects. "
              "Regret: the pick's mean |%E| minus the trial's lowest (a pick that failed: the worst that did not); "
              "normalised: over a random pick's expected regret in that trial (0 the best, 1 chance). "
@@ -164,7 +164,7 @@ def markdown(cases: list[Case], command: str) -> tuple[str, dict]:
     data: dict = {"rules": rules_all, "leave_one_out": held_all}
     folders = sorted({c.sweep for c in geo})
     lines += ["", f"## The trials with the first images' geometry: every rule ({len(RULES)})", "",
-              f"{len(geo)} trials from {len(folders)} sweeps ({', '.join(folders) or 'none'}): the tables that recorded "
+              f"{len(geo)} trials from {len(folders)} sweeps ({markdown_cell(', '.join(folders)) or 'none'}): the tables that recorded "
               "the geometry or whose cells' databases gave it (scripts/early_geometry.py).", ""]
     if geo:
         table, rules_geo = _rule_table(geo, RULES)
@@ -175,27 +175,3 @@ def markdown(cases: list[Case], command: str) -> tuple[str, dict]:
             lines += held
             data["geometry"]["leave_one_out"] = held_geo
     return "\n".join(lines) + "\n", data
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("folders", nargs="+", type=Path)
-    ap.add_argument("--out", type=Path, help="write the Markdown here (and the numbers as JSON beside it)")
-    args = ap.parse_args(argv)
-    try:
-        cases = [c for folder in args.folders for c in cases_of(folder)]
-    except ConfigError as exc:
-        print("evaluate_predictors: " + "; ".join(exc.problems), file=sys.stderr)
-        return 2
-    command = "scripts/evaluate_predictors.py " + " ".join(str(f) for f in args.folders)
-    text, data = markdown(cases, command)
-    print(text, end="")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text)
-        args.out.with_suffix(".json").write_text(json.dumps(data, indent=1, default=float) + "\n")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,38 +1,31 @@
-"""Replay a race (harness.analysis.race) or a TPE search (harness.analysis.tpe) on committed full-grid tables (issue 32).
+"""A race (:mod:`harness.analysis.race`) or a TPE search (:mod:`harness.analysis.tpe`) replayed
+on full-grid results tables (``harness evaluate race|tpe RESULTS...``, issue 32).
 
 For each results folder, each swept axis and each group of cells differing only in it: the
-trials x settings table of mean |%E| (the seeds in order; NaN where a cell failed), a race run
-on it with each cell's number read from the table when the race asks for it, and the full
-grid's answer. Writes a Markdown table (and the same rows as JSON beside it) with the cells the
-race measured against the grid's, its pick, whether the pick lies in the grid's equivalence set
-and whether its survivors are that set:
-
-    .venv/bin/python scripts/replay_search.py docs/results/angle-2048 ... [--out docs/results/search-replay/replay.md]
-
-With ``--search tpe``: on each axis, TPE measures half the settings (rounded up), each on every
-trial, its objective a setting's mean over the trials, read from the table; over 10 sampler
-seeds, how often its pick (the lowest mean measured) lies in the grid's equivalence set and
-what it costs over the grid's best, beside as many settings drawn at random:
-
-    .venv/bin/python scripts/replay_search.py --search tpe docs/results/... [--out docs/results/search-replay/tpe.md]
+trials x settings table of mean |%E| (the seeds in order; NaN where a cell failed), the search
+run on it with each cell's number read from the table when the search asks for it, and the
+full grid's answer. The race: the cells it measured against the grid's, its pick, whether the
+pick lies in the grid's equivalence set and whether its survivors are that set. TPE: on each
+axis it measures half the settings (rounded up), each on every trial, its objective a setting's
+mean over the trials; over 10 sampler seeds, how often its pick (the lowest mean measured) lies
+in the grid's equivalence set and what it costs over the grid's best, beside as many settings
+drawn at random. Every folder is read as data (:func:`harness.analysis.load.load_results`).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np
 
-import numpy as np  # noqa: E402
+from harness.analysis.findings import ERROR, SUBJECT_AXIS
+from harness.analysis.load import committed_points, groups, load_results, value_key
+from harness.analysis.report import code_text, markdown_cell
+from harness.errors import Status
 
-from harness.analysis.findings import ERROR, SUBJECT_AXIS  # noqa: E402
-from harness.analysis.load import committed_points, groups, load_results, value_key  # noqa: E402
-from harness.analysis.race import replay  # noqa: E402
-from harness.errors import Status  # noqa: E402
+#: Sampler seeds (and random draws) a TPE replay averages over.
+TPE_SEEDS = range(10)
 
 
 def full_matrix(sub, axis) -> tuple[list, np.ndarray]:
@@ -49,7 +42,8 @@ def full_matrix(sub, axis) -> tuple[list, np.ndarray]:
 
 def axis_tables(folder: Path):
     """``(points, axis, group, settings, trials x settings errors)`` for every swept axis (and
-    group of cells differing only in it) of a committed results folder, the subject axis aside."""
+    group of cells differing only in it) of a results folder, the subject axis aside; measured
+    on the points its cells were (:func:`committed_points`)."""
     points = committed_points(folder)
     results = load_results(folder, points)
     for axis in results.axes:
@@ -59,7 +53,15 @@ def axis_tables(folder: Path):
             yield (points, axis, group, *full_matrix(sub, axis))
 
 
-def rows_of(folder: Path, first: int) -> list[dict]:
+def _group(group: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in group.items()) or "-"
+
+
+def race_rows(folder: Path, first: int = 2) -> list[dict]:
+    """One row per axis (and group) of ``folder`` with at least 2 trials and 2 settings: the
+    race replayed on it (all settings on the ``first`` trials, then drop what is shown worse)."""
+    from harness.analysis.race import replay
+
     out = []
     for points, axis, group, values, m in axis_tables(folder):
         if m.shape[0] < 2 or m.shape[1] < 2:
@@ -67,8 +69,7 @@ def rows_of(folder: Path, first: int) -> list[dict]:
         r = replay(m, first=first)
         label = axis.label
         out.append({
-            "folder": folder.name, "points": points, "axis": axis.path,
-            "group": ", ".join(f"{k}={v}" for k, v in group.items()) or "-",
+            "folder": Path(folder).name, "points": points, "axis": axis.path, "group": _group(group),
             "settings": len(values), "trials": int(m.shape[0]),
             "cells": r.cells, "grid_cells": r.total, "fraction": round(r.fraction, 3),
             "pick": None if r.pick is None else label(values[r.pick]),
@@ -80,10 +81,6 @@ def rows_of(folder: Path, first: int) -> list[dict]:
             "stop": r.stop_reason,
         })
     return out
-
-
-#: Sampler seeds (and random draws) a TPE replay averages over.
-TPE_SEEDS = range(10)
 
 
 def tpe_replay(values: list, m: np.ndarray) -> dict | None:
@@ -119,21 +116,31 @@ def tpe_replay(values: list, m: np.ndarray) -> dict | None:
             "tpe_no_pick": sum(p is None for p in tpe_picks), "random_no_pick": sum(p is None for p in random_picks)}
 
 
-def tpe_rows_of(folder: Path) -> list[dict]:
+def tpe_rows(folder: Path) -> list[dict]:
+    """One row per axis (and group) of ``folder`` with at least 2 trials and 3 settings."""
     out = []
     for points, axis, group, values, m in axis_tables(folder):
         row = tpe_replay(values, m) if m.shape[0] >= 2 and len(values) >= 3 else None
         if row is None:
             continue
         row["grid_set"] = [axis.label(values[j]) for j in row["grid_set"]]
-        out.append({"folder": folder.name, "points": points, "axis": axis.path,
-                    "group": ", ".join(f"{k}={v}" for k, v in group.items()) or "-", **row})
+        out.append({"folder": Path(folder).name, "points": points, "axis": axis.path, "group": _group(group), **row})
     return out
+
+
+def _none(n: int) -> str:
+    return f" ({n} no pick)" if n else ""
+
+
+def _where(r: dict) -> str:
+    """A row's folder, points, axis and group as Markdown table cells (inert: a folder may be
+    someone else's)."""
+    return f"| {markdown_cell(r['folder'])} ({r['points']}) | {code_text(r['axis'])} | {markdown_cell(r['group'])} |"
 
 
 def tpe_markdown(rows: list[dict], command: str) -> str:
     runs = rows[0]["runs"] if rows else 0
-    lines = [f"TPE search replayed on committed full grids (`{command}`): on each axis TPE measures half the "
+    lines = [f"TPE search replayed on full grids (`{command}`): on each axis TPE measures half the "
              "settings (rounded up), each on every trial, its objective the setting's mean |%E| over the trials "
              "read from the table (a setting that failed on a trial: the worst met so far); its pick is the lowest "
              f"mean it measured. Over {runs} sampler seeds, beside as many settings drawn at random (the same "
@@ -144,40 +151,32 @@ def tpe_markdown(rows: list[dict], command: str) -> str:
              f"TPE pick in it (of {runs}) | random pick in it | TPE regret | random regret |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        lines.append(f"| {r['folder']} ({r['points']}) | {_cell(r['axis'])} | {_cell(r['group'])} | "
-                     f"{r['settings']} x {r['trials']} | {r['cells']} / {r['grid_cells']} | {r['as']} | "
-                     f"{_cell(', '.join(str(v) for v in r['grid_set']))} | {r['tpe_in_set']}{_none(r['tpe_no_pick'])} | "
-                     f"{r['random_in_set']}{_none(r['random_no_pick'])} | "
+        lines.append(f"{_where(r)} {r['settings']} x {r['trials']} | {r['cells']} / {r['grid_cells']} | {r['as']} | "
+                     f"{markdown_cell(', '.join(str(v) for v in r['grid_set']))} | {r['tpe_in_set']}"
+                     f"{_none(r['tpe_no_pick'])} | {r['random_in_set']}{_none(r['random_no_pick'])} | "
                      f"{r['tpe_regret']:.3f} | {r['random_regret']:.3f} |")
     cells, grid = sum(r["cells"] for r in rows), sum(r["grid_cells"] for r in rows)
     t, rnd = sum(r["tpe_in_set"] for r in rows), sum(r["random_in_set"] for r in rows)
     total = runs * len(rows)
-    lines += ["", f"Overall: {cells} of {grid} cells ({100 * cells / max(grid, 1):.0f} %); the pick lies in the "
-              f"grid's equivalence set in {t} of {total} TPE searches against {rnd} of {total} random draws; mean "
-              f"regret {np.mean([r['tpe_regret'] for r in rows]):.3f} pp (TPE) against "
-              f"{np.mean([r['random_regret'] for r in rows]):.3f} (random) over the {len(rows)} axes."]
+    if rows:
+        lines += ["", f"Overall: {cells} of {grid} cells ({100 * cells / max(grid, 1):.0f} %); the pick lies in the "
+                  f"grid's equivalence set in {t} of {total} TPE searches against {rnd} of {total} random draws; mean "
+                  f"regret {np.mean([r['tpe_regret'] for r in rows]):.3f} pp (TPE) against "
+                  f"{np.mean([r['random_regret'] for r in rows]):.3f} (random) over the {len(rows)} axes."]
+    else:
+        lines += ["", "No axis had 2 trials and 3 settings with an equivalence set to replay on."]
     return "\n".join(lines) + "\n"
 
 
-def _none(n: int) -> str:
-    return f" ({n} no pick)" if n else ""
-
-
-def _cell(text) -> str:
-    """Text for a Markdown table cell (a zip group's "1 | 0.7" would split the row)."""
-    return str(text).replace("|", "\\|")
-
-
-def markdown(rows: list[dict], first: int, command: str) -> str:
-    lines = [f"Race replayed on committed full grids (`{command}`): all settings on the first {first} trials, "
+def race_markdown(rows: list[dict], first: int, command: str) -> str:
+    lines = [f"Race replayed on full grids (`{command}`): all settings on the first {first} trials, "
              "then after each trial the settings shown worse than the best (one-sided paired t, Holm, 5 %) or "
              "failed are dropped; each cell's mean |%E| is read from the table when the race asks for it.", "",
              "| folder | axis | group | settings x trials | race cells / grid cells | race's pick | in the grid's "
              "equivalence set | race survivors = grid set | stopped |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        lines.append(f"| {r['folder']} ({r['points']}) | {_cell(r['axis'])} | {_cell(r['group'])} | "
-                     f"{r['settings']} x {r['trials']} | "
-                     f"{r['cells']} / {r['grid_cells']} ({100 * r['fraction']:.0f} %) | {_cell(r['pick'])} | "
+        lines.append(f"{_where(r)} {r['settings']} x {r['trials']} | "
+                     f"{r['cells']} / {r['grid_cells']} ({100 * r['fraction']:.0f} %) | {markdown_cell(r['pick'])} | "
                      f"{'yes' if r['pick_in_grid_set'] else 'no'} | {'yes' if r['survivors_are_grid_set'] else 'no'} | "
                      f"{r['stop']} |")
     cells = sum(r["cells"] for r in rows)
@@ -188,30 +187,3 @@ def markdown(rows: list[dict], first: int, command: str) -> str:
               f"grid's equivalence set in {hits} of {len(rows)} races; the survivors are that set in {same} of "
               f"{len(rows)}."]
     return "\n".join(lines) + "\n"
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("folders", nargs="+", type=Path)
-    ap.add_argument("--first", type=int, default=2, help="trials every setting runs before the first test")
-    ap.add_argument("--search", choices=("race", "tpe"), default="race", help="the search to replay (default race)")
-    ap.add_argument("--out", type=Path, help="write the Markdown here (and the rows as JSON beside it)")
-    args = ap.parse_args(argv)
-    command = "scripts/replay_search.py " + ("--search tpe " if args.search == "tpe" else "") + \
-        " ".join(str(f) for f in args.folders)
-    if args.search == "tpe":
-        rows = [row for folder in args.folders for row in tpe_rows_of(folder)]
-        text = tpe_markdown(rows, command)
-    else:
-        rows = [row for folder in args.folders for row in rows_of(folder, args.first)]
-        text = markdown(rows, args.first, command)
-    print(text, end="")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text)
-        args.out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
