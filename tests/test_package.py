@@ -65,5 +65,9 @@ def test_the_wheel_carries_the_shipped_files_and_runs_the_quick_sweep_anywhere(t
     assert analysed.returncode == 0, analysed.stderr[-3000:]
     summary = json.loads((elsewhere / "results" / "quick" / "analysis" / "summary.json").read_text())
     assert summary["cells"] == 4 and summary["ok"] >= 1
+    # The cross-sweep analyses are the installed package's too, not scripts of the repository.
+    pooled = harness("evaluate", "agreement", "results/quick/analysis")
+    assert pooled.returncode == 0 and "| quick | quick |" in pooled.stdout, pooled.stderr[-3000:]
+    assert harness("evaluate", "race", "results/quick").returncode == 0
     assert harness("init", "mine").returncode == 0 and (elsewhere / "mine" / "sweeps" / "dino.yaml").is_file()
     assert harness("sweep", "mine/sweeps/dino.yaml", "--dry-run").returncode == 0  # its photographs are shipped
