@@ -38,11 +38,14 @@ GEOMETRY_FILE = "early_geometry.csv"
 
 def subject_of(folder: Path, sub) -> str:
     """The subject of a group of cells: the scene's label where the sweep lists scenes (the
-    shipped paper scenes' "-paper" dropped: cuboid-paper is the cuboid), else its type."""
+    shipped paper scenes' "-paper" dropped: cuboid-paper is the cuboid), else its type; a folder
+    that kept no sweep file (its grid.json is enough to analyse it) is a subject of its own."""
     if "scene" in sub.columns and sub["scene"].nunique() == 1:
         return str(sub["scene"].iloc[0]).removesuffix("-paper")
     import yaml
 
+    if not (folder / "sweep.yaml").exists():
+        return f"{folder.name} (no sweep.yaml: subject unknown)"
     try:
         scene = yaml.safe_load(read_bounded(folder / "sweep.yaml", what="a sweep file"))
     except yaml.YAMLError:

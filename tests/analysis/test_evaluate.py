@@ -118,3 +118,15 @@ def test_what_is_not_a_results_folder_or_an_analysis_is_refused(tmp_path, capsys
     assert main(["evaluate", "tpe", str(tmp_path / "notes")]) == 2
     assert "results.csv" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_folder_without_its_sweep_file_is_a_subject_of_its_own(tmp_path, capsys):
+    """grid.json is enough to analyse a folder; without sweep.yaml the subject is unknown, and
+    leaving one subject out holds that folder out alone."""
+    folder = tmp_path / "clahe-copy"
+    shutil.copytree(RESULTS / "clahe-2048", folder)
+    (folder / "sweep.yaml").unlink()
+    out = tmp_path / "rules.md"
+    assert main(["-q", "evaluate", "rules", str(folder), str(RESULTS / "transfer-2048"), "--out", str(out)]) == 0
+    folds = json.loads(out.with_suffix(".json").read_text())["leave_one_out"]["subject"]["folds"]
+    assert sorted(f["fold"] for f in folds) == ["clahe-copy (no sweep.yaml: subject unknown)", "dragonfly"]
