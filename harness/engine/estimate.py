@@ -10,6 +10,7 @@ renders the cache does not hold yet, divides by ``--jobs``, and says where each 
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import statistics
@@ -141,11 +142,37 @@ def recorded(results_root: Path, most: int = 200) -> tuple[list[dict], list[dict
     return logs, rows
 
 
+@functools.lru_cache(maxsize=64)
+def _photo_megapixels(folder: str) -> float | None:
+    """Megapixels of the first photograph in ``folder`` (its header alone is read), None when
+    there is none that opens."""
+    from PIL import Image
+
+    from harness.subjects.photos import photo_files
+
+    try:
+        with Image.open(photo_files(Path(folder))[0]) as im:
+            w, h = im.size
+    except Exception:  # noqa: BLE001 - an estimate falls back to the capture's resolution; the run checks them
+        return None
+    return w * h / 1e6
+
+
+def source_megapixels(config) -> float:
+    """Megapixels of a cell's images before preprocessing: the capture's resolution for a render,
+    the photographs' own size for a folder of photographs."""
+    from harness.render.capture import is_rendered
+
+    w, h = config.capture.resolution
+    if not is_rendered(config.scene):
+        return _photo_megapixels(str(config.scene.images)) or w * h / 1e6
+    return w * h / 1e6
+
+
 def cell_megapixels(config) -> float:
     """Megapixels of a cell's images after its preprocessing (a resize scales them)."""
-    w, h = config.capture.resolution
-    return w * h / 1e6 * math.prod(float(s.kwargs().get("factor", 1.0)) ** 2
-                                   for s in config.preprocess if s.op == "resize")
+    return source_megapixels(config) * math.prod(float(s.kwargs().get("factor", 1.0)) ** 2
+                                                 for s in config.preprocess if s.op == "resize")
 
 
 @dataclass
@@ -196,7 +223,6 @@ def disk_need(sweep, layout, missing_renders: dict[tuple, tuple[int, float]]) ->
     captures, views, sets = set(), set(), set()
     for cell in sweep.cells:
         c = cell.config
-        w, h = c.capture.resolution
         key = capture_key(c.scene, c.capture, c.seed)
         if key not in captures and not is_complete(layout.capture_dir(key)):
             if is_rendered(c.scene):  # a view after the sensor is stored once, linked into each capture
@@ -205,7 +231,7 @@ def disk_need(sweep, layout, missing_renders: dict[tuple, tuple[int, float]]) ->
                 n = sum(1 for v in new if not (layout.cache / "views" / v / "entry.json").is_file())
             else:
                 n = c.capture.n_views
-            need["captures"] += n * w * h / 1e6 * mb["captures"]
+            need["captures"] += n * source_megapixels(c) * mb["captures"]
         captures.add(key)
         out_mp = c.capture.n_views * cell_megapixels(c)
         pkey = preprocess_key(c)

@@ -183,3 +183,17 @@ def test_a_sweep_that_will_not_fit_is_warned_and_runs(tmp_path, capsys, monkeypa
     assert main(["sweep", "tiny.yaml"]) == 0
     err = capsys.readouterr().err
     assert ran and "harness: warning: disk: about" in err and "SHORT by about" in err
+
+
+def test_photographs_are_estimated_at_their_own_size_not_the_captures_default():
+    """The dinosaur's photographs are 640 x 480 (0.3072 MP); the capture section's resolution
+    (2048 x 1536 by default) describes renders only."""
+    from pathlib import Path
+
+    from harness.engine.estimate import cell_megapixels, source_megapixels
+
+    sweep = load_sweep(Path(__file__).resolve().parents[2] / "sweeps" / "dino.yaml")
+    by_factor = {float(s.kwargs()["factor"]): c.config for c in sweep.cells for s in c.config.preprocess
+                 if s.op == "resize"}
+    assert source_megapixels(by_factor[1.0]) == pytest.approx(0.3072)
+    assert cell_megapixels(by_factor[0.7]) == pytest.approx(0.3072 * 0.49)
