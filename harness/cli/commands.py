@@ -120,7 +120,10 @@ def _warn_if_short(sweep, layout) -> None:
     anyway: the estimate is rough, and a full disk stops it in a state a rerun resumes)."""
     from harness.engine.estimate import disk_lines, disk_need, missing_renders
 
-    lines, fits = disk_lines(disk_need(sweep, layout, missing_renders(sweep, layout)), layout)
+    try:
+        lines, fits = disk_lines(disk_need(sweep, layout, missing_renders(sweep, layout)), layout)
+    except OSError:  # an estimate never stops a run: the run itself says what it cannot read or write
+        return
     if not fits:
         print("harness: warning: " + "; ".join(lines), file=sys.stderr)
 
