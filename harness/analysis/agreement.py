@@ -47,8 +47,9 @@ def read(path: Path) -> dict:
         data = json.loads(read_bounded(f, MAX_SUMMARY_BYTES, "an analysis summary"))
     except (ValueError, RecursionError) as exc:
         raise ConfigError([f"{f}: not JSON ({' '.join(str(exc).split())[:120]})"]) from None
-    if not isinstance(data, dict) or not isinstance(data.get("axes"), list):
-        raise ConfigError([f"{f}: not a summary.json written by `harness analyze` (no list of axes)"])
+    if not isinstance(data, dict) or not isinstance(data.get("axes"), list) or "cells" not in data:
+        raise ConfigError([f"{f}: not a summary.json written by `harness analyze` (it has a list of axes and "
+                           "a count of cells)"])
     return data
 
 

@@ -245,7 +245,7 @@ def test_the_rule_is_judged_seed_by_seed(results_dir, capsys):
     assert f"| {results_dir.name} | synth | `preprocess[0].clip_limit` | 1 | 2 | 1 | no |" in text
     assert "in **2 of 4** trials (50 %, Wilson 95 % interval 15-85 %)" in text
     # Not what analyze writes: said, exit 2, nothing written.
-    for bad in ("{not json", '{"axes": [{"axis": "a", "group": {}, "per_seed": [{"seed": 0}]}]}', "[1, 2]"):
+    for bad in ("{not json", '{"cells": 1, "axes": [{"axis": "a", "group": {}, "per_seed": [{"seed": 0}]}]}', "[1, 2]"):
         (results_dir / "bad.json").write_text(bad)
         out.unlink(missing_ok=True)
         assert main(["evaluate", "agreement", str(results_dir / "bad.json"), "--out", str(out)]) == 2

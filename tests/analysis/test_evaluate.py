@@ -130,3 +130,9 @@ def test_a_folder_without_its_sweep_file_is_a_subject_of_its_own(tmp_path, capsy
     assert main(["-q", "evaluate", "rules", str(folder), str(RESULTS / "transfer-2048"), "--out", str(out)]) == 0
     folds = json.loads(out.with_suffix(".json").read_text())["leave_one_out"]["subject"]["folds"]
     assert sorted(f["fold"] for f in folds) == ["clahe-copy (no sweep.yaml: subject unknown)", "dragonfly"]
+
+
+def test_agreement_refuses_a_grid_for_a_summary(capsys):
+    """A results folder's grid.json also lists axes; it is not an analysis."""
+    assert main(["evaluate", "agreement", str(RESULTS / "clahe-2048" / "grid.json")]) == 2
+    assert "not a summary.json written by `harness analyze`" in capsys.readouterr().err
