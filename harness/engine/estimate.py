@@ -26,8 +26,9 @@ REFERENCE_RENDER_S_PER_MP = {("clean", "cuboid"): 5.1 / 3.146, ("clean", "dragon
                              ("paper", "cuboid"): 35.9 / 3.146, ("paper", "dragonfly"): 55.5 / 3.146}
 #: A cell (preprocessing, SIFT, matching, mapping, the dense stage where on, measurement), seconds
 #: per view and megapixel: the median of docs/results/clahe-2048 (24 cells at 2048 x 1536 run two
-#: at a time on the reference machine, so the two processes' contention is in it).
-REFERENCE_CELL_S_PER_VIEW_MP = 3.9
+#: at a time on the reference machine, so the two processes' contention is in it; a test holds it
+#: to that table).
+REFERENCE_CELL_S_PER_VIEW_MP = 1.32
 
 #: Bytes per view-megapixel each stage leaves on disk, measured on the reference machine's
 #: 2048 x 1536 paper-rig sweeps (the trial caches of docs/results/*-trials-2048: each stage

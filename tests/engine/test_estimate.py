@@ -3,6 +3,7 @@ records where alike, the reference's otherwise, cached renders not counted, and 
 
 import json
 import os
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -38,6 +39,16 @@ def test_cell_rate_uses_cells_of_a_like_image_size():
     assert cell_rate(rows, 1.0).seconds_per_unit == 3.0  # 30 s / (10 views x 1 MP); the failed cell is left out
     assert cell_rate(rows, 0.01).seconds_per_unit == 50.0  # 5 / (10 x 0.01)
     assert cell_rate(rows, 0.2).seconds_per_unit == REFERENCE_CELL_S_PER_VIEW_MP
+
+
+def test_the_reference_cell_rate_is_the_committed_clahe_tables_median():
+    # The constant says where it comes from; it had stayed at the median of the table that issue
+    # 31's rerun superseded (3.87 s per view-megapixel, three times the rerun's), so a 5-trial clahe
+    # sweep's cells were estimated at 491 s each against about 150 run.
+    table = Path(__file__).resolve().parents[2] / "docs" / "results" / "clahe-2048" / "results.csv"
+    rows = pd.read_csv(table).to_dict("records")
+    assert len(rows) == 24
+    assert cell_rate(rows, 2048 * 1536 / 1e6).seconds_per_unit == pytest.approx(REFERENCE_CELL_S_PER_VIEW_MP, abs=0.005)
 
 
 def test_the_estimate_adds_renders_and_cells_and_divides_by_the_jobs(tmp_path):
@@ -188,7 +199,6 @@ def test_a_sweep_that_will_not_fit_is_warned_and_runs(tmp_path, capsys, monkeypa
 def test_photographs_are_estimated_at_their_own_size_not_the_captures_default():
     """The dinosaur's photographs are 640 x 480 (0.3072 MP); the capture section's resolution
     (2048 x 1536 by default) describes renders only."""
-    from pathlib import Path
 
     from harness.engine.estimate import cell_megapixels, source_megapixels
 
