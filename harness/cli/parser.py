@@ -205,7 +205,9 @@ def _add_targets(sub) -> None:
 def _add_evaluate(sub) -> None:
     p = sub.add_parser("evaluate", help="what several sweeps say together: early rules out of sample, searches "
                        "replayed, the paper's rule pooled")
-    p.add_argument("kind", choices=("rules", "race", "tpe", "agreement"),
+    from harness.cli.evaluate import KINDS
+
+    p.add_argument("kind", choices=KINDS,
                    help="rules: every early rule scored by regret, and chosen out of sample (leave one sweep, one "
                    "subject out) against the paper's; race / tpe: the search replayed on each full grid, its cells "
                    "and whether its pick is in the grid's equivalence set; agreement: how often the paper's rule "

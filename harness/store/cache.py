@@ -315,13 +315,14 @@ def clear(cache: Path, kinds=KINDS) -> int:
     unknown = sorted(set(kinds) - set(KINDS))
     if unknown:
         raise ConfigError([f"--kind {', '.join(unknown)}: expected one of {', '.join(KINDS)}"])
-    rows = [row for row in info(cache) if row["kind"] in kinds]
-    linked = [Path(cache) / row["kind"] for row in rows if (Path(cache) / row["kind"]).is_symlink()]
+    from harness.store.layout import require
+
+    folders = [require(Path(cache), "cache") / kind for kind in KINDS if kind in kinds]
+    linked = [f for f in folders if f.is_symlink()]
     if linked:  # deleting through a link would delete outside the folder harness marked
         raise ConfigError([f"{f}: is a link to {os.path.realpath(f)}; harness deletes only inside the cache it "
                            f"made: remove the link, or clear that folder yourself; nothing was deleted"
                            for f in linked])
-    folders = [Path(cache) / row["kind"] for row in rows]
     freed = _freed_by_deleting(folders)
     for folder in folders:
         shutil.rmtree(folder, ignore_errors=True)
