@@ -59,6 +59,20 @@ def test_a_folder_without_its_grid_says_why_its_sweep_cannot_be_read(tmp_path):
     assert "/nonexistent/part.ply" in text and "has no grid.json" in text
 
 
+def test_a_folder_without_its_grid_names_it_whatever_its_sweep_fails_on(tmp_path):
+    """The hint does not depend on the parser's wording: an option this harness does not know
+    fails the fallback as surely as a missing file."""
+    from harness.analysis.load import load_results
+    from harness.errors import ConfigError
+
+    (tmp_path / "results.csv").write_text("cell_id,seed,status\na,0,ok\n")
+    (tmp_path / "sweep.yaml").write_text("name: newer\nscene: {type: cuboid}\ncapture: {angle_step: 9, warp: 3}\n")
+    with pytest.raises(ConfigError) as err:
+        load_results(tmp_path)
+    problems = err.value.problems
+    assert any("warp" in p for p in problems) and problems[-1].endswith("a copied results folder should carry it")
+
+
 def test_the_registry_reads_a_dense_column_as_its_sparse_twin():
     unit, text = describe("dense_pct_error_x1")
     assert unit == "%" and text.startswith("on the dense cloud: Eq. 6")

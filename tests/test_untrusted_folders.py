@@ -58,7 +58,8 @@ def test_a_saved_sweep_naming_a_module_is_refused_without_importing_it(tmp_path,
     for command in (["analyze", str(folder)], ["plot", str(folder)]):
         assert main(command) == 2
         err = capsys.readouterr()
-        assert "imports no module that a data file names" in err.err and len(err.err.strip().splitlines()) == 1
+        refused, hint = err.err.strip().splitlines()  # the refusal, then what the folder lacks
+        assert "imports no module that a data file names" in refused and "has no grid.json" in hint
         assert "Beautiful is better" not in err.out + err.err  # `this` printed the Zen when imported
     assert not planted.exists() and "planted_mod" not in sys.modules and "this" not in sys.modules
     assert snapshot(folder) == before  # nothing was written at exit 2

@@ -177,12 +177,12 @@ def read_grid(directory: Path) -> Grid:
         with builtin_only(str(sweep_file)):
             return load_sweep(sweep_file, limits=Limits(max_cells=10**9, max_views=10**9)).grid
     except ConfigError as exc:
-        missing = ("no such file", "no such folder", "not a directory")
-        if not any(m in p.lower() for p in exc.problems for m in missing):
-            raise
+        # Whatever the parser refused (an input file not on this machine, a subject's module, an
+        # option of another version), the remedy is the same: the grid the folder should carry.
         raise ConfigError([*exc.problems, f"{directory}: has no {GRID_FILE}, so its grid was read from {SWEEP_FILE}, "
-                           f"which names input files that must then exist; `harness sweep` writes {GRID_FILE} "
-                           "beside the table, and a copied results folder should carry it"]) from None
+                           f"which reads only where the input files it names exist, with the built-in "
+                           f"subjects, by a harness that accepts its options; `harness sweep` writes "
+                           f"{GRID_FILE} beside the table, and a copied results folder should carry it"]) from None
 
 
 def load_results(directory: Path, points: str = "sparse") -> Results:
