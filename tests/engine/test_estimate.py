@@ -51,6 +51,18 @@ def test_the_reference_cell_rate_is_the_committed_clahe_tables_median():
     assert cell_rate(rows, 2048 * 1536 / 1e6).seconds_per_unit == pytest.approx(REFERENCE_CELL_S_PER_VIEW_MP, abs=0.005)
 
 
+def test_the_reference_cuboid_render_rate_is_the_committed_render_logs_median():
+    # It had stayed at the calibration sweep's 35.9 s a view, made on the renderer before issue
+    # 31's last changes: the 5-trial angle sweep's 600 renders were estimated at 3 h against 2.
+    logs = [json.loads(f.read_text()) for f in
+            sorted((Path(__file__).resolve().parents[2] / "docs" / "results" / "angle-trials-2048" / "logs")
+                   .glob("render-*.json"))]
+    assert len(logs) >= 4 and {(r["rig"], r["subject"], r["megapixels"]) for r in logs} == {("paper", "cuboid", 3.145728)}
+    rate = render_rate(logs, "paper", "cuboid", 16)
+    assert "logged here" in rate.source
+    assert rate.seconds_per_unit == pytest.approx(REFERENCE_RENDER_S_PER_MP[("paper", "cuboid")], rel=0.01)
+
+
 def test_the_estimate_adds_renders_and_cells_and_divides_by_the_jobs(tmp_path):
     path = tmp_path / "tiny.yaml"
     path.write_text(TINY_SWEEP)
