@@ -20,13 +20,13 @@ from pathlib import Path
 #: Render and sensor model of one 2048 x 1536 view in one process, seconds per megapixel, measured
 #: on the reference machine (2 cores, no GPU): the paper rig's in a sweep of two processes on the
 #: renderer issue 31 left: the cuboid's the median of the render logs committed in
-#: docs/results/angle-trials-2048/logs (24.6 s a view; a test holds it to them), the dragonfly's
+#: docs/results/angle-trials-2048/logs (26.2 s a view; a test holds it to them), the dragonfly's
 #: from docs/results/clahe-2048's run (40 views in 10 minutes: 30 s). The calibration sweep, on
 #: the renderer before issue 31's last changes, had taken 35.9 and 55.5 s, and the estimates made
 #: from those rates ran 1.5-1.9 times long. The clean rig's by `harness render` alone (issue 31:
 #: 5.1 s and 8.9 s).
 REFERENCE_RENDER_S_PER_MP = {("clean", "cuboid"): 5.1 / 3.146, ("clean", "dragonfly"): 8.9 / 3.146,
-                             ("paper", "cuboid"): 24.6 / 3.146, ("paper", "dragonfly"): 30.0 / 3.146}
+                             ("paper", "cuboid"): 26.2 / 3.146, ("paper", "dragonfly"): 30.0 / 3.146}
 #: A cell (preprocessing, SIFT, matching, mapping, the dense stage where on, measurement), seconds
 #: per view and megapixel: the median of docs/results/clahe-2048 (24 cells at 2048 x 1536 run two
 #: at a time on the reference machine, so the two processes' contention is in it; a test holds it
