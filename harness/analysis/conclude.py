@@ -12,10 +12,14 @@ from harness.analysis.resolve import ALPHA, POWER, equivalence_set, page_trend, 
 from harness.store.layout import json_safe
 
 
-def conclude(values: list, matrix: np.ndarray, ordered: bool, picks_by_seed: dict) -> dict | None:
+def conclude(values: list, matrix: np.ndarray, ordered: bool, picks_by_seed: dict,
+             every: tuple[list, np.ndarray, np.ndarray] | None = None) -> dict | None:
     """What the trials (rows of ``matrix``, the seeds in order) can conclude about the settings
-    ``values`` (its columns); ``picks_by_seed``: the rule's pick on each seed's own statistics,
-    in the seeds' order. None below 2 trials or 2 settings."""
+    ``values`` (its columns, those measured on every trial); ``picks_by_seed``: the rule's pick on
+    each seed's own statistics, in the seeds' order; ``every``: the settings, errors and failed
+    cells over every setting (:func:`harness.analysis.findings.every_setting`), so that the rule's
+    regret charges a pick that failed instead of leaving its trial out (default: ``matrix``, no
+    failures). None below 2 trials or 2 settings."""
     m = np.asarray(matrix, float)
     if m.ndim != 2 or m.shape[0] < 2 or m.shape[1] < 2:
         return None
@@ -34,12 +38,14 @@ def conclude(values: list, matrix: np.ndarray, ordered: bool, picks_by_seed: dic
     if ordered:
         trend = page_trend(m)
         out["trend"] = {"test": "Page's L", "L": trend[0], "p": trend[1]} if trend else None
-    index = {v: j for j, v in enumerate(values)}
+    all_values, errors, failed = every if every is not None else (values, m, np.zeros(m.shape, bool))
+    index = {v: j for j, v in enumerate(all_values)}
     picks = [index.get(p) for p in picks_by_seed.values()]
-    r = regret(m, picks, eq.members) if any(p is not None for p in picks) else None
+    members = tuple(index[values[j]] for j in eq.members if values[j] in index)
+    r = regret(errors, picks, members, failed) if any(p is not None for p in picks) else None
     out["rule_regret"] = None if r is None else {
         "mean": r.mean, "low": r.low, "high": r.high, "random": r.random, "in_equivalence": r.in_equivalence,
-        "trials": r.trials}
+        "trials": r.trials, "failed": r.failed}
     return json_safe(out)
 
 
@@ -76,6 +82,8 @@ def conclusion_lines(c: dict | None, label, unit: str = "percentage points",
         lines.append(f"- The rule's picks cost {_num(r['mean']):+.3f} {unit} of error over each trial's best{interval}, "
                      f"against {_num(r['random']):+.3f} for a pick at random; the pick is among the settings not shown "
                      f"worse on {r['in_equivalence']} of {r['trials']} trials"
-                     + (f" (on the other {c['trials'] - r['trials']} the rule picked a setting left out of these tests, "
-                        f"where a seed failed, or none)" if r["trials"] < c["trials"] else "") + ".")
+                     + (f" (its pick failed on {r['failed']}, charged that trial's worst setting that did not)"
+                        if r.get("failed") else "")
+                     + (f" (on the other {c['trials'] - r['trials']} the rule picked a setting not run there, or none)"
+                        if r["trials"] < c["trials"] else "") + ".")
     return lines

@@ -201,7 +201,8 @@ def findings(results: Results) -> list[AxisFinding]:
             f.effect_not_run = not_run(sub, axis, left_out, seeds)
             f.effect_left_out = [v for v in left_out if v not in f.effect_not_run]
             f.effect = friedman_permutation(matrix) if values else None
-            f.conclusion = conclude(values, matrix, axis.numeric, {v.seed: v.compromise_value for v in f.per_seed})
+            f.conclusion = conclude(values, matrix, axis.numeric, {v.seed: v.compromise_value for v in f.per_seed},
+                                    every_setting(sub, axis, seeds))
             out.append(f)
     return out
 
@@ -248,3 +249,24 @@ def correlations(table: pd.DataFrame) -> list[dict]:
         rho, p, n = spearman(pd.to_numeric(ok[stat], errors="coerce"), pd.to_numeric(ok[ERROR], errors="coerce"))
         out.append({"statistic": stat, "rho": rho, "p_value": p, "n_cells": n})
     return out
+
+
+def every_setting(sub: pd.DataFrame, axis: AxisInfo, seeds: list, metric: str = ERROR) -> tuple[list, np.ndarray, np.ndarray]:
+    """The seeds x settings matrix of ``metric`` over every setting of ``sub`` along ``axis``,
+    failed cells too (what a rule's regret is read from, :func:`harness.analysis.resolve.regret`):
+    the settings, the matrix (NaN where a cell failed or was not run) and where a cell ran and
+    failed (a status other than ok, or no number)."""
+    if metric not in sub.columns or axis.column not in sub.columns or not seeds:
+        return [], np.zeros((len(seeds), 0)), np.zeros((len(seeds), 0), bool)
+    cells = sub.loc[:, ["seed", "status", axis.column, metric]]
+    cells = cells.assign(_v=cells[axis.column].map(value_key), _e=pd.to_numeric(cells[metric], errors="coerce"))
+    cells.loc[cells["status"] != Status.OK, "_e"] = math.nan
+    ran = cells.groupby(["seed", "_v"])["_e"]
+    mean, count = ran.mean(), ran.size()
+    present = set(cells["_v"])
+    values = [v for v in axis.values if v in present]
+    errors = np.array([[mean.get((s, v), math.nan) for v in values] for s in seeds], float).reshape(len(seeds), len(values))
+    failed = np.array([[count.get((s, v), 0) > 0 and not math.isfinite(mean.get((s, v), math.nan)) for v in values]
+                       for s in seeds], bool).reshape(errors.shape)
+    return values, errors, failed
+

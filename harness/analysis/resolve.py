@@ -170,23 +170,34 @@ class Regret:
     random: float
     in_equivalence: int  # trials whose pick is in the equivalence set
     trials: int
+    failed: int = 0  # of those, trials whose pick failed (charged the trial's worst that did not)
 
 
-def regret(errors: np.ndarray, picks: list[int | None], members: tuple[int, ...] = ()) -> Regret | None:
-    """:class:`Regret` of ``picks`` (one setting per trial, None where the rule made none)."""
+def regret(errors: np.ndarray, picks: list[int | None], members: tuple[int, ...] = (),
+           failed: np.ndarray | None = None) -> Regret | None:
+    """:class:`Regret` of ``picks`` (one setting per trial, None where the rule made none).
+
+    ``errors`` may hold NaN: where ``failed`` (same shape) is true the cell ran and failed, and a
+    pick of it costs as much as the worst setting of that trial that did not fail (a researcher who
+    followed the rule lost the reconstruction; the pooled evaluation,
+    :func:`harness.analysis.predictors.score`, charges it the same); any other NaN is a cell not run
+    (a race dropped it), which says nothing of the pick, so that trial is left out. A trial's best,
+    and a random pick's expected regret, are over the settings that did not fail."""
     from scipy.stats import t
 
     e = np.asarray(errors, float)
-    own, rand, hits = [], [], 0
-    for row, pick in zip(e, picks):
+    bad = np.zeros(e.shape, bool) if failed is None else np.asarray(failed, bool)
+    own, rand, hits, lost = [], [], 0, 0
+    for row, row_bad, pick in zip(e, bad, picks):
         fin = row[np.isfinite(row)]
-        if pick is None or not len(fin) or not math.isfinite(row[pick]):
+        if pick is None or not len(fin) or not (math.isfinite(row[pick]) or row_bad[pick]):
             continue
-        own.append(row[pick] - fin.min())
+        lost += not math.isfinite(row[pick])
+        own.append((row[pick] if math.isfinite(row[pick]) else fin.max()) - fin.min())
         rand.append(float(np.mean(fin - fin.min())))
         hits += pick in members
     if not own:
         return None
     n, m = len(own), float(np.mean(own))
     half = float(t.ppf(0.975, n - 1) * np.std(own, ddof=1) / math.sqrt(n)) if n > 1 else math.nan
-    return Regret(m, m - half, m + half, float(np.mean(rand)), hits, n)
+    return Regret(m, m - half, m + half, float(np.mean(rand)), hits, n, lost)

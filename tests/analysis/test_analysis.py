@@ -382,3 +382,19 @@ def test_a_labelled_axis_is_named_by_its_labels_in_every_sentence_and_the_printe
     assert "1 \\| 1" not in report.split("## Spearman")[0].split("|---|")[-1]  # no raw value in the sentences
     (axis,) = json.loads((tmp_path / "analysis" / "summary.json").read_text())["axes"]
     assert [s["label"] for s in axis["settings"]] == ["unfiltered", "sharpened", "sharpened + resized"]
+
+
+def test_every_setting_keeps_the_failed_cells_apart_from_those_not_run(results_dir):
+    """The matrix a rule's regret is read from: clip 4 failed on both seeds (NaN, failed), clip 3
+    was not run on seed 1 (NaN, not failed), the rest read the table."""
+    from harness.analysis.findings import every_setting
+    from harness.analysis.load import groups
+
+    t = pd.read_csv(results_dir / "results.csv")
+    t[~((t["seed"] == 1) & (t["preprocess_0_clip_limit"] == 3.0))].to_csv(results_dir / "results.csv", index=False)
+    r = load_results(results_dir)
+    ((_, sub),) = list(groups(r, r.axes[0]))
+    values, errors, failed = every_setting(sub, r.axes[0], [0, 1])
+    assert values == [0.0, 1.0, 2.0, 3.0, 4.0]
+    np.testing.assert_allclose(errors, [[0.5, 0.3, 0.1, 0.4, NAN], [0.51, 0.31, 0.11, NAN, NAN]])
+    assert failed.tolist() == [[False, False, False, False, True], [False, False, False, False, True]]

@@ -90,6 +90,35 @@ def test_regret_hand_worked():
     assert regret(E, [None, None, None]) is None
 
 
+def test_a_failed_pick_costs_the_trials_worst_and_a_cell_not_run_says_nothing():
+    # E with a fifth setting that failed on trial 0, read 0.5 on trial 1 and was not run on trial 2.
+    e = np.column_stack([E, [np.nan, 0.5, np.nan]])
+    failed = np.zeros(e.shape, bool)
+    failed[0, 4] = True
+    # Picks 4, 4, 4: trial 0 failed, charged its worst that did not, 3.0 - 1.0 = 2.0; trial 1
+    # picked its best, 0.5 (regret 0); trial 2 never ran it: left out. Random: trial 0 over its
+    # four, (0 + .2 + 1 + 2) / 4 = .8; trial 1 over five with best 0.5, (.6 + .5 + 1.7 + 2.6 + 0) / 5 = 1.08.
+    r = regret(e, [4, 4, 4], (4,), failed)
+    assert (r.mean, r.trials, r.failed, r.in_equivalence) == (pytest.approx(1.0), 2, 1, 2)
+    assert r.random == pytest.approx((0.8 + 1.08) / 2)
+    # Without the mask every NaN is a cell not run: the failed trial would go unpunished.
+    assert regret(e, [4, 4, 4], (4,)).trials == 1
+
+
+def test_the_conclusion_charges_a_pick_of_a_setting_left_out_of_the_tests():
+    # Settings 0, 1, 2, 4 measured on every trial (E), a fifth, 8, failed on trial 0 and was 0.5
+    # on the others; the rule picks 8 on every trial: regrets 3.0 - 1.0 = 2.0 (failed), then 0
+    # (8 is trial 1's and trial 2's best: 0.5), mean 2/3, and 8 is not in the equivalence set.
+    e = np.column_stack([E, [np.nan, 0.5, 0.5]])
+    failed = np.zeros(e.shape, bool)
+    failed[0, 4] = True
+    c = conclude([0, 1, 2, 4], E, True, {0: 8, 1: 8, 2: 8}, ([0, 1, 2, 4, 8], e, failed))
+    r = c["rule_regret"]
+    assert (r["trials"], r["failed"], r["in_equivalence"]) == (3, 1, 0) and r["mean"] == pytest.approx(2 / 3)
+    assert "its pick failed on 1, charged that trial's worst" in "\n".join(conclusion_lines(c, str))
+    assert conclude([0, 1, 2, 4], E, True, {0: 8, 1: 8, 2: 8})["rule_regret"] is None  # the old reading: no trial
+
+
 def test_the_conclusion_and_its_lines():
     c = conclude([0, 1, 2, 4], E, True, {0: 1, 1: 1, 2: 4})
     assert c["best"] == 0 and c["equivalent"] == [0, 1] and c["runner_up"] == 1 and c["trend"]["p"] < 0.05
