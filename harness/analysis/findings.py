@@ -47,7 +47,7 @@ class AxisFinding:
     #: seed's own lowest error (see :func:`findings`).
     per_seed: list = field(default_factory=list)
     #: Friedman's test of the error across the settings measured on every seed
-    #: (over :func:`error_matrix`); None where it cannot be run.
+    #: (over :func:`complete_columns`); None where it cannot be run.
     effect: SettingEffect | None = None
     #: Settings the test left out because some seed's cell failed there.
     effect_left_out: list = field(default_factory=list)
@@ -197,36 +197,24 @@ def findings(results: Results) -> list[AxisFinding]:
                 choices = one.get("first3_pct_inliers", pd.Series(dtype=float)).astype(float)
                 f.per_seed.append(SeedVerdict(json_safe(seed), g.lowest_error_value, g.compromise_value,
                                               g.agrees, int(np.isfinite(choices).sum())))
-            values, matrix, left_out, seeds = error_matrix(sub, axis)
+            seeds = sorted(pd.unique(sub["seed"]))
+            every = every_setting(sub, axis, seeds)
+            values, matrix, left_out = complete_columns(*every[:2])
             f.effect_not_run = not_run(sub, axis, left_out, seeds)
             f.effect_left_out = [v for v in left_out if v not in f.effect_not_run]
             f.effect = friedman_permutation(matrix) if values else None
             f.conclusion = conclude(values, matrix, axis.numeric, {v.seed: v.compromise_value for v in f.per_seed},
-                                    every_setting(sub, axis, seeds))
+                                    every)
             out.append(f)
     return out
 
 
-def error_matrix(sub: pd.DataFrame, axis: AxisInfo, metric: str = ERROR) -> tuple[list, np.ndarray, list, list]:
-    """The trials x settings matrix of ``metric`` along ``axis`` over the settings measured on
-    every seed of ``sub`` (rows: the seeds in order; columns: those settings in axis order), the
-    settings, the settings left out for a failed cell, and the seeds."""
-    if metric not in sub.columns or axis.column not in sub.columns:
-        return [], np.zeros((0, 0)), [], []
-    # Only the three columns it needs: a copy of a wide, fragmented table warns and costs.
-    ok = sub.loc[sub["status"] == Status.OK, ["seed", axis.column, metric]]
-    ok = ok.assign(_v=ok[axis.column].map(value_key), _e=pd.to_numeric(ok[metric], errors="coerce"))
-    seeds = sorted(pd.unique(sub["seed"]))
-    grid = ok.groupby(["seed", "_v"])["_e"].mean()
-    present = set(sub[axis.column].map(value_key))
-    cols, left_out = [], []
-    for v in axis.values:
-        if v not in present:
-            continue  # not in this group (or not run)
-        col = [grid.get((s, v), math.nan) for s in seeds]
-        (cols if all(math.isfinite(e) for e in col) else left_out).append((v, col))
-    matrix = np.array([c for _, c in cols]).T if cols else np.zeros((len(seeds), 0))
-    return [v for v, _ in cols], matrix, [v for v, _ in left_out], seeds
+def complete_columns(values: list, errors: np.ndarray) -> tuple[list, np.ndarray, list]:
+    """Of :func:`every_setting`'s matrix, the columns measured on every seed (what the paired
+    tests and Friedman's test need): those settings, their trials x settings matrix, and the
+    settings left out for a cell that failed or was not run."""
+    keep = [j for j in range(len(values)) if np.isfinite(errors[:, j]).all()]
+    return [values[j] for j in keep], errors[:, keep], [v for j, v in enumerate(values) if j not in keep]
 
 
 def not_run(sub: pd.DataFrame, axis: AxisInfo, values: list, seeds: list) -> list:
@@ -253,7 +241,8 @@ def correlations(table: pd.DataFrame) -> list[dict]:
 
 def every_setting(sub: pd.DataFrame, axis: AxisInfo, seeds: list, metric: str = ERROR) -> tuple[list, np.ndarray, np.ndarray]:
     """The seeds x settings matrix of ``metric`` over every setting of ``sub`` along ``axis``,
-    failed cells too (what a rule's regret is read from, :func:`harness.analysis.resolve.regret`):
+    failed cells too (what a rule's regret is read from, :func:`harness.analysis.resolve.regret`, and
+    the tests' complete columns, :func:`complete_columns`):
     the settings, the matrix (NaN where a cell failed or was not run) and where a cell ran and
     failed (a status other than ok, or no number)."""
     if metric not in sub.columns or axis.column not in sub.columns or not seeds:
@@ -269,4 +258,3 @@ def every_setting(sub: pd.DataFrame, axis: AxisInfo, seeds: list, metric: str = 
     failed = np.array([[count.get((s, v), 0) > 0 and not math.isfinite(mean.get((s, v), math.nan)) for v in values]
                        for s in seeds], bool).reshape(errors.shape)
     return values, errors, failed
-

@@ -190,10 +190,13 @@ def regret(errors: np.ndarray, picks: list[int | None], members: tuple[int, ...]
     own, rand, hits, lost = [], [], 0, 0
     for row, row_bad, pick in zip(e, bad, picks):
         fin = row[np.isfinite(row)]
-        if pick is None or not len(fin) or not (math.isfinite(row[pick]) or row_bad[pick]):
+        if pick is None or not len(fin):
             continue
-        lost += not math.isfinite(row[pick])
-        own.append((row[pick] if math.isfinite(row[pick]) else fin.max()) - fin.min())
+        measured = math.isfinite(row[pick])
+        if not (measured or row_bad[pick]):
+            continue  # not run on this trial: says nothing of the pick
+        lost += not measured
+        own.append((row[pick] if measured else fin.max()) - fin.min())
         rand.append(float(np.mean(fin - fin.min())))
         hits += pick in members
     if not own:
